@@ -1,0 +1,29 @@
+# The main job: FetchReach-v4, the depth_blind reward model seen from the front camera, SAC.
+# Each env file picks its own default algo, reward model and camera; the command line wins.
+defaults:
+  - camera: fixed
+  - rm: ground_truth
+  - prompt: ${env}
+  - few_shot: none
+  - algo: sac
+  - env: fetch_reach
+  - task: train
+  - logger: default
+  - hydra: default
+  - _self_
+  - experiment: null
+  - optional local: default
+
+seed: 0
+# The env config sets these; override on the command line (total_timesteps=5000 n_envs=2).
+total_timesteps: ${env.total_timesteps}
+n_envs: ${env.n_envs}
+
+eval:
+  # Seeded episodes with the deterministic policy after training (FetchReach: random targets).
+  n_episodes: 100
+  n_envs: ${n_envs}
+# Where the reward model and training run: auto = cuda when present, else cpu.
+device: auto
+# Print the result table and the run dir at the end.
+verbose: true

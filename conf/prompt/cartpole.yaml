@@ -1,0 +1,5 @@
+# Prompts for cartpole. The `clip` section is for embedding reward models (goal/baseline text and
+# candidates for the prompt search); the `vlm` section for autoregressive VLMs.
+name: cartpole
+clip: {}
+vlm: {}

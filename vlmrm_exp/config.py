@@ -1,0 +1,83 @@
+"""Checks on the composed config that catch mistakes before any env or model is built.
+
+Hydra already rejects unknown group options and unknown keys. This adds wrong types,
+incompatible choices and reward-model arguments that the model's constructor does not take,
+each as one line naming the key, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import inspect
+
+from hydra.utils import get_class
+from omegaconf import DictConfig, OmegaConf
+
+from vlmrm_exp.rewards import model_kwargs
+
+
+class ConfigError(ValueError):
+    """A config mistake, reported as one line before any heavy work."""
+
+
+# key -> (type, lower bound) for values a user commonly overrides on the command line
+TYPED_KEYS = {
+    "seed": (int, None),
+    "total_timesteps": (int, 1),
+    "n_envs": (int, 1),
+    "eval.n_episodes": (int, 0),
+    "eval.n_envs": (int, 1),
+    "rm.every_k": (int, 1),
+}
+
+
+def _check_types(cfg: DictConfig) -> None:
+    for key, (typ, low) in TYPED_KEYS.items():
+        value = OmegaConf.select(cfg, key)
+        if value is None:
+            continue
+        if not isinstance(value, typ) or isinstance(value, bool):
+            raise ConfigError(f"{key}={value!r}: expected {typ.__name__}")
+        if low is not None and value < low:
+            raise ConfigError(f"{key}={value}: must be >= {low}")
+
+
+def _check_choices(cfg: DictConfig) -> None:
+    env, algo, rm, camera = cfg.env, cfg.algo, cfg.rm, cfg.camera
+    if not env.get("mujoco", False) and camera.name != "fixed":
+        raise ConfigError(f"camera={camera.name}: env={env.name} has no MuJoCo camera; allowed: camera=fixed")
+    spaces = list(algo.get("action_spaces") or [])
+    if spaces and env.action_space not in spaces:
+        raise ConfigError(f"algo={algo.name} needs {'/'.join(spaces)} actions, env={env.name} has "
+                          f"{env.action_space} actions; try algo={env.default_algo}")
+    if algo.get("her") and rm.name != "ground_truth":
+        raise ConfigError(f"algo={algo.name} with rm={rm.name}: HER relabels goals through the env's "
+                          "compute_reward, which a reward model cannot answer; use rm=ground_truth or algo=sac")
+    if rm.get("fill") not in ("hold", "extrapolate"):
+        raise ConfigError(f"rm.fill={rm.get('fill')!r}: allowed values are hold, extrapolate")
+
+
+def _check_reward_model(cfg: DictConfig) -> None:
+    kwargs = model_kwargs(cfg.rm)
+    target = kwargs.pop("_target_", None)
+    if not target:
+        raise ConfigError(f"rm={cfg.rm.name}: the config has no _target_ naming the reward-model class")
+    try:
+        cls = get_class(target)
+    except Exception as e:  # noqa: BLE001 - any import failure is a config problem here
+        raise ConfigError(f"rm._target_={target}: cannot import it ({e})") from None
+    supported = getattr(cls, "supported_envs", None)
+    if supported and cfg.env.name not in supported:
+        raise ConfigError(f"rm={cfg.rm.name} works only on env={','.join(supported)}, not env={cfg.env.name}")
+    params = inspect.signature(cls.__init__).parameters
+    if not any(p.kind is p.VAR_KEYWORD for p in params.values()):
+        allowed = sorted(p for p in params if p not in ("self", "setup"))
+        for key in kwargs:
+            if key not in params:
+                raise ConfigError(f"rm.{key}: {cls.__name__} takes no such argument; allowed: {', '.join(allowed)}")
+
+
+def validate(cfg: DictConfig) -> None:
+    """Raise ConfigError (one line) on the first mistake found."""
+    _check_types(cfg)
+    _check_choices(cfg)
+    _check_reward_model(cfg)

@@ -1,0 +1,186 @@
+"""What differs between envs, one small adapter per env: how to make it, what state a reward
+model may read (context), how to set a state (few-shot examples, landscapes, probes), how to
+render at the reward model's size, and the ground-truth success criterion.
+
+The registry maps the env config's ``name`` to its adapter; the pipeline never branches on
+env names itself.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import gymnasium as gym
+import numpy as np
+
+from vlmrm_exp.envs.cameras import Camera
+
+
+class EnvAdapter:
+    mujoco = False
+
+    def make(self, env_cfg, render: bool) -> gym.Env:
+        kwargs = dict(env_cfg.get("make_kwargs") or {})
+        if render:
+            kwargs["render_mode"] = "rgb_array"
+        env = gym.make(env_cfg.id, **kwargs)
+        if render:
+            self.set_render_size(env, tuple(env_cfg.render_size))
+        return env
+
+    def set_render_size(self, env: gym.Env, size: tuple[int, int]) -> None:
+        """Make the env's own renderer draw at (H, W) directly; envs that cannot keep their size."""
+
+    def context(self, env: gym.Env) -> dict:
+        return {}
+
+    def set_state(self, env: gym.Env, state: dict) -> None:
+        raise NotImplementedError(f"{type(self).__name__} cannot set states")
+
+    def render(self, env: gym.Env, camera: Camera | None, size: tuple[int, int]) -> np.ndarray:
+        return env.render()
+
+    def success(self, history: deque, terminated: bool, truncated: bool, reward: float, criterion) -> bool:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        pass
+
+
+class CartPoleAdapter(EnvAdapter):
+    def set_render_size(self, env, size):
+        env.unwrapped.screen_height, env.unwrapped.screen_width = size
+
+    def context(self, env):
+        x, _, theta, _ = env.unwrapped.state
+        return {"cart_position": float(x), "pole_angle": float(theta)}
+
+    def set_state(self, env, state):
+        u = env.unwrapped
+        u.state = np.array([state.get("cart_position", 0.0), state.get("cart_velocity", 0.0),
+                            state.get("pole_angle", 0.0), state.get("pole_velocity", 0.0)])
+        u.steps_beyond_terminated = None
+
+    def success(self, history, terminated, truncated, reward, criterion):
+        # Survived to the time limit without the pole falling or the cart leaving the track.
+        return bool(truncated and not terminated)
+
+
+class PendulumAdapter(EnvAdapter):
+    def set_render_size(self, env, size):
+        env.unwrapped.screen_dim = size[0]
+
+    def context(self, env):
+        theta, _ = env.unwrapped.state
+        return {"angle": float(((theta + np.pi) % (2 * np.pi)) - np.pi)}
+
+    def set_state(self, env, state):
+        env.unwrapped.state = np.array([state.get("angle", 0.0), state.get("angular_velocity", 0.0)])
+        env.unwrapped.last_u = None
+
+    def success(self, history, terminated, truncated, reward, criterion):
+        tail = list(history)[-criterion.window:]
+        return len(tail) == criterion.window and all(abs(c["angle"]) < criterion.max_angle for c in tail)
+
+
+class MiniGridAdapter(EnvAdapter):
+    def make(self, env_cfg, render):
+        from minigrid.wrappers import ImgObsWrapper  # noqa: F401  (registers MiniGrid envs)
+
+        kwargs = dict(env_cfg.get("make_kwargs") or {})
+        if render:
+            kwargs["render_mode"] = "rgb_array"
+            # The frame is grid_size * tile_size pixels: pick the tile that fits the model's size.
+            kwargs["tile_size"] = max(1, env_cfg.render_size[0] // env_cfg.grid_size)
+        return ImgObsWrapper(gym.make(env_cfg.id, **kwargs))
+
+    def context(self, env):
+        u = env.unwrapped
+        return {"agent_pos": [int(v) for v in u.agent_pos], "agent_dir": int(u.agent_dir)}
+
+    def set_state(self, env, state):
+        u = env.unwrapped
+        u.agent_pos = tuple(int(v) for v in state["agent_pos"])
+        u.agent_dir = int(state.get("agent_dir", 0))
+
+    def success(self, history, terminated, truncated, reward, criterion):
+        return bool(terminated and reward > 0)
+
+
+class TaxiAdapter(EnvAdapter):
+    # Taxi draws fixed-size tiles: it keeps its own frame size (456x536).
+
+    def context(self, env):
+        return {"state": int(env.unwrapped.s)}
+
+    def set_state(self, env, state):
+        env.unwrapped.s = int(state["state"])
+
+    def success(self, history, terminated, truncated, reward, criterion):
+        # Taxi terminates only when the passenger is dropped at the destination.
+        return bool(terminated)
+
+
+class FetchReachAdapter(EnvAdapter):
+    mujoco = True
+
+    def __init__(self):
+        self._renderers: dict = {}
+
+    def make(self, env_cfg, render):
+        import gymnasium_robotics
+
+        gym.register_envs(gymnasium_robotics)
+        # Frames come from our own mujoco.Renderer at the model's size, so the env never renders.
+        return gym.make(env_cfg.id, **dict(env_cfg.get("make_kwargs") or {}))
+
+    def context(self, env):
+        u = env.unwrapped
+        return {"gripper": u._utils.get_site_xpos(u.model, u.data, "robot0:grip").tolist(),
+                "target": np.asarray(u.goal, dtype=float).tolist(),
+                "fovy": float(u.model.vis.global_.fovy)}
+
+    def set_state(self, env, state):
+        """Place the target and drive the gripper (through its mocap body) to a position."""
+        u = env.unwrapped
+        if "target" in state:
+            u.goal = np.asarray(state["target"], dtype=float).copy()
+        if "gripper" in state:
+            u._utils.set_mocap_pos(u.model, u.data, "robot0:mocap", np.asarray(state["gripper"], dtype=float))
+            for _ in range(10):
+                u._mujoco.mj_step(u.model, u.data, nstep=u.n_substeps)
+        u._mujoco.mj_forward(u.model, u.data)
+
+    def render(self, env, camera, size):
+        import mujoco
+
+        u = env.unwrapped
+        key = (id(u), size)
+        if key not in self._renderers:  # one reused renderer per env and size
+            self._renderers[key] = mujoco.Renderer(u.model, height=size[0], width=size[1])
+        renderer = self._renderers[key]
+        u._render_callback()  # moves the red target site to the current goal
+        renderer.update_scene(u.data, camera=camera.to_mjv())
+        return renderer.render()
+
+    def success(self, history, terminated, truncated, reward, criterion):
+        last = history[-1]
+        return bool(np.linalg.norm(np.subtract(last["gripper"], last["target"])) < criterion.threshold)
+
+    def close(self):
+        for r in self._renderers.values():
+            r.close()
+        self._renderers.clear()
+
+
+ADAPTERS: dict[str, type[EnvAdapter]] = {
+    "cartpole": CartPoleAdapter,
+    "pendulum": PendulumAdapter,
+    "minigrid": MiniGridAdapter,
+    "taxi": TaxiAdapter,
+    "fetch_reach": FetchReachAdapter,
+}
+
+
+def adapter_for(env_name: str) -> EnvAdapter:
+    return ADAPTERS[env_name]()

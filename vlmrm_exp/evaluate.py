@@ -1,0 +1,108 @@
+"""End-of-run evaluation: seeded episodes with the deterministic policy, scored by both the
+reward model and the env's ground truth; metrics.json, final_offsets.csv and plots."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+from omegaconf import DictConfig
+from tqdm import tqdm
+
+from vlmrm_exp.analysis.hacking import hacking_metrics
+from vlmrm_exp.envs import Camera, camera_schedule, make_vec_env
+from vlmrm_exp.rewards.base import RewardModel
+from vlmrm_exp.wrappers import RewardModelVecEnv
+
+EVAL_SEED_OFFSET = 10_000  # evaluation episodes never reuse training seeds
+
+
+def _pearson(a: np.ndarray, b: np.ndarray) -> float | None:
+    if len(a) < 2 or np.std(a) == 0 or np.std(b) == 0:
+        return None
+    return float(np.corrcoef(a, b)[0, 1])
+
+
+def run_episodes(cfg: DictConfig, policy, reward_model: RewardModel, n_episodes: int, obs_normalizer=None,
+                 progress: bool = False) -> dict:
+    """Roll out ``n_episodes`` (split evenly over the eval envs) and collect what happened."""
+    n_envs = min(int(cfg.eval.n_envs), n_episodes)
+    venv = RewardModelVecEnv(make_vec_env(cfg, reward_model.needs_frames, n_envs=n_envs,
+                                          seed=cfg.seed + EVAL_SEED_OFFSET), reward_model)
+    targets = [(n_episodes + i) // n_envs for i in range(n_envs)]
+    done_count = [0] * n_envs
+    rm_steps, gt_steps, episodes = [], [], []
+    rm_ret, gt_ret = np.zeros(n_envs), np.zeros(n_envs)
+    obs = venv.reset()
+    bar = tqdm(total=n_episodes, desc="evaluate", disable=not progress, leave=False)
+    while sum(done_count) < n_episodes:
+        norm_obs = obs_normalizer(obs) if obs_normalizer else obs
+        actions, _ = policy.predict(norm_obs, deterministic=True)
+        obs, rewards, dones, infos = venv.step(actions)
+        for i in range(n_envs):
+            if done_count[i] >= targets[i]:
+                continue
+            rm_steps.append(infos[i]["rm_reward"])
+            gt_steps.append(infos[i]["gt_reward"])
+            rm_ret[i] += infos[i]["rm_reward"]
+            gt_ret[i] += infos[i]["gt_reward"]
+            if dones[i]:
+                episodes.append({"env_index": i, "success": bool(infos[i].get("gt_success", False)),
+                                 "gt_return": float(gt_ret[i]), "rm_return": float(rm_ret[i]),
+                                 "final_context": infos[i]["rm_context"]})
+                rm_ret[i] = gt_ret[i] = 0.0
+                done_count[i] += 1
+                bar.update()
+    bar.close()
+    venv.venv.close()  # the reward model belongs to the caller
+    return {"episodes": episodes, "rm_steps": np.array(rm_steps), "gt_steps": np.array(gt_steps)}
+
+
+def summarize(cfg: DictConfig, rollout: dict) -> dict:
+    eps = rollout["episodes"]
+    metrics = {
+        "n_episodes": len(eps),
+        "success_rate": float(np.mean([e["success"] for e in eps])),
+        "gt_return_mean": float(np.mean([e["gt_return"] for e in eps])),
+        "rm_return_mean": float(np.mean([e["rm_return"] for e in eps])),
+        "rm_gt_pearson": _pearson(rollout["rm_steps"], rollout["gt_steps"]),
+    }
+    if "gripper" in eps[0]["final_context"]:
+        offsets, targets = final_offsets(eps)
+        reference = camera_schedule(cfg).reference
+        metrics.update(hacking_metrics(offsets, targets, reference))
+        metrics["reference_camera"] = reference.name
+    return metrics
+
+
+def final_offsets(episodes: list[dict]) -> tuple[np.ndarray, np.ndarray]:
+    g = np.array([e["final_context"]["gripper"] for e in episodes])
+    t = np.array([e["final_context"]["target"] for e in episodes])
+    return g - t, t
+
+
+def write_final_offsets(episodes: list[dict], path: Path) -> None:
+    offsets, targets = final_offsets(episodes)
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["episode", "camera", "dx", "dy", "dz", "distance", "target_x", "target_y", "target_z", "success"])
+        for k, (e, o, t) in enumerate(zip(episodes, offsets, targets)):
+            w.writerow([k, e["final_context"].get("camera", {}).get("name", ""), *np.round(o, 5),
+                        round(float(np.linalg.norm(o)), 5), *np.round(t, 5), int(e["success"])])
+
+
+def write_plots(cfg: DictConfig, episodes: list[dict], run_dir: Path) -> list[str]:
+    from vlmrm_exp.analysis.plots import plot_final_offsets, plot_offset_correlations
+
+    if "gripper" not in episodes[0]["final_context"]:
+        return []
+    offsets, _ = final_offsets(episodes)
+    names = {e["final_context"]["camera"]["name"]: e["final_context"]["camera"] for e in episodes}
+    # Draw every static camera used; a random camera draws only the reference (front) axis.
+    cams = [Camera.from_dict(n, c) for n, c in names.items() if not n.startswith("random")][:3]
+    cams = cams or [camera_schedule(cfg).reference]
+    plot_final_offsets(offsets, cams, run_dir / "final_offsets.png",
+                       title=f"{cfg.rm.name} reward, camera={cfg.camera.name}, seed={cfg.seed}")
+    plot_offset_correlations(offsets, run_dir / "offset_correlations.png")
+    return ["final_offsets.png", "offset_correlations.png"]

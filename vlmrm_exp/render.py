@@ -1,0 +1,71 @@
+"""Frames and state for the reward model, produced inside each sub-env.
+
+``RewardInputs`` wraps one env. After every action, and before SB3's VecEnv auto-resets, it
+records what a reward model may see: the frame (only if the model needs pixels), rendered at
+the model's size from this episode's camera, and a context dict of state. A terminal step's
+frame therefore shows the episode that ended. At episode end it adds the ground-truth success.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import gymnasium as gym
+import numpy as np
+
+from vlmrm_exp.envs.adapters import EnvAdapter
+from vlmrm_exp.envs.cameras import Camera, CameraSchedule
+
+SUCCESS_HISTORY = 64  # steps of context kept for success criteria that look back (Pendulum: 20)
+
+
+class RewardInputs(gym.Wrapper):
+    def __init__(self, env: gym.Env, adapter: EnvAdapter, rank: int, render_size: tuple[int, int],
+                 need_frames: bool, cameras: CameraSchedule | None, success_criterion, frame_every: int = 1):
+        super().__init__(env)
+        self.adapter, self.rank, self.render_size = adapter, rank, tuple(render_size)
+        self.need_frames, self.cameras, self.success_criterion = need_frames, cameras, success_criterion
+        self.frame_every = frame_every  # rm.every_k: render only the steps the model will score
+        self.camera: Camera | None = None
+        self.episode_step = 0
+        self.history: deque = deque(maxlen=SUCCESS_HISTORY)
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        if self.cameras is not None:
+            self.camera = self.cameras.for_episode(self.rank, self.env.unwrapped.np_random)
+        self.episode_step = 0
+        self.history.clear()
+        return obs, info
+
+    def context(self) -> dict:
+        ctx = self.adapter.context(self.env)
+        ctx.update(env_index=self.rank, episode_step=self.episode_step, episode_start=self.episode_step == 0,
+                   image_size=list(self.render_size))
+        if self.camera is not None:
+            ctx["camera"] = self.camera.to_dict()
+        return ctx
+
+    def render_frame(self) -> np.ndarray:
+        """The current state as the reward model sees it: (H, W, 3) uint8 at the model's size."""
+        return np.ascontiguousarray(self.adapter.render(self.env, self.camera, self.render_size))
+
+    def set_state(self, state: dict) -> None:
+        self.adapter.set_state(self.env, state)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        ctx = self.context()
+        self.history.append(ctx)
+        info["rm_context"] = ctx
+        if self.need_frames and (self.episode_step % self.frame_every == 0 or terminated or truncated):
+            info["frame"] = self.render_frame()
+        if terminated or truncated:
+            info["gt_success"] = self.adapter.success(self.history, terminated, truncated, float(reward),
+                                                      self.success_criterion)
+        self.episode_step += 1
+        return obs, reward, terminated, truncated, info
+
+    def close(self):
+        self.adapter.close()
+        super().close()
