@@ -1,26 +1,36 @@
 """Reward models behind one interface (``RewardModel.score(RewardBatch) -> rewards``).
 
-Each ``conf/rm/*.yaml`` names its class in ``_target_``; the keys in ``WRAPPER_KEYS`` belong
-to the VecEnv wrapper, the rest are the constructor's keyword arguments.
+Each ``conf/rm/*.yaml`` names its class in ``_target_``; the keys of ``conf/rm_common``
+(``WRAPPER_KEYS``) belong to the pipeline, the rest are the constructor's keyword arguments.
 """
 
 from __future__ import annotations
 
-from hydra.utils import instantiate
+from hydra.utils import get_method, instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from vlmrm_exp.rewards.base import RewardBatch, RewardModel, RewardSetup
+from vlmrm_exp.rewards.base import RewardBatch, RewardModel, RewardModelUnavailable, RewardSetup
 
-WRAPPER_KEYS = ("name", "every_k", "fill")
+# Reward-model wrappers that compose with any model, applied in this order when their rm key
+# is set (not null/false/0): rm key -> "module.function" called as fn(model, value, rm_cfg, setup).
+COMPOSERS: dict[str, str] = {}
 
-__all__ = ["RewardBatch", "RewardModel", "RewardSetup", "WRAPPER_KEYS", "build_reward_model", "model_kwargs"]
+WRAPPER_KEYS = ("name", "every_k", "fill", *COMPOSERS)
+
+__all__ = ["COMPOSERS", "RewardBatch", "RewardModel", "RewardModelUnavailable", "RewardSetup", "WRAPPER_KEYS",
+           "build_reward_model", "model_kwargs"]
 
 
 def model_kwargs(rm_cfg: DictConfig) -> dict:
-    """The rm config without the wrapper's keys: ``_target_`` plus the constructor's arguments."""
+    """The rm config without the pipeline's keys: ``_target_`` plus the constructor's arguments."""
     d = OmegaConf.to_container(rm_cfg, resolve=True)
     return {k: v for k, v in d.items() if k not in WRAPPER_KEYS}
 
 
 def build_reward_model(rm_cfg: DictConfig, setup: RewardSetup) -> RewardModel:
-    return instantiate(model_kwargs(rm_cfg), setup=setup, _convert_="all")
+    model = instantiate(model_kwargs(rm_cfg), setup=setup, _convert_="all")
+    for key, factory in COMPOSERS.items():
+        value = rm_cfg.get(key)
+        if value:
+            model = get_method(factory)(model, value, rm_cfg, setup)
+    return model

@@ -78,3 +78,8 @@ class RewardSetup:
     # sub-env `env_index`, so examples always look like what the model is shown in training.
     render_states: object = None
     seed: int = 0
+
+
+class RewardModelUnavailable(RuntimeError):
+    """The model cannot answer any more (server gone after all retries). The run saves a
+    checkpoint and exits non-zero instead of training on made-up rewards."""

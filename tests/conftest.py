@@ -1,0 +1,31 @@
+"""Compose the real config, shrink it for the CPU, give each test its own run dir."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("WANDB_MODE", "offline")
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
+
+# Small enough for seconds on 2 cores; tests that need more say so in their own overrides.
+SHRINK = ["total_timesteps=300", "eval.n_episodes=4", "n_envs=2", "task.progress_bar=false", "verbose=false"]
+
+
+def compose(overrides: list[str] | None = None, shrink: bool = True):
+    """The config exactly as ``python -m vlmrm_exp <overrides>`` would compose it."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+
+    with initialize_config_dir(version_base="1.3", config_dir=CONF_DIR):
+        return hydra_compose("config", overrides=(SHRINK if shrink else []) + list(overrides or []))
+
+
+@pytest.fixture
+def cfg_factory():
+    return compose
