@@ -21,12 +21,14 @@ SUCCESS_HISTORY = 64  # steps of context kept for success criteria that look bac
 
 class RewardInputs(gym.Wrapper):
     def __init__(self, env: gym.Env, adapter: EnvAdapter, rank: int, render_size: tuple[int, int],
-                 need_frames: bool, cameras: CameraSchedule | None, success_criterion, frame_every: int = 1):
+                 need_frames: bool, cameras: CameraSchedule | None, success_criterion, frame_every: int = 1,
+                 views: list[Camera] | None = None):
         super().__init__(env)
         self.adapter, self.rank, self.render_size = adapter, rank, tuple(render_size)
         self.need_frames, self.cameras, self.success_criterion = need_frames, cameras, success_criterion
         self.frame_every = frame_every  # rm.every_k: render only the steps the model will score
         self.camera: Camera | None = None
+        self.views = list(views or [])  # rm.views: extra cameras the ensemble scores every state from
         self.episode_step = 0
         self.history: deque = deque(maxlen=SUCCESS_HISTORY)
 
@@ -44,11 +46,14 @@ class RewardInputs(gym.Wrapper):
                    image_size=list(self.render_size))
         if self.camera is not None:
             ctx["camera"] = self.camera.to_dict()
+        if self.views:
+            ctx["views"] = [v.to_dict() for v in self.views]
         return ctx
 
-    def render_frame(self) -> np.ndarray:
-        """The current state as the reward model sees it: (H, W, 3) uint8 at the model's size."""
-        return np.ascontiguousarray(self.adapter.render(self.env, self.camera, self.render_size))
+    def render_frame(self, camera: Camera | None = None) -> np.ndarray:
+        """The current state as the reward model sees it: (H, W, 3) uint8 at the model's size,
+        from this episode's camera or the one given."""
+        return np.ascontiguousarray(self.adapter.render(self.env, camera or self.camera, self.render_size))
 
     def set_state(self, state: dict) -> None:
         self.adapter.set_state(self.env, state)
@@ -60,6 +65,8 @@ class RewardInputs(gym.Wrapper):
         info["rm_context"] = ctx
         if self.need_frames and (self.episode_step % self.frame_every == 0 or terminated or truncated):
             info["frame"] = self.render_frame()
+            if self.views:
+                info["view_frames"] = np.stack([self.render_frame(v) for v in self.views])
         if terminated or truncated:
             info["gt_success"] = self.adapter.success(self.history, terminated, truncated, float(reward),
                                                       self.success_criterion)

@@ -43,10 +43,12 @@ class RewardModelVecEnv(VecEnvWrapper):
         rewards = np.empty(self.num_envs, dtype=np.float32)
         idx = np.flatnonzero(query)
         if len(idx):
-            frames = None
+            frames, extras = None, {}
             if self.reward_model.needs_frames:
                 frames = np.stack([infos[i]["frame"] for i in idx])
-            batch = RewardBatch(frames, [contexts[i] for i in idx], np.asarray(env_rewards)[idx])
+                if "view_frames" in infos[idx[0]]:  # rm.views: the same states from the ensemble's cameras
+                    extras["view_frames"] = np.stack([infos[i]["view_frames"] for i in idx])
+            batch = RewardBatch(frames, [contexts[i] for i in idx], np.asarray(env_rewards)[idx], extras)
             scores = np.asarray(self.reward_model.score(batch), dtype=np.float32).reshape(-1)
             if scores.shape != (len(idx),):
                 raise RuntimeError(f"{type(self.reward_model).__name__}.score returned shape {scores.shape}, "
@@ -61,6 +63,7 @@ class RewardModelVecEnv(VecEnvWrapper):
         rewards[rest] = self._last[rest] + (self._slope[rest] * self._since[rest] if self.fill == "extrapolate" else 0)
         for i, info in enumerate(infos):
             info.pop("frame", None)  # frames are large: never carry them into buffers or logs
+            info.pop("view_frames", None)
             info["gt_reward"] = float(env_rewards[i])
             info["rm_reward"] = float(rewards[i])
             info["rm_queried"] = bool(query[i])

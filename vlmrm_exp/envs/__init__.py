@@ -31,12 +31,14 @@ def make_env(cfg: DictConfig, rank: int = 0, need_frames: bool = True, render: b
     from stable_baselines3.common.monitor import Monitor
 
     from vlmrm_exp.render import RewardInputs
+    from vlmrm_exp.rewards.ensemble import ensemble_views
 
     adapter = adapter_for(cfg.env.name)
     env = adapter.make(cfg.env, render=need_frames if render is None else render)
     env = Monitor(env)
     return RewardInputs(env, adapter, rank, tuple(cfg.env.render_size), need_frames,
-                        camera_schedule(cfg), cfg.env.success, frame_every=cfg.rm.get("every_k", 1))
+                        camera_schedule(cfg), cfg.env.success, frame_every=cfg.rm.get("every_k", 1),
+                        views=ensemble_views(cfg))
 
 
 def make_vec_env(cfg: DictConfig, need_frames: bool, n_envs: int | None = None, seed: int | None = None,

@@ -13,9 +13,16 @@ from vlmrm_exp.rewards.base import RewardBatch, RewardModel, RewardModelUnavaila
 
 # Reward-model wrappers that compose with any model, applied in this order when their rm key
 # is set (not null/false/0): rm key -> "module.function" called as fn(model, value, rm_cfg, setup).
-COMPOSERS: dict[str, str] = {}
+COMPOSERS: dict[str, str] = {
+    "cache_size": "vlmrm_exp.rewards.cache.wrap",  # exact frame cache, bounded LRU (issue 3)
+    "precompute": "vlmrm_exp.rewards.table.wrap",  # lookup table over a discrete env's states (issue 3)
+    "views": "vlmrm_exp.rewards.ensemble.multi_view",  # multi-view ensemble (issue 5)
+    "gt_mix": "vlmrm_exp.rewards.ensemble.ground_truth_mix",  # ground-truth verification mix (issue 5)
+}
+# Keys that only configure a composer (its factory reads them from the rm config).
+COMPOSER_OPTIONS: tuple[str, ...] = ("combine", "gt_scale", "table_dir")
 
-WRAPPER_KEYS = ("name", "every_k", "fill", *COMPOSERS)
+WRAPPER_KEYS = ("name", "every_k", "fill", *COMPOSERS, *COMPOSER_OPTIONS)
 
 __all__ = ["COMPOSERS", "RewardBatch", "RewardModel", "RewardModelUnavailable", "RewardSetup", "WRAPPER_KEYS",
            "build_reward_model", "model_kwargs"]
