@@ -80,6 +80,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     from vlmrm_exp.evaluate import run_episodes, summarize, write_final_offsets, write_plots
     from vlmrm_exp.learn import build_model
     from vlmrm_exp.learn.callbacks import RewardMetrics
+    from vlmrm_exp.learn.hack_monitor import HackMonitor
     from vlmrm_exp.rewards import build_reward_model
     from vlmrm_exp.wrappers import RewardModelVecEnv
 
@@ -95,9 +96,12 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     model = build_model(cfg, env, device)
     model.set_logger(configure(str(run_dir / "logs"), list(cfg.logger.formats)))
     metrics_cb = RewardMetrics(reward_env, curve_every=cfg.task.curve_every)
+    # Online reward-hacking monitor (issue 5; task.hack_monitor.enabled switches it).
+    hack_cb = HackMonitor.from_config(cfg.task.get("hack_monitor"))
     log.info("training %s on %s with rm=%s camera=%s for %d steps (%d envs, %s)", cfg.algo.name, cfg.env.id,
              cfg.rm.name, cfg.camera.name, cfg.total_timesteps, cfg.n_envs, device)
-    model.learn(total_timesteps=cfg.total_timesteps, callback=metrics_cb, progress_bar=cfg.task.progress_bar)
+    model.learn(total_timesteps=cfg.total_timesteps, callback=[metrics_cb, *([hack_cb] if hack_cb else [])],
+                progress_bar=cfg.task.progress_bar)
     train_time = time.time() - start
     if cfg.task.save_model:
         model.save(run_dir / "model.zip")

@@ -6,3 +6,14 @@ save_model: true
 # Write a training-curve point every this many timesteps.
 curve_every: 1000
 progress_bar: true
+# Online reward-hacking monitor (vlmrm_exp/learn/hack_monitor.py): logs hack/rm_gt_corr and
+# hack/alarm, warns once when the reward-model return keeps rising while success stays flat.
+hack_monitor:
+  enabled: true
+  check_every: 2000  # timesteps between checks
+  window: 5000  # step rewards in the rolling rm/gt correlation
+  episode_window: 100  # latest episodes behind each check's return and success rate
+  patience: 3  # checks the rise must span
+  min_rm_rise: 0.5  # in standard deviations of the episode returns
+  max_success_gain: 0.05
+  max_success: 0.8
