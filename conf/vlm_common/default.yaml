@@ -1,0 +1,55 @@
+# Settings shared by the autoregressive VLM reward models (conf/rm/{qwen25vl,gemma3,...}.yaml pull
+# this in after rm_common); each rm file then names its model and overrides what differs.
+_target_: vlmrm_exp.rewards.vlm.model.VLMReward
+# Which backend runs the model: vllm (a local OpenAI-compatible vLLM server) or transformers
+# (in-process). Their own settings are the `vllm` and `transformers` nodes below.
+backend: vllm
+# absolute: one frame -> a number on the prompt's scale. relative: the frame `offset` steps
+# back and the current one -> progress (+1) / no change (0) / regression (-1).
+mode: absolute
+offset: 1
+# The prompt texts (conf/prompt/<env>.yaml, `vlm` section). Few-shot examples come from the
+# few_shot group (conf/few_shot/<name>.yaml; few_shot=none is zero-shot).
+prompt: ${prompt.vlm}
+# Reward = the expected value from the answer's token log-probabilities instead of the
+# generated number (smoother; same scale).
+logprobs: false
+# Answer that cannot be read as a number: `previous` (this env's previous reward) or a number.
+fallback: previous
+# Generation limit; the forcing regex is bounded so this never cuts a number.
+max_tokens: 8
+# Write every prompt (text only) and raw answer to <run dir>/vlm_answers.jsonl.
+log_answers: false
+# Declared random-weight model (vlm_tiny only): `tiny` names the family built offline.
+random_weights: false
+tiny: null
+tiny_dir: null
+
+# The vLLM backend (vlmrm_exp.rewards.vlm.vllm_backend.VLLMBackend): OpenAI-compatible server(s).
+vllm:
+  # One or more /v1 endpoints, balanced (data-parallel serving).
+  endpoints: ["http://127.0.0.1:8000/v1"]
+  # Requests in flight at once over all endpoints (all envs of a step go out together).
+  concurrency: 64
+  timeout_s: 60.0
+  retries: 4
+  server:
+    # Start `vllm serve` for the model at start-up (and stop it at exit); false: connect to a
+    # running endpoint and check it at start-up.
+    autostart: true
+    host: 127.0.0.1
+    port: 8000
+    dtype: auto
+    max_model_len: 8192
+    extra_flags: []
+
+# The transformers backend (vlmrm_exp.rewards.vlm.transformers_backend.TransformersBackend).
+transformers:
+  # auto = cuda when present, else cpu
+  device: auto
+  # auto = bfloat16 on cuda, float32 on cpu
+  dtype: auto
+  # Conversations per generate call (a step's frames are split into chunks of this size).
+  batch_size: 16
+  # Restrict generated tokens to those that can spell a number (digits, '-', '.', EOS).
+  constrain: true

@@ -1,0 +1,163 @@
+"""In-process VLM backend: batched greedy generation with any HF image-text-to-text model.
+
+For single machines and tests (a vLLM server is much faster on GPUs). Loads
+``AutoProcessor`` + ``AutoModelForImageTextToText`` from a hub id (HF cache) or a local dir;
+when the weights are not there it raises ``RewardModelUnavailable`` at construction, naming the
+model and how to provide it. With ``constrain`` the generated tokens are limited to those that
+spell part of a number (digits, '-', '.') and EOS after the first one, so answers are numbers;
+the exact regex is then checked by the parser. Log-probabilities come from the (constrained)
+per-step scores, so the expected value is over the numbers the model can emit.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from pathlib import Path
+
+import numpy as np
+
+from vlmrm_exp.rewards.base import RewardModelUnavailable
+from vlmrm_exp.rewards.vlm.backend import (TokenStep, VLMAnswer, VLMBackend, VLMRequest, expected_choice,
+                                           expected_number)
+
+log = logging.getLogger("vlmrm_exp")
+NUMBER_CHARS = set("0123456789-.")
+TOP_LOGPROBS = 20
+
+
+def _missing_weights(model: str, reason: str) -> RewardModelUnavailable:
+    return RewardModelUnavailable(
+        f"cannot load VLM weights for {model!r} ({reason}). Provide them: on a machine with network run "
+        f"`huggingface-cli download {model}` (it fills the HF cache: HF_HOME / HF_HUB_CACHE, copy it over "
+        f"for offline use), or set rm.model=/path/to/a/local/model/dir")
+
+
+def _check_available(model: str) -> None:
+    """Fail in milliseconds, without touching the network, when offline and not cached."""
+    if Path(model).is_dir():
+        if not (Path(model) / "config.json").is_file():
+            raise _missing_weights(model, "the directory has no config.json")
+        return
+    if Path(model).is_absolute() or model.startswith((".", "~")):
+        raise _missing_weights(model, "no such directory")
+    from huggingface_hub import try_to_load_from_cache
+
+    offline = os.environ.get("HF_HUB_OFFLINE", "0").lower() in ("1", "true", "yes")
+    if offline and not isinstance(try_to_load_from_cache(model, "config.json"), str):
+        raise _missing_weights(model, "not in the HF cache and HF_HUB_OFFLINE=1")
+
+
+class _NumberTokens:
+    """Logits processor: only number-spelling tokens; EOS allowed once something was generated."""
+
+    def __init__(self, tokenizer, eos_ids: list[int], prompt_len: int):
+        import torch
+
+        vocab = len(tokenizer)
+        allowed = [i for i in range(vocab)
+                   if (t := tokenizer.decode([i])) and set(t) <= NUMBER_CHARS]
+        self.first = torch.full((vocab,), float("-inf"))
+        self.first[allowed] = 0.0
+        self.later = self.first.clone()
+        self.later[eos_ids] = 0.0
+        self.prompt_len = prompt_len
+
+    def __call__(self, input_ids, scores):
+        mask = self.first if input_ids.shape[1] == self.prompt_len else self.later
+        mask = mask.to(scores.device)
+        n = min(scores.shape[-1], mask.shape[0])
+        out = scores.clone()
+        out[:, :n] = scores[:, :n] + mask[:n]
+        out[:, n:] = float("-inf")  # padded vocab rows beyond the tokenizer
+        return out
+
+
+class TransformersBackend(VLMBackend):
+    def __init__(self, model: str, max_images: int = 1, run_dir: str | None = None, seed: int = 0,
+                 device: str = "auto", dtype: str = "auto", batch_size: int = 16, constrain: bool = True):
+        _check_available(model)
+        import torch
+        from transformers import AutoModelForImageTextToText, AutoProcessor
+
+        self.name, self.batch_size, self.constrain = model, max(1, int(batch_size)), bool(constrain)
+        self.device = ("cuda" if torch.cuda.is_available() else "cpu") if device == "auto" else device
+        if dtype == "auto":
+            dtype = "bfloat16" if self.device.startswith("cuda") else "float32"
+        torch.manual_seed(seed)
+        try:
+            self.processor = AutoProcessor.from_pretrained(model)
+            self.model = AutoModelForImageTextToText.from_pretrained(model, dtype=getattr(torch, dtype))
+        except (OSError, ValueError) as e:
+            raise _missing_weights(model, str(e).splitlines()[0]) from None
+        self.model.to(self.device).eval()
+        self.tokenizer = self.processor.tokenizer
+        self.tokenizer.padding_side = "left"  # generation continues from the right end
+        eos = self.model.generation_config.eos_token_id
+        self.eos_ids = [eos] if isinstance(eos, int) else list(eos or [self.tokenizer.eos_token_id])
+        self.pad_id = self.tokenizer.pad_token_id if self.tokenizer.pad_token_id is not None else self.eos_ids[0]
+        self._number_tokens = None  # built lazily: decoding a 150k vocab takes a moment
+
+    def generate(self, requests: list[VLMRequest]) -> list[VLMAnswer]:
+        answers: list[VLMAnswer] = []
+        for start in range(0, len(requests), self.batch_size):
+            chunk = requests[start:start + self.batch_size]
+            try:
+                answers += self._generate(chunk)
+            except RewardModelUnavailable:
+                raise
+            except Exception as e:  # noqa: BLE001 - one bad batch must not end a run
+                log.warning("transformers backend: a batch of %d failed: %s", len(chunk), e)
+                answers += [VLMAnswer(error=f"{type(e).__name__}: {e}") for _ in chunk]
+        return answers
+
+    def _generate(self, chunk: list[VLMRequest]) -> list[VLMAnswer]:
+        import torch
+        from PIL import Image
+
+        convs = [[{"role": m["role"], "content": [
+            {"type": "image", "image": Image.fromarray(p["image"]) if isinstance(p["image"], np.ndarray) else p["image"]}
+            if p["type"] == "image" else p for p in m["content"]]} for m in r.messages] for r in chunk]
+        inputs = self.processor.apply_chat_template(convs, add_generation_prompt=True, tokenize=True,
+                                                    return_dict=True, return_tensors="pt",
+                                                    processor_kwargs={"padding": True})
+        inputs = inputs.to(self.device)
+        prompt_len = inputs["input_ids"].shape[1]
+        processors = []
+        if self.constrain:
+            if self._number_tokens is None:
+                self._number_tokens = _NumberTokens(self.tokenizer, self.eos_ids, prompt_len)
+            self._number_tokens.prompt_len = prompt_len
+            processors.append(self._number_tokens)
+        want_logprobs = any(r.logprobs for r in chunk)
+        with torch.inference_mode():
+            out = self.model.generate(**inputs, max_new_tokens=max(r.max_tokens for r in chunk), do_sample=False,
+                                      logits_processor=processors, output_scores=want_logprobs,
+                                      return_dict_in_generate=True, pad_token_id=self.pad_id)
+        new = out.sequences[:, prompt_len:]
+        answers = []
+        for b, req in enumerate(chunk):
+            ids = new[b].tolist()
+            n = next((k for k, t in enumerate(ids) if t in self.eos_ids or t == self.pad_id), len(ids))
+            text = self.tokenizer.decode(ids[:n], skip_special_tokens=True).strip()
+            expected = None
+            if req.logprobs and n:
+                steps = self._steps(ids[:n], [s[b] for s in out.scores[:n]])
+                expected = expected_choice(steps, req.choices) if req.choices else expected_number(steps)
+            answers.append(VLMAnswer(text=text, expected=expected))
+        return answers
+
+    def _steps(self, ids: list[int], scores: list) -> list[TokenStep]:
+        import torch
+
+        steps = []
+        for tok, logits in zip(ids, scores):
+            lp = torch.log_softmax(logits.float(), dim=-1)
+            top = torch.topk(lp, TOP_LOGPROBS)
+            alts = {}
+            for v, i in zip(top.values.tolist(), top.indices.tolist()):
+                if v > float("-inf"):
+                    t = self.tokenizer.decode([i])
+                    alts[t] = max(v, alts.get(t, float("-inf")))
+            steps.append(TokenStep(self.tokenizer.decode([tok]), alts))
+        return steps
