@@ -99,6 +99,7 @@ def write_plots(cfg: DictConfig, episodes: list[dict], run_dir: Path) -> list[st
         return []
     offsets, _ = final_offsets(episodes)
     names = {e["final_context"]["camera"]["name"]: e["final_context"]["camera"] for e in episodes}
+    names.update({v["name"]: v for v in episodes[0]["final_context"].get("views", [])})  # rm.views cameras
     # Draw every static camera used; a random camera draws only the reference (front) axis.
     cams = [Camera.from_dict(n, c) for n, c in names.items() if not n.startswith("random")][:3]
     cams = cams or [camera_schedule(cfg).reference]
