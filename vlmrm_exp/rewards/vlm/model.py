@@ -56,8 +56,6 @@ class VLMReward(RewardModel):
                  random_weights: bool = False, tiny: str | None = None, tiny_dir: str | None = None,
                  vllm: dict | None = None, transformers: dict | None = None):
         super().__init__()
-        if isinstance(setup, dict):  # hydra's instantiate(_convert_="all") turns the dataclass into a dict
-            setup = RewardSetup(**setup)
         if backend not in BACKENDS:
             raise ConfigError(f"rm.backend={backend!r}: allowed values are {', '.join(BACKENDS)}")
         if not isinstance(offset, int) or isinstance(offset, bool) or offset < 1:

@@ -26,6 +26,7 @@ Few-shot config (``conf/few_shot/<name>.yaml``)::
 
     examples: [{state: {...}, reward: 0.8}, ...]                    # absolute mode
     pairs: [{before: {...}, after: {...}, label: 1}, ...]          # relative mode
+    camera: {azimuth: ..., ...}     # optional: the view the labels hold for (FetchReach pixels)
 """
 
 from __future__ import annotations
@@ -89,6 +90,8 @@ class Conversation:
             section = _section(prompt, "relative", env_name)
             self.scale, self.regex, self.choices = Scale(-1.0, 1.0, True), section.get("regex"), RELATIVE_CHOICES
             shots = list((few_shot or {}).get("pairs") or [])
+        # examples whose labels hold for one view (FetchReach pixel distances) render from it
+        self.example_camera = (few_shot or {}).get("camera")
         self.query_text = section["query"].strip()
         calibration = section.get("calibration", "") if shots else ""
         instruction = section["instruction"].format(low=self.scale.format(self.scale.low),
@@ -117,13 +120,19 @@ class Conversation:
 
     def _examples(self, shots: list[dict], render_states) -> list[dict]:
         turns = []
+
+        def render(states: list[dict]) -> np.ndarray:
+            if self.example_camera:
+                states = [{**s, "camera": self.example_camera} for s in states]
+            return render_states(states)
+
         if self.mode == "absolute":
-            frames = render_states([s["state"] for s in shots])
+            frames = render([s["state"] for s in shots])
             for shot, frame in zip(shots, frames):
                 turns += [self._user([frame]), self._assistant(self.scale.format(float(shot["reward"])))]
         else:
-            before = render_states([s["before"] for s in shots])
-            after = render_states([s["after"] for s in shots])
+            before = render([s["before"] for s in shots])
+            after = render([s["after"] for s in shots])
             for shot, b, a in zip(shots, before, after):
                 label = int(shot["label"])
                 if str(label) not in RELATIVE_CHOICES:
