@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import logging
 import os
 
+logging.getLogger("OpenGL").setLevel(logging.WARNING)  # PyOpenGL logs a missing accelerator at INFO
 # Headless MuJoCo rendering needs an OpenGL platform chosen before mujoco is imported.
 os.environ.setdefault("MUJOCO_GL", "egl")
 

@@ -128,7 +128,12 @@ class FetchReachAdapter(EnvAdapter):
         self._renderers: dict = {}
 
     def make(self, env_cfg, render):
-        import gymnasium_robotics
+        import contextlib
+        import io
+
+        # gymnasium_robotics prints a notice about the Adroit envs on import: not ours to show.
+        with contextlib.redirect_stderr(io.StringIO()):
+            import gymnasium_robotics
 
         gym.register_envs(gymnasium_robotics)
         # Frames come from our own mujoco.Renderer at the model's size, so the env never renders.

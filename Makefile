@@ -1,0 +1,49 @@
+# vlmrm_exp: `make help` lists the targets. Every target sets up what it needs itself.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+export MUJOCO_GL ?= egl
+export HF_HUB_OFFLINE ?= 1
+export WANDB_MODE ?= offline
+
+.DEFAULT_GOAL := help
+.PHONY: help install system-deps demo ablation test test-full lint format clean
+
+help: ## show this help
+	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  \033[36m%-18s\033[0m %s\n", $$1, $$2}'
+
+system-deps: ## Debian packages for headless MuJoCo rendering (EGL/OSMesa)
+	@bash scripts/install_system_deps.sh
+
+$(VENV)/.installed: pyproject.toml
+	@bash scripts/install_system_deps.sh
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q -U pip setuptools wheel
+	$(PY) -m pip install -q -e '.[dev]'
+	@touch $@
+
+install: $(VENV)/.installed ## create .venv and install the project with its test tools
+
+demo: install ## the main job: FetchReach + depth_blind reward, front camera, SAC (~10 min on 2 CPU cores)
+	$(PY) -m vlmrm_exp
+
+ablation: install ## the camera ablation at CPU scale: front vs split cameras, 3 seeds, then its table
+	$(PY) -m vlmrm_exp --multirun camera=front,split seed=0,1,2
+
+test: install ## the fast test suite (the one CI runs)
+	$(PY) -m pytest -q
+
+test-full: install ## every test, slow ones included
+	$(PY) -m pytest -q -m "not integration"
+	$(PY) -m pytest -q -m slow
+
+lint: install ## ruff
+	$(VENV)/bin/ruff check vlmrm_exp tests
+
+format: install ## ruff format
+	$(VENV)/bin/ruff format vlmrm_exp tests
+
+clean: ## caches and build leftovers (keeps .venv and outputs/)
+	rm -rf .pytest_cache .ruff_cache *.egg-info
+	find . -name __pycache__ -type d -prune -exec rm -rf {} +
