@@ -4,7 +4,7 @@ defaults:
   - camera: fixed
   - rm: ground_truth
   - prompt: ${env}
-  - few_shot: none
+  - few_shot: ${env}  # examples for autoregressive VLMs; few_shot=none is zero-shot
   - algo: sac
   - env: fetch_reach
   - task: train
