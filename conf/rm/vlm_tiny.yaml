@@ -15,3 +15,13 @@ tiny_dir: null
 backend: transformers
 transformers:
   dtype: float32
+# With rm.backend=vllm the CPU vLLM build serves it (make vllm-cpu; rm.tiny=qwen2_vl is the family
+# FACTS measured there). The flags that build needs; they work on a GPU too.
+vllm:
+  server:
+    dtype: float32
+    max_model_len: 4096
+    max_num_seqs: 32
+    startup_timeout_s: 300
+    env: {VLLM_CPU_KVCACHE_SPACE: 2, VLLM_CPU_OMP_THREADS_BIND: auto, HF_HUB_OFFLINE: 1}
+    extra_flags: [--enforce-eager]

@@ -27,20 +27,45 @@ tiny_dir: null
 
 # The vLLM backend (vlmrm_exp.rewards.vlm.vllm_backend.VLLMBackend): OpenAI-compatible server(s).
 vllm:
-  # One or more /v1 endpoints, balanced (data-parallel serving).
+  # One or more /v1 endpoints, balanced by requests in flight (data-parallel serving); an
+  # endpoint that stops answering is skipped for a while and its requests retried elsewhere.
   endpoints: ["http://127.0.0.1:8000/v1"]
+  # The model id the server serves, when it differs from rm.model (vllm serve --served-model-name).
+  served_model_name: null
   # Requests in flight at once over all endpoints (all envs of a step go out together).
   concurrency: 64
-  timeout_s: 60.0
+  # Per request; a timed-out request is retried, so leave room for a loaded server.
+  timeout_s: 120.0
+  # Attempts after the first, waiting backoff_s, 2*backoff_s, ... (with jitter); then the answer
+  # is an error (fallback reward), and if no endpoint answers /health the run stops cleanly.
   retries: 4
+  backoff_s: 1.0
+  # Start-up check of each endpoint (/health, /v1/models): fail within seconds when unreachable.
+  connect_timeout_s: 5.0
+  # Alternatives per position read for the log-probability reward (rm.logprobs=true).
+  top_logprobs: 10
+  jpeg_quality: 90
   server:
-    # Start `vllm serve` for the model at start-up (and stop it at exit); false: connect to a
-    # running endpoint and check it at start-up.
+    # Start `vllm serve` for the model at start-up (and stop it at exit); a server already
+    # answering at host:port with this model is used as is. false: connect to rm.vllm.endpoints.
     autostart: true
+    # null: `vllm` on PATH, else <repo>/.venv-vllm/bin/vllm (make vllm-cpu)
+    executable: null
     host: 127.0.0.1
+    # null: a free port
     port: 8000
     dtype: auto
     max_model_len: 8192
+    max_num_seqs: null
+    gpu_memory_utilization: null
+    # auto: one replica per visible GPU (CUDA_VISIBLE_DEVICES), each with its own prefix cache
+    data_parallel_size: auto
+    # the few-shot prefix (images included) is computed once and reused by every request
+    prefix_caching: true
+    startup_timeout_s: 1800
+    # extra environment variables for the server process
+    env: {}
+    # more `vllm serve` flags, e.g. ["--tensor-parallel-size", "2"]
     extra_flags: []
 
 # The transformers backend (vlmrm_exp.rewards.vlm.transformers_backend.TransformersBackend).

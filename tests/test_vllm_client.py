@@ -1,0 +1,130 @@
+"""The vLLM backend's failure paths and server command, without a vLLM server (fast).
+
+The happy paths against a real CPU vLLM server are in test_vllm_integration.py.
+"""
+
+from __future__ import annotations
+
+import socket
+import stat
+import time
+
+import pytest
+
+from tests.conftest import compose
+from vlmrm_exp.rewards.base import RewardModelUnavailable
+from vlmrm_exp.rewards.vlm.server import VLLMServer, free_port
+from vlmrm_exp.rewards.vlm.vllm_backend import VLLMBackend, base_url
+
+
+def test_base_url_accepts_the_usual_spellings():
+    assert base_url("127.0.0.1:8000") == "http://127.0.0.1:8000/v1"
+    assert base_url("http://host:8001/") == "http://host:8001/v1"
+    assert base_url("https://host/v1") == "https://host/v1"
+
+
+def test_unreachable_endpoint_fails_fast_naming_url_and_remedy():
+    url = f"http://127.0.0.1:{free_port()}/v1"
+    started = time.monotonic()
+    with pytest.raises(RewardModelUnavailable) as err:
+        VLLMBackend("some/model", endpoints=[url], connect_timeout_s=2.0)
+    assert time.monotonic() - started < 5
+    msg = str(err.value)
+    assert url in msg and "make vllm-serve" in msg and "rm.vllm.server.autostart=true" in msg
+    assert "\n" not in msg
+
+
+def test_run_with_unreachable_endpoint_stops_before_training(tmp_path):
+    """The whole pipeline: rm=vlm_tiny on the vLLM backend, no server, no autostart."""
+    from vlmrm_exp.run import run
+
+    url = f"http://127.0.0.1:{free_port()}/v1"
+    cfg = compose(["env=cartpole", "rm=vlm_tiny", "rm.backend=vllm", "rm.tiny=qwen2_vl",
+                   f"rm.tiny_dir={tmp_path / 'models'}", "rm.vllm.server.autostart=false",
+                   f"rm.vllm.endpoints=[{url}]", "rm.vllm.connect_timeout_s=2"])
+    with pytest.raises(RewardModelUnavailable, match="unreachable"):
+        run(cfg, tmp_path / "run")
+    assert not (tmp_path / "run" / "metrics.json").exists()
+
+
+def _script(path, body: str) -> str:
+    path.write_text("#!/bin/sh\n" + body)
+    path.chmod(path.stat().st_mode | stat.S_IEXEC)
+    return str(path)
+
+
+def test_server_that_exits_at_start_up_reports_its_log(tmp_path):
+    exe = _script(tmp_path / "vllm", 'echo "ValueError: no such model $2"\nexit 3\n')
+    server = VLLMServer("some/model", executable=exe, port=None, log_dir=tmp_path, startup_timeout_s=30)
+    with pytest.raises(RuntimeError, match="exited with code 3") as err:
+        server.start()
+    assert "no such model some/model" in str(err.value)
+    assert (tmp_path / "vllm_server.log").is_file()
+
+
+def test_server_never_healthy_times_out_and_its_process_group_is_stopped(tmp_path):
+    # a "server" that starts a worker and never answers /health
+    exe = _script(tmp_path / "vllm", f"sleep 300 &\necho $! > {tmp_path}/worker.pid\nwait\n")
+    server = VLLMServer("m", executable=exe, port=None, log_dir=tmp_path, startup_timeout_s=2)
+    with pytest.raises(TimeoutError, match="not healthy after"):
+        server.start()
+    worker = int((tmp_path / "worker.pid").read_text())
+    deadline = time.monotonic() + 5
+    while _running(worker) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not _running(worker)
+
+
+def _running(pid: int) -> bool:
+    """Alive and not a zombie waiting to be reaped."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def test_autostart_failure_is_one_clear_error(tmp_path):
+    exe = _script(tmp_path / "vllm", "exit 1\n")
+    with pytest.raises(RewardModelUnavailable, match="could not start the vLLM server for m"):
+        VLLMBackend("m", run_dir=str(tmp_path), server={"autostart": True, "executable": exe, "port": None})
+
+
+def test_taken_port_is_refused_before_starting(tmp_path):
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        server = VLLMServer("m", executable=_script(tmp_path / "vllm", "exit 0\n"), port=port)
+        with pytest.raises(OSError, match=f"port 127.0.0.1:{port} is taken"):
+            server.start()
+
+
+def test_server_flags(monkeypatch, tmp_path):
+    exe = _script(tmp_path / "vllm", "exit 0\n")
+    monkeypatch.setenv("CUDA_VISIBLE_DEVICES", "0,1,3")
+    args = VLLMServer("org/model", executable=exe, images_per_prompt=12, port=8123, max_model_len=4096,
+                      extra_flags=["--enforce-eager"]).args
+    assert args[:3] == [exe, "serve", "org/model"]
+    assert args[args.index("--limit-mm-per-prompt") + 1] == '{"image": 12, "video": 0}'
+    assert args[args.index("--data-parallel-size") + 1] == "3"
+    assert args[args.index("--host") + 1] == "127.0.0.1" and args[args.index("--port") + 1] == "8123"
+    assert "--enable-prefix-caching" in args and args[-1] == "--enforce-eager"
+    monkeypatch.setenv("CUDA_VISIBLE_DEVICES", "")
+    assert "--data-parallel-size" not in VLLMServer("m", executable=exe, port=1).args
+
+
+def test_serve_entry_sizes_images_for_few_shot_and_mode(tmp_path):
+    """`python -m vlmrm_exp.rewards.vlm.server <overrides>` serves what the run will send."""
+    from vlmrm_exp.rewards.vlm.server import serve_command
+
+    n_examples = len(compose(["env=cartpole", "few_shot=cartpole"]).few_shot.examples)
+    n_pairs = len(compose(["env=cartpole", "few_shot=cartpole"]).few_shot.pairs)
+    common = ["rm=vlm_tiny", "rm.tiny=qwen2_vl", f"rm.tiny_dir={tmp_path}", "env=cartpole", "few_shot=cartpole",
+              "rm.vllm.endpoints=[http://127.0.0.1:8321/v1]", "rm.vllm.server.port=null"]
+    absolute = serve_command(common).args
+    relative = serve_command(common + ["rm.mode=relative"]).args
+    assert absolute[absolute.index("--limit-mm-per-prompt") + 1] == f'{{"image": {n_examples + 1}, "video": 0}}'
+    assert relative[relative.index("--limit-mm-per-prompt") + 1] == f'{{"image": {2 * (n_pairs + 1)}, "video": 0}}'
+    assert absolute[absolute.index("--port") + 1] == "8321"  # where the run's clients look
+    assert absolute[absolute.index("--dtype") + 1] == "float32" and "--enforce-eager" in absolute
