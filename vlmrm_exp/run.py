@@ -121,7 +121,11 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
 
     start = time.time()
     wandb_settings(cfg)  # config mistakes first
-    resume = find_resume_checkpoint(cfg, run_dir)
+    try:
+        resume = find_resume_checkpoint(cfg, run_dir)
+    except ckpt.CheckpointError as e:
+        ckpt.report(e)
+        raise
     if resume is not None and resume.meta["final"] and resume.num_timesteps >= cfg.total_timesteps \
             and (run_dir / "metrics.json").exists():
         log.info("%s is complete (%d steps): nothing to do", run_dir, resume.num_timesteps)

@@ -17,3 +17,7 @@ job_logging:
       format: "[%(asctime)s][%(name)s][%(levelname)s] %(message)s"
   root:
     level: INFO
+callbacks:
+  # An unwritable hydra.run.dir / hydra.sweep.dir: one line, exit 2 (vlmrm_exp/launchers.py).
+  output_dir_check:
+    _target_: vlmrm_exp.launchers.OutputDirCheck

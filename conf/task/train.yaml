@@ -17,3 +17,14 @@ hack_monitor:
   min_rm_rise: 0.5  # in standard deviations of the episode returns
   max_success_gain: 0.05
   max_success: 0.8
+# Checkpoints (vlmrm_exp/learn/checkpoint.py): <run_dir>/checkpoint.zip every this many
+# timesteps (0: only at the end and on SIGTERM/SIGUSR1/preemption), written atomically.
+# Running again with the same hydra.run.dir resumes from it.
+checkpoint:
+  every: 10000
+  # auto: resume when the run dir has a checkpoint; never: refuse to touch a run dir that has one.
+  resume: auto
+# Evaluation episodes recorded to <run_dir>/videos/*.mp4 (model camera | overview); 0 disables.
+video:
+  n_episodes: 2
+  fps: 25

@@ -20,6 +20,16 @@ class RewardMetrics(BaseCallback):
         self._rm_ret = self._gt_ret = None
         self._next_curve = curve_every
 
+    def state(self) -> dict:
+        """Checkpointed (vlmrm_exp/learn/checkpoint.py) so a resumed run's curve continues."""
+        return {"success": list(self.success), "rm_returns": list(self.rm_returns),
+                "gt_returns": list(self.gt_returns), "curve": list(self.curve), "next_curve": self._next_curve}
+
+    def load_state(self, state: dict) -> None:
+        for name in ("success", "rm_returns", "gt_returns"):
+            getattr(self, name).extend(state[name])
+        self.curve, self._next_curve = list(state["curve"]), state["next_curve"]
+
     def _on_training_start(self):
         n = self.training_env.num_envs
         self._rm_ret, self._gt_ret = np.zeros(n), np.zeros(n)

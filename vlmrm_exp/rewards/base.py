@@ -58,6 +58,14 @@ class RewardModel:
     def close(self) -> None:
         """Release servers, GPU memory, files. Called once at the end of a run."""
 
+    def state(self) -> dict | None:
+        """Optional: what a checkpoint must keep for an exact resume beyond ``stats`` (score caches,
+        running normalisers), as picklable data; None (the default) when there is nothing."""
+        return None
+
+    def load_state(self, state: dict) -> None:
+        """Optional: restore what ``state()`` returned, on resume, before training continues."""
+
 
 @dataclass
 class RewardSetup:

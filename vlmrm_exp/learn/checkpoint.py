@@ -1,0 +1,349 @@
+"""Checkpoints and exact resume: one atomic ``checkpoint.zip`` in the run dir.
+
+What a checkpoint holds: the SB3 model (policy, optimisers, step and update counters), the
+replay buffer (off-policy), the VecNormalize statistics, the RNG states (python, numpy, torch,
+CUDA, the action space), the reward wrapper's counters, the reward model's ``stats`` and its
+optional ``state()``, and the ``state()`` of every callback that has one.
+
+When it is written: every ``task.checkpoint.every`` timesteps, at the end of training, on
+SIGTERM / SIGUSR1 / submitit's preemption signal (SIGUSR2 unless ``SUBMITIT_PREEMPT_SIGNAL``
+says otherwise), and when the reward model becomes unavailable. Snapshots are taken at a
+point where the run is consistent: off-policy, between two env steps (every transition
+counted is in the buffer); on-policy, at a rollout's start (a rollout cut by a signal is
+dropped and its steps are not counted, since the policy never trained on them).
+
+Resume: running again with the same run dir loads it; ``learn`` continues with the remaining
+steps, so the total equals the uninterrupted run's and nothing is trained twice. Episodes in
+flight at the checkpoint are not resumed: the envs restart at fresh episodes, seeded from the
+run seed and the step count. The file is written to a temp file, verified, then
+``os.replace``d over the old one, so a crash mid-write never leaves a broken checkpoint.
+
+Exit codes: a signal -> 128 + signal number (SIGTERM 143, SIGUSR1 138), after submitit's own
+handler had its chance to requeue; reward model unavailable -> 3; corrupt checkpoint -> 2.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import logging
+import os
+import pickle
+import random
+import signal
+import sys
+import threading
+import time
+import zipfile
+from pathlib import Path
+from typing import Self
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+log = logging.getLogger("vlmrm_exp")
+
+CHECKPOINT_NAME = "checkpoint.zip"
+FORMAT_VERSION = 1
+# The config keys a checkpoint must agree with to be resumed (anything else may change).
+COMPATIBILITY_KEYS = ("env.id", "algo.name", "rm.name", "camera.name", "n_envs", "seed", "env.normalize_obs")
+EXIT_RM_UNAVAILABLE = 3
+EXIT_CORRUPT = 2
+
+
+class RunInterrupted(SystemExit):
+    """The run stopped early with a checkpoint saved (or refused to start); ``code`` is the exit status."""
+
+    def __init__(self, code: int, message: str):
+        super().__init__(code)
+        self.message = message
+
+
+class CheckpointError(RunInterrupted):
+    def __init__(self, message: str):
+        super().__init__(EXIT_CORRUPT, message)
+
+
+class Preempted(Exception):
+    """Raised inside ``learn`` after the checkpoint for a received signal was written."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def preemption_signals() -> list[int]:
+    """SIGTERM, SIGUSR1 and submitit's preemption signal (SIGUSR2 by default)."""
+    sigs = [signal.SIGTERM, signal.SIGUSR1]
+    name = "SIG" + os.environ.get("SUBMITIT_PREEMPT_SIGNAL", "USR2")
+    extra = getattr(signal, name, None)
+    if extra is not None and extra not in sigs:
+        sigs.append(extra)
+    return sigs
+
+
+class SignalCatcher:
+    """Turns preemption signals into a flag checked between steps; restores the old handlers on exit.
+
+    The previous handler (submitit's requeue handler, say) is kept so it can be called once the
+    checkpoint is on disk: ``forward()``.
+    """
+
+    def __init__(self):
+        self.received: int | None = None
+        self._previous: dict[int, object] = {}
+
+    def __enter__(self) -> SignalCatcher:
+        if threading.current_thread() is not threading.main_thread():
+            return self  # only the main thread may set handlers; the run then stops only by being killed
+        for sig in preemption_signals():
+            self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum, frame) -> None:
+        if self.received is None:
+            self.received = signum
+            log.warning("received %s: checkpointing at the next consistent step", signal.Signals(signum).name)
+
+    def __exit__(self, *exc) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+    def forward(self) -> None:
+        """Call the handler that was installed before ours (submitit requeues and exits there)."""
+        handler = self._previous.get(self.received)
+        if callable(handler):
+            handler(self.received, None)
+
+
+def _torch_rng() -> dict:
+    import torch
+
+    state = {"cpu": torch.get_rng_state()}
+    if torch.cuda.is_available() and torch.cuda.is_initialized():
+        state["cuda"] = torch.cuda.get_rng_state_all()
+    return state
+
+
+def _set_torch_rng(state: dict) -> None:
+    import torch
+
+    torch.set_rng_state(state["cpu"])
+    if "cuda" in state and torch.cuda.is_available() and torch.cuda.device_count() == len(state["cuda"]):
+        torch.cuda.set_rng_state_all(state["cuda"])
+
+
+def _select(cfg, key: str):
+    from omegaconf import OmegaConf
+
+    return OmegaConf.select(cfg, key)
+
+
+class Checkpoint:
+    """A verified checkpoint file read into memory (meta) and opened for the rest."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        try:
+            with zipfile.ZipFile(path) as zf:
+                bad = zf.testzip()
+                if bad is not None:
+                    raise zipfile.BadZipFile(f"bad CRC in {bad}")
+                self.meta = json.loads(zf.read("meta.json"))
+                self.members = set(zf.namelist())
+        except (zipfile.BadZipFile, KeyError, ValueError, OSError, EOFError) as e:
+            raise CheckpointError(f"checkpoint {path} is corrupt ({type(e).__name__}: {e}); move it away to "
+                                  "start this run dir over, or use another hydra.run.dir") from None
+        if self.meta.get("version") != FORMAT_VERSION:
+            raise CheckpointError(f"checkpoint {path} has format version {self.meta.get('version')}, "
+                                  f"this code reads version {FORMAT_VERSION}")
+
+    @property
+    def num_timesteps(self) -> int:
+        return int(self.meta["num_timesteps"])
+
+    def check_compatible(self, cfg) -> None:
+        from vlmrm_exp.config import ConfigError
+
+        for key in COMPATIBILITY_KEYS:
+            saved, now = self.meta["config"].get(key), _select(cfg, key)
+            if saved != now:
+                raise ConfigError(f"{key}={now}: the run dir's checkpoint ({self.path}) was trained with "
+                                  f"{key}={saved}; resume with the same value or use another hydra.run.dir")
+
+    def read(self, name: str) -> bytes:
+        try:
+            with zipfile.ZipFile(self.path) as zf:
+                return zf.read(name)
+        except (zipfile.BadZipFile, KeyError, OSError) as e:
+            raise CheckpointError(f"checkpoint {self.path}: cannot read {name} ({e})") from None
+
+    def load_vecnormalize(self, venv):
+        """The saved VecNormalize (statistics) wrapped around ``venv``."""
+        norm = pickle.loads(self.read("vecnormalize.pkl"))
+        norm.set_venv(venv)
+        return norm
+
+    def load_model(self, algo_cls, env, device: str):
+        model = algo_cls.load(io.BytesIO(self.read("model.zip")), env=env, device=device)
+        if "replay_buffer.pkl" in self.members:
+            model.load_replay_buffer(io.BytesIO(self.read("replay_buffer.pkl")))
+        # The envs restart at fresh episodes: SB3 must reset them instead of reusing the old obs.
+        model._last_obs = None
+        return model
+
+    def restore(self, model, reward_env, callbacks: dict) -> None:
+        """Restore what SB3's own files do not hold. Call after ``load_model`` (its setup reseeds)."""
+        state = pickle.loads(self.read("state.pkl"))
+        random.setstate(state["rng"]["python"])
+        np.random.set_state(state["rng"]["numpy"])
+        _set_torch_rng(state["rng"]["torch"])
+        model.action_space.np_random.bit_generator.state = state["rng"]["action_space"]
+        reward_env.calls, reward_env.steps = state["reward_env"]["calls"], state["reward_env"]["steps"]
+        rm = reward_env.reward_model
+        rm.stats.update(state["reward_model"]["stats"])
+        if state["reward_model"]["state"] is not None:
+            rm.load_state(state["reward_model"]["state"])
+        for name, cb_state in state["callbacks"].items():
+            if name in callbacks and hasattr(callbacks[name], "load_state"):
+                callbacks[name].load_state(cb_state)
+        # Fresh, deterministic episodes, different from the ones the run started with.
+        reward_env.seed(int(np.random.SeedSequence([int(model.seed or 0), self.num_timesteps]).generate_state(1)[0]))
+
+
+def find(run_dir: Path) -> Checkpoint | None:
+    """The run dir's checkpoint, verified; None when there is none. Corrupt -> CheckpointError."""
+    path = Path(run_dir) / CHECKPOINT_NAME
+    return Checkpoint(path) if path.exists() else None
+
+
+def write(path: Path, model, vec_normalize, reward_env, callbacks: dict, cfg, num_timesteps: int,
+          final: bool = False, train_time_s: float = 0.0) -> None:
+    """Write the checkpoint atomically: temp file, verify, fsync, ``os.replace``."""
+    rm = reward_env.reward_model
+    state = {
+        "rng": {"python": random.getstate(), "numpy": np.random.get_state(), "torch": _torch_rng(),
+                "action_space": model.action_space.np_random.bit_generator.state},
+        "reward_env": {"calls": reward_env.calls, "steps": reward_env.steps},
+        "reward_model": {"stats": dict(rm.stats), "state": rm.state()},
+        "callbacks": {name: cb.state() for name, cb in callbacks.items() if hasattr(cb, "state")},
+    }
+    meta = {"version": FORMAT_VERSION, "num_timesteps": int(num_timesteps), "final": final,
+            "target_timesteps": int(cfg.total_timesteps), "n_updates": int(getattr(model, "_n_updates", 0)),
+            "written": time.strftime("%Y-%m-%dT%H:%M:%S"), "train_time_s": float(train_time_s),
+            "config": {k: _select(cfg, k) for k in COMPATIBILITY_KEYS},
+            "replay_buffer_transitions": None}
+    model_bytes = io.BytesIO()
+    saved_steps = model.num_timesteps
+    model.num_timesteps = int(num_timesteps)  # on-policy: the step count at the rollout's start
+    try:
+        model.save(model_bytes)
+    finally:
+        model.num_timesteps = saved_steps
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        _write_zip(tmp, model_bytes.getvalue(), model, vec_normalize, state, meta)
+        Checkpoint(tmp)  # verify before it may replace a good one
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    os.replace(tmp, path)
+    with contextlib.suppress(OSError):  # make the rename itself durable
+        dir_fd = os.open(path.parent, os.O_RDONLY)
+        os.fsync(dir_fd)
+        os.close(dir_fd)
+
+
+def _write_zip(tmp: Path, model_zip: bytes, model, vec_normalize, state: dict, meta: dict) -> None:
+    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
+    with open(tmp, "wb") as f:
+        with zipfile.ZipFile(f, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
+            zf.writestr("model.zip", model_zip)
+            if isinstance(model, OffPolicyAlgorithm) and model.replay_buffer is not None:
+                buf = model.replay_buffer
+                meta["replay_buffer_transitions"] = int(buf.size() * buf.n_envs)
+                with zf.open("replay_buffer.pkl", "w", force_zip64=True) as member:
+                    pickle.dump(buf, member, protocol=pickle.HIGHEST_PROTOCOL)
+            if vec_normalize is not None:
+                zf.writestr("vecnormalize.pkl", pickle.dumps(vec_normalize))
+            zf.writestr("state.pkl", pickle.dumps(state))
+            zf.writestr("meta.json", json.dumps(meta, indent=2))
+        f.flush()
+        os.fsync(f.fileno())
+
+
+class Checkpointer(BaseCallback):
+    """Periodic checkpoints, and the checkpoint-then-stop on a preemption signal.
+
+    Add it last to the callback list, so the others' rollout-start bookkeeping is done before a
+    snapshot. ``save()`` may also be called from outside ``learn`` (reward model lost).
+    """
+
+    def __init__(self, path: Path, cfg, vec_normalize, reward_env, callbacks: dict, every: int,
+                 signals: SignalCatcher | None = None, train_time_before: float = 0.0):
+        super().__init__()
+        self.train_time_before, self.started = train_time_before, time.time()
+        self.path, self.cfg, self.vec_normalize, self.reward_env = Path(path), cfg, vec_normalize, reward_env
+        self.callbacks, self.every, self.signals = callbacks, int(every or 0), signals
+        self._next = None
+        self._rollout_start = 0
+        self.saved_at: int | None = None
+
+    def _on_training_start(self) -> None:
+        steps = self.model.num_timesteps
+        self._next = (steps // self.every + 1) * self.every if self.every > 0 else None
+        self._rollout_start = steps
+
+    @property
+    def _off_policy(self) -> bool:
+        from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
+        return isinstance(self.model, OffPolicyAlgorithm)
+
+    def consistent_timesteps(self) -> int:
+        """The step count a checkpoint taken now may claim (see the module docstring)."""
+        return int(self.model.num_timesteps if self._off_policy else self._rollout_start)
+
+    def save(self, final: bool = False) -> int:
+        steps = self.consistent_timesteps()
+        t0 = time.time()
+        write(self.path, self.model, self.vec_normalize, self.reward_env, self.callbacks, self.cfg, steps, final,
+              self.train_time())
+        self.saved_at = steps
+        log.info("checkpoint at step %d written to %s (%.1f s)", steps, self.path, time.time() - t0)
+        return steps
+
+    def train_time(self) -> float:
+        """Seconds spent training, over every segment of a resumed run."""
+        return self.train_time_before + time.time() - self.started
+
+    def _stop_requested(self) -> bool:
+        return self.signals is not None and self.signals.received is not None
+
+    def _on_rollout_start(self) -> None:
+        self._rollout_start = self.model.num_timesteps
+        if self._stop_requested():
+            self.save()
+            raise Preempted(self.signals.received)
+        if self._next is not None and self.model.num_timesteps >= self._next:
+            self.save()
+            self._next = (self.model.num_timesteps // self.every + 1) * self.every
+
+    def _on_step(self) -> bool:
+        # On-policy rollouts can be long (VLM rewards): stop inside one, dropping its steps.
+        if self._stop_requested() and not self._off_policy:
+            self.save()
+            raise Preempted(self.signals.received)
+        return True
+
+
+def stop_message(signum: int, steps: int, target: int, run_dir: Path) -> str:
+    return (f"interrupted by {signal.Signals(signum).name} at step {steps}/{target}: checkpoint saved; "
+            f"resume with: python -m vlmrm_exp <same overrides> hydra.run.dir={run_dir}")
+
+
+def report(exc: RunInterrupted) -> None:
+    """The one line a stopped run leaves on stderr."""
+    print(exc.message, file=sys.stderr, flush=True)
