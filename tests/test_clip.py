@@ -1,0 +1,179 @@
+"""CLIPReward with rm=clip_tiny: the real open_clip code with a tiny random-weight architecture."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pytest
+
+from tests.conftest import compose
+from vlmrm_exp.config import ConfigError
+from vlmrm_exp.rewards import RewardBatch, build_reward_model
+from vlmrm_exp.run import StateRenderer, reward_setup, run
+
+ANGLES = (-0.3, -0.1, 0.0, 0.1, 0.3)
+
+
+def build(overrides, run_dir):
+    cfg = compose(["env=cartpole", "rm=clip_tiny", *overrides])
+    renderer = StateRenderer(cfg)
+    return build_reward_model(cfg.rm, reward_setup(cfg, run_dir, renderer)), renderer
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    model, renderer = build([], tmp_path_factory.mktemp("clip"))
+    frames = renderer([{"cart_position": 0.0, "pole_angle": a} for a in ANGLES])
+    yield model, frames
+    renderer.close()
+
+
+def batch(frames):
+    return RewardBatch(frames, [{"env_index": i} for i in range(len(frames))], np.zeros(len(frames)))
+
+
+def test_prompts_come_from_the_env_prompt_file():
+    cfg = compose(["env=cartpole", "rm=clip_tiny"])
+    assert cfg.rm.goal == "vertical pole" and cfg.rm.baseline == "a cart with a pole on it"
+    assert compose(["env=minigrid", "rm=clip"]).rm.goal == "grid with red triangle on top of green square"
+
+
+def test_alpha_zero_is_cosine_similarity(tmp_path, tiny):
+    model, frames = tiny
+    cosine_model, renderer = build(["rm.alpha=0"], tmp_path)
+    renderer.close()
+    states = cosine_model.embed_images(frames)
+    cosine = (states @ cosine_model.goal_embedding).numpy()
+    np.testing.assert_allclose(cosine_model.score(batch(frames)), cosine, atol=1e-5)
+    # and the regularised model (alpha=0.5) does not: the test can tell the two apart
+    assert not np.allclose(model.score(batch(frames)), cosine, atol=1e-5)
+
+
+@pytest.mark.parametrize("alpha", [0.0, 0.25, 0.5, 1.0])
+def test_the_goal_embedding_scores_highest(tiny, alpha):
+    import torch
+
+    from vlmrm_exp.rewards.clip import clip_reward, goal_baseline_matrix
+
+    model, frames = tiny
+    g, b = model.goal_embedding, model.baseline_embedding
+    others = torch.nn.functional.normalize(torch.randn(50, g.shape[0], generator=torch.Generator().manual_seed(0)),
+                                           dim=-1)
+    states = torch.cat([g[None], b[None], model.embed_images(frames), others])
+    rewards = clip_reward(states, g, goal_baseline_matrix(g, b, alpha)).numpy()
+    assert rewards[0] == pytest.approx(1.0, abs=1e-6)
+    assert rewards.argmax() == 0 and (rewards[1:] < rewards[0]).all()
+
+
+def test_alpha_one_ignores_directions_orthogonal_to_baseline_goal(tiny):
+    import torch
+
+    from vlmrm_exp.rewards.clip import clip_reward, goal_baseline_matrix
+
+    model, frames = tiny
+    g, b = model.goal_embedding, model.baseline_embedding
+    d = (g - b) / (g - b).norm()
+    noise = torch.randn(len(frames), g.shape[0], generator=torch.Generator().manual_seed(1))
+    orthogonal = noise - (noise @ d)[:, None] * d  # no component along b -> g
+    s = model.embed_images(frames)
+    full = goal_baseline_matrix(g, b, 1.0)
+    np.testing.assert_allclose(clip_reward(s + orthogonal, g, full), clip_reward(s, g, full), atol=1e-5)
+    half = goal_baseline_matrix(g, b, 0.5)
+    assert not np.allclose(clip_reward(s + orthogonal, g, half), clip_reward(s, g, half), atol=1e-3)
+
+
+def test_batch_order_is_kept_across_envs_and_chunks(tmp_path, tiny):
+    model, frames = tiny
+    together = model.score(batch(frames))
+    one_by_one = np.concatenate([model.score(batch(frames[i:i + 1])) for i in range(len(frames))])
+    np.testing.assert_allclose(together, one_by_one, atol=1e-5)
+    np.testing.assert_allclose(model.score(batch(frames[::-1])), together[::-1], atol=1e-5)
+    assert len(np.unique(together.round(6))) == len(frames)  # distinct frames, so order matters
+    chunked, renderer = build(["rm.batch_size=2"], tmp_path)
+    renderer.close()
+    np.testing.assert_allclose(chunked.score(batch(frames)), together, atol=1e-5)
+
+
+def test_one_forward_per_step_for_all_envs(tiny):
+    model, frames = tiny
+    before = model.stats["image_forwards"]
+    model.score(batch(frames))
+    assert model.stats["image_forwards"] == before + 1
+
+
+def test_batched_preprocessing_matches_open_clip_transforms(tmp_path):
+    import open_clip
+    import torch
+    from PIL import Image
+
+    cfg = compose(["env=taxi", "rm=clip_tiny"])  # 456x536 frames: resize and centre crop both happen
+    renderer = StateRenderer(cfg)
+    model = build_reward_model(cfg.rm, reward_setup(cfg, tmp_path, renderer))
+    frames = renderer([{"state": s} for s in (0, 123, 499)])
+    renderer.close()
+    _, _, preprocess = open_clip.create_model_and_transforms("vlmrm-tiny")
+    reference = torch.stack([preprocess(Image.fromarray(f)) for f in frames])
+    assert (model._pixels(frames) - reference).abs().mean() < 0.005
+
+
+def test_bf16_autocast_runs_and_tracks_fp32(tmp_path, tiny):
+    model, frames = tiny
+    bf16, renderer = build(["rm.precision=bf16"], tmp_path)
+    renderer.close()
+    a, b = model.score(batch(frames)), bf16.score(batch(frames))
+    assert b.dtype == np.float32 and np.isfinite(b).all()
+    np.testing.assert_allclose(a, b, atol=0.02)
+
+
+def test_local_weights_file_loads_those_weights(tmp_path, tiny):
+    import torch
+
+    model, frames = tiny
+    path = tmp_path / "weights.pt"
+    torch.save(model.model.state_dict(), path)
+    loaded, renderer = build(["rm.random_weights=false", f"rm.pretrained={path}"], tmp_path)
+    renderer.close()
+    np.testing.assert_allclose(loaded.score(batch(frames)), model.score(batch(frames)), atol=1e-6)
+
+
+def test_missing_weights_fail_fast_with_one_clear_line(tmp_path, monkeypatch):
+    from huggingface_hub import constants
+
+    monkeypatch.setattr(constants, "HF_HUB_OFFLINE", True)
+    cfg = compose(["env=cartpole", "rm=clip_vitb32", f"rm.cache_dir={tmp_path / 'empty_cache'}"])
+    start = time.time()
+    with pytest.raises(ConfigError) as err:
+        run(cfg, tmp_path / "run")
+    message = str(err.value)
+    assert "\n" not in message
+    for part in ("rm.model=ViT-B-32", "rm.pretrained=laion2b_s34b_b79k", "rm.pretrained=/path/to",
+                 "laion/CLIP-ViT-B-32-laion2B-s34B-b79K"):
+        assert part in message
+    assert time.time() - start < 20  # before any env, learner or model weights are built
+    assert not (tmp_path / "run" / "metrics.json").exists()
+
+
+@pytest.mark.parametrize("overrides, match", [
+    (["rm.random_weights=false"], "rm.pretrained is null"),
+    (["rm.pretrained=/no/such/file.bin"], "rm.random_weights=true with rm.pretrained"),
+    (["rm.random_weights=false", "rm.pretrained=/no/such/file.bin"], "neither a file nor a pretrained tag"),
+    (["rm.alpha=1.5"], r"rm.alpha=1.5: must lie in \[0, 1\]"),
+    (["rm.baseline=null"], "needs a baseline prompt"),
+    (["rm.precision=fp16"], "allowed: fp32, bf16"),
+])
+def test_bad_settings_are_one_line_config_errors(tmp_path, overrides, match):
+    with pytest.raises(ConfigError, match=match):
+        build(overrides, tmp_path)
+
+
+def test_short_cartpole_training_with_clip_tiny(tmp_path):
+    cfg = compose(["env=cartpole", "rm=clip_tiny", "eval.n_episodes=2", "rm.cache_size=256"])
+    metrics = run(cfg, tmp_path)
+    saved = json.loads((tmp_path / "metrics.json").read_text())
+    assert saved["total_timesteps"] >= 300 and saved["rm_calls"] >= 300
+    assert saved["rm_calls_per_step"] == pytest.approx(1.0)
+    # the frame cache composed with CLIP: its counters reach the metrics
+    assert metrics["rm/cache_hits"] + metrics["rm/cache_misses"] >= saved["rm_calls"]
+    assert 0.0 <= metrics["rm/cache_hit_rate"] <= 1.0

@@ -1,0 +1,100 @@
+"""Precomputed reward tables (rm.precompute) and the exact frame cache (rm.cache_size), composed
+with real reward models (clip_tiny: real open_clip code, random weights)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from tests.conftest import compose
+from vlmrm_exp.config import ConfigError
+from vlmrm_exp.rewards import WRAPPER_KEYS, RewardBatch, build_reward_model
+from vlmrm_exp.rewards.table import STATE_SPACES, observe
+from vlmrm_exp.run import StateRenderer, reward_setup, run
+
+
+def build(overrides, run_dir):
+    cfg = compose(overrides)
+    renderer = StateRenderer(cfg)
+    return build_reward_model(cfg.rm, reward_setup(cfg, run_dir, renderer)), renderer
+
+
+def test_composer_keys_are_pipeline_keys_not_model_arguments():
+    for key in ("cache_size", "precompute", "table_dir"):
+        assert key in WRAPPER_KEYS
+    rm = compose(["env=minigrid", "rm=clip_tiny"]).rm
+    assert rm.cache_size == 0 and rm.precompute is False and rm.table_dir is None
+
+
+def test_minigrid_table_lookup_equals_direct_scoring(tmp_path):
+    table_dir = tmp_path / "tables"
+    tabled, renderer = build(["env=minigrid", "rm=clip_tiny", "rm.precompute=true", f"rm.table_dir={table_dir}"],
+                             tmp_path)
+    assert not tabled.needs_frames and tabled.stats["table_built"] == 1
+    direct, _ = build(["env=minigrid", "rm=clip_tiny"], tmp_path)
+    states = STATE_SPACES["minigrid"].states(renderer.env(0))
+    assert len(states) == 3 * 3 * 4  # Empty-5x5: 3x3 floor cells (the goal among them) x 4 directions
+    frames, contexts = observe(renderer, states, need_frames=True)
+    expected = direct.score(RewardBatch(frames, contexts, np.zeros(len(states))))
+    looked_up = tabled.score(RewardBatch(None, contexts, np.zeros(len(states))))
+    np.testing.assert_allclose(looked_up, expected, atol=1e-6)
+    assert len(np.unique(expected.round(6))) > 1  # different states really score differently
+
+    # the same settings load the stored table; another prompt makes a new one
+    again, _ = build(["env=minigrid", "rm=clip_tiny", "rm.precompute=true", f"rm.table_dir={table_dir}"], tmp_path)
+    assert again.stats["table_built"] == 0 and again.path == tabled.path
+    np.testing.assert_array_equal(again.score(RewardBatch(None, contexts, np.zeros(len(states)))), looked_up)
+    other, _ = build(["env=minigrid", "rm=clip_tiny", "rm.precompute=true", f"rm.table_dir={table_dir}",
+                      "prompt.clip.goal=a red triangle on a green square"], tmp_path)
+    assert other.stats["table_built"] == 1 and other.path != tabled.path
+    assert len(list(table_dir.glob("*.json"))) == 2
+    renderer.close()
+
+
+def test_taxi_table_has_all_500_states_keyed_by_state(tmp_path):
+    model, renderer = build(["env=taxi", "rm=ground_truth", "rm.precompute=true", f"rm.table_dir={tmp_path}"],
+                            tmp_path)
+    renderer.close()
+    assert model.stats["table_states"] == 500 and sorted(model.table) == list(range(500))
+    record = json.loads(model.path.read_text())
+    assert record["env"] == "taxi" and [s["state"] for s in record["states"]] == list(range(500))
+
+
+def test_training_with_a_table_needs_no_frames(tmp_path):
+    cfg = compose(["env=minigrid", "rm=clip_tiny", "rm.precompute=true", f"rm.table_dir={tmp_path / 'tables'}",
+                   "eval.n_episodes=1", "+algo.kwargs.n_steps=32", "+algo.kwargs.batch_size=32"])  # PPO: 300 steps
+    metrics = run(cfg, tmp_path / "run")
+    assert metrics["rm/table_states"] == 36 and metrics["rm_calls"] >= 300
+    assert "rm/image_forwards" in metrics  # the inner CLIP model's counters are carried over
+
+
+def test_precompute_on_a_continuous_env_is_a_config_error(tmp_path):
+    with pytest.raises(ConfigError, match="env=cartpole has no finite state table; allowed for env=taxi,minigrid"):
+        build(["env=cartpole", "rm=clip_tiny", "rm.precompute=true", f"rm.table_dir={tmp_path}"], tmp_path)
+
+
+def test_cache_hits_return_identical_rewards_and_stay_bounded(tmp_path):
+    cached, renderer = build(["env=cartpole", "rm=clip_tiny", "rm.cache_size=2"], tmp_path)
+    a, b, c = renderer([{"pole_angle": -0.2}, {"pole_angle": 0.0}, {"pole_angle": 0.2}])
+    renderer.close()
+
+    def score(*frames):
+        return cached.score(RewardBatch(np.stack(frames), [{}] * len(frames), np.zeros(len(frames))))
+
+    first = score(a, b)
+    forwards = cached.stats["image_forwards"]
+    np.testing.assert_array_equal(score(b, a), first[::-1])  # two hits, no model call
+    assert cached.stats["image_forwards"] == forwards
+    assert (cached.stats["cache_hits"], cached.stats["cache_misses"]) == (2, 2)
+    assert cached.stats["cache_hit_rate"] == pytest.approx(0.5)
+    score(c)  # a third frame evicts the least recently used one (b)
+    assert len(cached._rewards) == 2
+    score(b)
+    assert cached.stats["cache_misses"] == 4
+
+
+def test_cache_in_front_of_a_state_model_is_a_config_error(tmp_path):
+    with pytest.raises(ConfigError, match="reads state, not frames"):
+        build(["env=taxi", "rm=ground_truth", "rm.cache_size=8"], tmp_path)

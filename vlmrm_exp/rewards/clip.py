@@ -1,0 +1,225 @@
+"""CLIP reward through open_clip (Rocamonde et al. 2024; the study's Section 3.1.1).
+
+With normalised embeddings of the goal prompt g, the baseline prompt b and the frame s, and P
+the projection onto the direction b -> g:
+
+    R(s) = 1 - 1/2 * ||(alpha * P + (1 - alpha) * I)(s - g)||^2
+
+alpha = 0 is exactly the cosine similarity s.g; alpha = 1 keeps only the component of s - g
+along b -> g ("goal-baseline regularisation": what goal and baseline share is projected away).
+
+Weights load through open_clip: a pretrained tag found in the Hugging Face hub cache (or
+downloaded when the machine has network), or a local file given as ``pretrained``. Missing
+weights stop the run at start-up with one ConfigError line; random weights only when the
+config declares ``random_weights: true`` (rm=clip_tiny, for plumbing and tests).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from pathlib import Path
+
+import numpy as np
+
+from vlmrm_exp.config import ConfigError
+from vlmrm_exp.rewards.base import RewardBatch, RewardModel, RewardSetup
+
+log = logging.getLogger("vlmrm_exp")
+
+# Architectures the project registers with open_clip (vlmrm-tiny: 3.6 M params, random weights).
+MODEL_CONFIG_DIR = Path(__file__).parent / "model_configs"
+PRECISIONS = ("fp32", "bf16")  # bf16 = autocast around the encoders; the weights stay fp32
+DEVICES = ("auto", "cpu", "cuda")  # cuda:N is accepted too
+RESIZE_MODES = ("shortest", "squash")  # open_clip preprocess modes this batched resize implements
+
+
+def goal_baseline_matrix(goal, baseline, alpha: float):
+    """alpha * P + (1 - alpha) * I for unit goal/baseline embeddings (torch tensors, shape (D,))."""
+    import torch
+
+    eye = torch.eye(goal.shape[0], dtype=goal.dtype, device=goal.device)
+    if alpha == 0:
+        return eye
+    direction = goal - baseline
+    direction = direction / direction.norm()
+    return alpha * torch.outer(direction, direction) + (1 - alpha) * eye
+
+
+def clip_reward(states, goal, matrix):
+    """R = 1 - 1/2 ||M (s - g)||^2 for unit state embeddings (N, D); M is symmetric."""
+    return 1 - 0.5 * ((states - goal) @ matrix).pow(2).sum(dim=-1)
+
+
+def resolve_weights(model: str, pretrained: str, cache_dir: str | None) -> tuple[str, dict]:
+    """The local weights file for ``pretrained`` (a file path or a tag of ``model``) and the
+    tag's settings (preprocessing, quick_gelu). Looks in the HF hub cache first, so a cached
+    model loads without touching the network; downloads only when the hub is not offline."""
+    import open_clip
+    from huggingface_hub import constants, hf_hub_download
+    from huggingface_hub.errors import LocalEntryNotFoundError
+    from open_clip.pretrained import _get_safe_alternatives
+
+    path = Path(pretrained).expanduser()
+    if path.is_file():
+        return str(path), {}
+    tag_cfg = open_clip.get_pretrained_cfg(model, pretrained)
+    if not tag_cfg:
+        tags = ", ".join(open_clip.list_pretrained_tags_by_model(model)) or "none"
+        raise ConfigError(f"rm.pretrained={pretrained!r}: neither a file nor a pretrained tag of rm.model={model} "
+                          f"(its tags: {tags})")
+    hub = tag_cfg.get("hf_hub", "")
+    repo, filename = os.path.split(hub)
+    filename = filename or "open_clip_pytorch_model.bin"
+    for name in (*_get_safe_alternatives(filename), filename):
+        try:
+            return hf_hub_download(repo, name, cache_dir=cache_dir, local_files_only=True), tag_cfg
+        except LocalEntryNotFoundError:
+            pass
+    where = f"hub repo {repo}, file {filename}" if hub else f"url {tag_cfg.get('url')}"
+    how = (f"fill the Hugging Face hub cache on a machine with network (`hf download {repo} {filename}`, or any "
+           "run with network; HF_HOME or rm.cache_dir choose the cache) or set rm.pretrained=/path/to/weights file; "
+           "rm=clip_tiny has declared random weights for plumbing and tests")
+    if constants.HF_HUB_OFFLINE:
+        raise ConfigError(f"rm.model={model} rm.pretrained={pretrained}: weights not in the local cache and "
+                          f"HF_HUB_OFFLINE is set ({where}): {how}")
+    try:
+        return open_clip.download_pretrained(tag_cfg, cache_dir=cache_dir), tag_cfg
+    except Exception as e:  # noqa: BLE001 - any download failure means the same to the user
+        reason = str(e).splitlines()[0][:160]
+        raise ConfigError(f"rm.model={model} rm.pretrained={pretrained}: weights not cached and the download "
+                          f"failed ({where}: {reason}): {how}") from None
+
+
+class CLIPReward(RewardModel):
+    needs_frames = True
+
+    def __init__(self, setup: RewardSetup | None = None, model: str = "ViT-H-14",
+                 pretrained: str | None = "laion2b_s32b_b79k", random_weights: bool = False, goal: str = "",
+                 baseline: str | None = None, alpha: float = 0.0, device: str = "auto", precision: str = "fp32",
+                 batch_size: int = 32, cache_dir: str | None = None):
+        super().__init__()
+        self._check_args(model, pretrained, random_weights, goal, baseline, alpha, device, precision, batch_size)
+        import open_clip
+        import torch
+
+        from vlmrm_exp.run import resolve_device
+
+        open_clip.add_model_config(MODEL_CONFIG_DIR)
+        if model not in open_clip.list_models():
+            raise ConfigError(f"rm.model={model!r}: not an open_clip architecture (see open_clip.list_models())")
+        self.device = torch.device(resolve_device(device))
+        if self.device.type == "cuda" and not torch.cuda.is_available():
+            raise ConfigError(f"rm.device={device}: CUDA is not available here; allowed: auto, cpu")
+        self.alpha, self.precision, self.batch_size = float(alpha), precision, batch_size
+        self.stats["image_forwards"] = 0  # encoder calls: one per step while batch_size >= n_envs
+        if random_weights:
+            log.warning("rm.model=%s with RANDOM weights (declared random_weights=true): for plumbing and tests only",
+                        model)
+            weights, tag_cfg = None, {}
+        else:
+            weights, tag_cfg = resolve_weights(model, pretrained, cache_dir)
+        preprocess = {k: tag_cfg[k] for k in ("mean", "std", "interpolation", "resize_mode") if k in tag_cfg}
+        # Random weights are drawn from the run's seed, so two runs with one seed score alike.
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(setup.seed if setup is not None else 0)
+            self.model = open_clip.create_model(model, pretrained=weights, device=self.device,
+                                                force_quick_gelu=bool(tag_cfg.get("quick_gelu", False)),
+                                                force_preprocess_cfg=preprocess or None).eval()
+        self.preprocess_cfg = open_clip.get_model_preprocess_cfg(self.model)
+        if self.preprocess_cfg.get("resize_mode", "shortest") not in RESIZE_MODES:
+            raise ConfigError(f"rm.model={model}: resize_mode {self.preprocess_cfg['resize_mode']!r} is not "
+                              f"supported; allowed: {', '.join(RESIZE_MODES)}")
+        self._mean = torch.tensor(self.preprocess_cfg["mean"], device=self.device).view(1, 3, 1, 1)
+        self._std = torch.tensor(self.preprocess_cfg["std"], device=self.device).view(1, 3, 1, 1)
+        self.tokenizer = open_clip.get_tokenizer(model)
+        # Text embeddings once per run: the hot path only encodes frames.
+        texts = [goal] + ([baseline] if baseline else [])
+        embedded = self.embed_texts(texts)
+        self.goal_embedding = embedded[0]
+        self.baseline_embedding = embedded[1] if baseline else None
+        if self.alpha > 0 and torch.allclose(embedded[0], embedded[1]):
+            raise ConfigError(f"rm.goal and rm.baseline embed identically ({goal!r}, {baseline!r}): with alpha > 0 "
+                              "there is no direction b -> g; use different prompts or alpha=0")
+        self.matrix = goal_baseline_matrix(self.goal_embedding, self.baseline_embedding, self.alpha)
+
+    @staticmethod
+    def _check_args(model, pretrained, random_weights, goal, baseline, alpha, device, precision, batch_size):
+        if random_weights and pretrained:
+            raise ConfigError(f"rm.random_weights=true with rm.pretrained={pretrained!r}: set one of them "
+                              "(random_weights is for plumbing and tests)")
+        if not random_weights and not pretrained:
+            raise ConfigError(f"rm.pretrained is null for rm.model={model}: name a pretrained tag or a weights file; "
+                              "random weights only when declared with rm.random_weights=true")
+        if not isinstance(goal, str) or not goal.strip():
+            raise ConfigError("rm.goal is empty: set prompt.clip.goal (or rm.goal) to the goal prompt")
+        if not 0 <= alpha <= 1:
+            raise ConfigError(f"rm.alpha={alpha}: must lie in [0, 1] (0 = cosine similarity)")
+        if alpha > 0 and not baseline:
+            raise ConfigError(f"rm.alpha={alpha} needs a baseline prompt (prompt.clip.baseline or rm.baseline)")
+        if str(device).split(":")[0] not in DEVICES:
+            raise ConfigError(f"rm.device={device!r}: allowed: auto, cpu, cuda, cuda:N")
+        if precision not in PRECISIONS:
+            raise ConfigError(f"rm.precision={precision!r}: allowed: {', '.join(PRECISIONS)}")
+        if not isinstance(batch_size, int) or batch_size < 1:
+            raise ConfigError(f"rm.batch_size={batch_size!r}: must be an integer >= 1")
+
+    def _autocast(self):
+        import torch
+
+        return torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.precision == "bf16")
+
+    def embed_texts(self, texts: list[str]):
+        """Unit text embeddings (len(texts), D), float32."""
+        import torch
+
+        with torch.inference_mode(), self._autocast():
+            e = self.model.encode_text(self.tokenizer(texts).to(self.device)).float()
+        return e / e.norm(dim=-1, keepdim=True)
+
+    def _pixels(self, frames: np.ndarray):
+        """uint8 (N, H, W, 3) -> normalised (N, 3, S, S) float, resized as open_clip's preprocess does."""
+        import torch
+        import torch.nn.functional as F
+
+        x = torch.from_numpy(np.ascontiguousarray(frames)).to(self.device).permute(0, 3, 1, 2).float() / 255
+        size = self.preprocess_cfg["size"]
+        out_h, out_w = (size, size) if isinstance(size, int) else size
+        h, w = x.shape[-2:]
+        if self.preprocess_cfg.get("resize_mode", "shortest") == "squash":
+            new_h, new_w = out_h, out_w
+        else:  # shortest side to the model's size, then a centre crop
+            scale = max(out_h / h, out_w / w)
+            new_h, new_w = max(out_h, round(h * scale)), max(out_w, round(w * scale))
+        if (new_h, new_w) != (h, w):
+            mode = self.preprocess_cfg.get("interpolation", "bicubic")
+            x = F.interpolate(x, size=(new_h, new_w), mode=mode, antialias=mode in ("bilinear", "bicubic"),
+                              align_corners=False if mode != "nearest" else None).clamp_(0, 1)
+        top, left = round((new_h - out_h) / 2), round((new_w - out_w) / 2)  # as torchvision's CenterCrop
+        x = x[..., top:top + out_h, left:left + out_w]
+        return (x - self._mean) / self._std
+
+    def embed_images(self, frames: np.ndarray):
+        """Unit image embeddings (N, D), float32, in ``batch_size`` chunks, order kept."""
+        import torch
+
+        out = []
+        with torch.inference_mode(), self._autocast():
+            for start in range(0, len(frames), self.batch_size):
+                e = self.model.encode_image(self._pixels(frames[start:start + self.batch_size])).float()
+                self.stats["image_forwards"] += 1
+                out.append(e / e.norm(dim=-1, keepdim=True))
+        return torch.cat(out)
+
+    def rewards_from_embeddings(self, states) -> np.ndarray:
+        return clip_reward(states, self.goal_embedding, self.matrix).cpu().numpy().astype(np.float32)
+
+    def score(self, batch: RewardBatch) -> np.ndarray:
+        return self.rewards_from_embeddings(self.embed_images(batch.frames))
+
+    def close(self) -> None:
+        self.model = None
+        if self.device.type == "cuda":
+            import torch
+
+            torch.cuda.empty_cache()
