@@ -35,7 +35,8 @@ def model_kwargs(rm_cfg: DictConfig) -> dict:
 
 
 def build_reward_model(rm_cfg: DictConfig, setup: RewardSetup) -> RewardModel:
-    model = instantiate(model_kwargs(rm_cfg), setup=setup, _convert_="all")
+    # setup is passed after instantiate: as an instantiate kwarg it would be converted to a dict.
+    model = instantiate(model_kwargs(rm_cfg), _partial_=True, _convert_="all")(setup=setup)
     for key, factory in COMPOSERS.items():
         value = rm_cfg.get(key)
         if value:
