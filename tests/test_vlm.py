@@ -1,0 +1,243 @@
+"""Autoregressive VLM reward models with tiny random-weight models built offline here: the real
+transformers code (processor, chat template, image tokens, batched generate, log-probabilities),
+real rendering of the few-shot examples, absolute and relative modes, parsing and fallbacks."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.conftest import compose
+from vlmrm_exp.config import ConfigError
+from vlmrm_exp.rewards import RewardBatch, RewardModelUnavailable, build_reward_model
+from vlmrm_exp.rewards.vlm import tiny
+from vlmrm_exp.rewards.vlm.backend import (BACKENDS, TokenStep, VLMAnswer, VLMBackend, expected_choice,
+                                           expected_number)
+from vlmrm_exp.rewards.vlm.parsing import Fallback, parse_number
+from vlmrm_exp.run import StateRenderer, reward_setup, run
+
+FAMILIES = ("qwen25_vl", "gemma3")
+
+
+@pytest.fixture(scope="session")
+def tiny_root(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("tiny_models")
+    for family in FAMILIES:
+        tiny.build(family, root)
+    return root
+
+
+def _model(overrides: list[str], run_dir: Path):
+    cfg = compose(overrides)
+    renderer = StateRenderer(cfg)
+    model = build_reward_model(cfg.rm, reward_setup(cfg, run_dir, renderer))
+    return cfg, renderer, model
+
+
+def _batch(frames: np.ndarray, step: int, start: bool | None = None) -> RewardBatch:
+    ctxs = [{"env_index": i, "episode_step": step, "episode_start": step == 0 if start is None else start}
+            for i in range(len(frames))]
+    return RewardBatch(frames, ctxs, np.zeros(len(frames)))
+
+
+# ---- the tiny models
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_tiny_model_is_small_declared_random_and_built_once(tiny_root, family):
+    path = Path(tiny.build(family, tiny_root))
+    size = sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
+    assert size < 5 * 2**20
+    assert json.loads((path / "config.json").read_text())["random_weights"] is True
+    assert "RANDOM WEIGHTS" in (path / "README.md").read_text()
+    stamp = (path / "model.safetensors").stat().st_mtime
+    started = time.time()
+    assert tiny.build(family, tiny_root) == str(path)
+    assert time.time() - started < 0.5 and (path / "model.safetensors").stat().st_mtime == stamp
+
+
+# ---- the transformers backend end to end
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_absolute_few_shot_scores_a_batch_on_the_scale(tiny_root, tmp_path, family):
+    cfg, renderer, model = _model(["env=cartpole", "rm=vlm_tiny", f"rm.tiny={family}", f"rm.tiny_dir={tiny_root}",
+                                   "few_shot=cartpole", "rm.log_answers=true"], tmp_path)
+    try:
+        n_shots = len(cfg.few_shot.examples)
+        prefix = model.conversation.prefix
+        assert len(prefix) == 1 + 2 * n_shots  # the instructions, then one user/assistant turn per example
+        assert sum(p["type"] == "image" for m in prefix for p in m["content"]) == n_shots
+        assert prefix[2]["content"][0]["text"] == model.conversation.scale.format(cfg.few_shot.examples[0].reward)
+        frames = renderer([{"pole_angle": 0.0}, {"pole_angle": 0.15}, {"cart_position": 1.0}])
+        rewards = model.score(_batch(frames, 3))
+        assert rewards.shape == (3,) and rewards.dtype == np.float32
+        assert np.all((rewards >= 0.0) & (rewards <= 1.0))
+        assert model.stats["calls"] == 3 and model.stats["backend_errors"] == 0
+        lines = [json.loads(x) for x in (tmp_path / "vlm_answers.jsonl").read_text().splitlines()]
+        assert len(lines) == 4 and len(lines[0]["prefix"]) == len(prefix)
+        # constrained decoding: answers spell numbers only
+        assert all(set(x["answer"]) <= set("0123456789-.") for x in lines[1:])
+    finally:
+        model.close()
+        renderer.close()
+
+
+def test_relative_mode_compares_with_the_frame_offset_steps_back(tiny_root, tmp_path):
+    cfg, renderer, model = _model(["env=cartpole", "rm=vlm_tiny", f"rm.tiny_dir={tiny_root}", "few_shot=cartpole",
+                                   "rm.mode=relative", "rm.offset=2", "rm.logprobs=true"], tmp_path)
+    try:
+        assert len(model.conversation.prefix) == 1 + 2 * len(cfg.few_shot.pairs)
+        f = renderer([{"pole_angle": a} for a in (0.0, 0.05, 0.1, 0.15)])
+        first = model.score(_batch(f[:2], 0))
+        assert np.all(first == 0.0) and model.stats["calls"] == 0  # nothing earlier in the episode yet
+        for step in (1, 2, 3):
+            rewards = model.score(_batch(f[step - 1:step + 1] if step < 3 else f[2:4], step))
+            assert np.all((rewards >= -1.0) & (rewards <= 1.0))
+        assert model.stats["calls"] == 6
+        # step 3 with offset 2 shows the frame of step 1 first
+        buf = model._frames[0]
+        assert [s for s, _ in buf] == [1, 2, 3]
+        model.score(_batch(f[:2], 0))  # a new episode empties the buffer
+        assert [s for s, _ in model._frames[0]] == [0]
+    finally:
+        model.close()
+        renderer.close()
+
+
+def test_logprob_expected_value_is_a_smooth_score_on_the_scale(tiny_root, tmp_path):
+    cfg, renderer, model = _model(["env=pendulum", "rm=vlm_tiny", "rm.tiny=gemma3", f"rm.tiny_dir={tiny_root}",
+                                   "rm.logprobs=true", "rm.log_answers=true"], tmp_path)
+    try:
+        rewards = model.score(_batch(renderer([{"angle": 0.0}, {"angle": 3.0}]), 1))
+        assert np.all((rewards >= 0.0) & (rewards <= 1.0))
+        lines = [json.loads(x) for x in (tmp_path / "vlm_answers.jsonl").read_text().splitlines()[1:]]
+        assert all(x["expected"] is not None for x in lines)
+    finally:
+        model.close()
+        renderer.close()
+
+
+def test_fetch_reach_examples_render_from_their_own_camera(tiny_root, tmp_path):
+    cfg, renderer, model = _model(["env=fetch_reach", "camera=random", "rm=vlm_tiny", f"rm.tiny_dir={tiny_root}",
+                                   "few_shot=fetch_reach"], tmp_path)
+    try:
+        ex = cfg.few_shot.examples[4]
+        shown = model.conversation.prefix[1 + 2 * 4]["content"][0]["image"]
+        state = {**ex.state, "camera": dict(cfg.few_shot.camera)}
+        # (rendered again after other states the arm's pose differs a little, the view does not)
+        front = np.abs(shown.astype(float) - renderer([state])[0]).mean()
+        run_camera = np.abs(shown.astype(float) - renderer([dict(ex.state)])[0]).mean()
+        assert front < run_camera / 2
+        assert model.conversation.scale.integer and model.conversation.scale.format(-37.0) == "-37"
+    finally:
+        model.close()
+        renderer.close()
+
+
+# ---- parsing and fallbacks
+
+@pytest.mark.parametrize("text,value", [
+    ("0.85", 0.85), ("-23", -23.0), ("Reward: -41 pixels", -41.0), ("+1", 1.0), ("\u22125", -5.0),
+    (".5", 0.5), ("1,5", 1.5), ("reward=0.3, maybe 0.4", 0.3), ("  7\n", 7.0),
+    ("", None), (None, None), ("no idea", None), ("-", None), ("...", None)])
+def test_parse_number(text, value):
+    got = parse_number(text)
+    assert got == value if value is None else math.isclose(got, value)
+
+
+def test_fallback_spec():
+    assert Fallback("previous").value(0.7) == 0.7
+    assert Fallback(-1).value(0.7) == -1.0
+    with pytest.raises(ConfigError, match="rm.fallback"):
+        Fallback("zero")
+
+
+class ScriptedBackend(VLMBackend):
+    """Stands in for a model that misbehaves in ways a tiny random one cannot be made to:
+    garbage, out-of-range numbers, failed requests."""
+
+    script = ["0.4", "garbage", "5", None, "-0.5", "0.25"]
+
+    def __init__(self, model, max_images, run_dir, seed, **kwargs):
+        self.answers = iter(self.script)
+
+    def generate(self, requests):
+        out = []
+        for _ in requests:
+            text = next(self.answers)
+            out.append(VLMAnswer(error="HTTP 500") if text is None else VLMAnswer(text=text))
+        return out
+
+
+@pytest.mark.parametrize("fallback,expected_fallback", [("previous", 0.4), ("0.1", 0.1)])
+def test_bad_answers_take_the_fallback_are_counted_and_clipped(tiny_root, tmp_path, monkeypatch,
+                                                               fallback, expected_fallback):
+    monkeypatch.setitem(BACKENDS, "scripted", f"{__name__}.ScriptedBackend")
+    cfg, renderer, model = _model(["env=cartpole", "rm=vlm_tiny", f"rm.tiny_dir={tiny_root}", "rm.backend=scripted",
+                                   f"rm.fallback={fallback}"], tmp_path)
+    try:
+        frame = renderer([{}])
+        got = [float(model.score(_batch(frame, s))[0]) for s in range(6)]
+        # 0.4; garbage -> fallback; 5 -> clipped to 1; HTTP error -> fallback; -0.5 -> 0; 0.25
+        fb_after_1 = 1.0 if fallback == "previous" else expected_fallback
+        assert got == pytest.approx([0.4, expected_fallback, 1.0, fb_after_1, 0.0, 0.25])
+        assert model.stats == {"calls": 6, "parse_failures": 1, "backend_errors": 1}
+    finally:
+        model.close()
+        renderer.close()
+
+
+def test_expected_value_helpers():
+    lp = math.log
+    steps = [TokenStep("0", {"0": 0.0}), TokenStep(".", {".": 0.0}), TokenStep("8", {"8": lp(0.6), "9": lp(0.4)})]
+    assert expected_number(steps) == pytest.approx(0.84)
+    steps = [TokenStep("-", {"-": 0.0}), TokenStep("2", {"2": lp(0.5), "3": lp(0.5), " ": lp(0.2)}), TokenStep("3")]
+    assert expected_number(steps) == pytest.approx(-28.0)
+    assert expected_number([TokenStep("ab")]) is None
+    choices = {"-1": -1.0, "0": 0.0, "1": 1.0}
+    assert expected_choice([TokenStep("0", {"0": lp(0.5), "1": lp(0.3), "-": lp(0.2), "x": lp(0.1)})],
+                           choices) == pytest.approx(0.1 / 1.0)
+    assert expected_choice([TokenStep("x", {"x": 0.0})], choices) is None
+
+
+# ---- configs, missing weights, a training run
+
+@pytest.mark.parametrize("rm", ["qwen25vl", "qwen25vl_7b", "gemma3", "gemma3_4b", "vlm_tiny"])
+@pytest.mark.parametrize("env", ["cartpole", "pendulum", "minigrid", "taxi", "fetch_reach"])
+def test_vlm_configs_compose_and_validate(rm, env):
+    from vlmrm_exp.config import validate
+
+    cfg = compose([f"env={env}", f"rm={rm}", f"few_shot={env}"])
+    validate(cfg)
+    assert cfg.rm.prompt.absolute.regex and cfg.rm.prompt.relative.regex
+    assert 10 <= len(cfg.few_shot.examples) <= 16 and 10 <= len(cfg.few_shot.pairs) <= 16
+
+
+def test_missing_weights_fail_fast_with_a_clear_message(tmp_path):
+    cfg = compose(["env=cartpole", "rm=qwen25vl_7b", "rm.backend=transformers", "total_timesteps=8"])
+    started = time.time()
+    with pytest.raises(RewardModelUnavailable, match=r"Qwen/Qwen2.5-VL-7B-Instruct.*rm.model="):
+        run(cfg, tmp_path)
+    assert time.time() - started < 10
+
+
+def test_random_weights_need_the_declaration(tiny_root, tmp_path):
+    path = tiny.build("qwen25_vl", tiny_root)
+    cfg = compose(["env=cartpole", "rm=qwen25vl_7b", "rm.backend=transformers", f"rm.model={path}"])
+    with pytest.raises(ConfigError, match="random weights"):
+        run(cfg, tmp_path)
+
+
+def test_short_cartpole_training_run_with_the_tiny_vlm(tiny_root, tmp_path):
+    # zero-shot keeps it to seconds on 2 cores (each few-shot call re-encodes 14 example images)
+    cfg = compose(["env=cartpole", "rm=vlm_tiny", f"rm.tiny_dir={tiny_root}", "few_shot=none",
+                   "total_timesteps=40", "eval.n_episodes=2", "rm.log_answers=true"])
+    metrics = run(cfg, tmp_path)
+    assert metrics["total_timesteps"] >= 40
+    assert metrics["rm/calls"] >= 40 and metrics["rm/backend_errors"] == 0
+    assert "rm/parse_failures" in metrics and (tmp_path / "metrics.json").is_file()
+    assert (tmp_path / "vlm_answers.jsonl").stat().st_size > 0
