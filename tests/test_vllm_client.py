@@ -39,9 +39,18 @@ def test_run_with_unreachable_endpoint_stops_before_training(tmp_path):
     from vlmrm_exp.run import run
 
     url = f"http://127.0.0.1:{free_port()}/v1"
-    cfg = compose(["env=cartpole", "rm=vlm_tiny", "rm.backend=vllm", "rm.tiny=qwen2_vl",
-                   f"rm.tiny_dir={tmp_path / 'models'}", "rm.vllm.server.autostart=false",
-                   f"rm.vllm.endpoints=[{url}]", "rm.vllm.connect_timeout_s=2"])
+    cfg = compose(
+        [
+            "env=cartpole",
+            "rm=vlm_tiny",
+            "rm.backend=vllm",
+            "rm.tiny=qwen2_vl",
+            f"rm.tiny_dir={tmp_path / 'models'}",
+            "rm.vllm.server.autostart=false",
+            f"rm.vllm.endpoints=[{url}]",
+            "rm.vllm.connect_timeout_s=2",
+        ]
+    )
     with pytest.raises(RewardModelUnavailable, match="unreachable"):
         run(cfg, tmp_path / "run")
     assert not (tmp_path / "run" / "metrics.json").exists()
@@ -103,8 +112,14 @@ def test_taken_port_is_refused_before_starting(tmp_path):
 def test_server_flags(monkeypatch, tmp_path):
     exe = _script(tmp_path / "vllm", "exit 0\n")
     monkeypatch.setenv("CUDA_VISIBLE_DEVICES", "0,1,3")
-    args = VLLMServer("org/model", executable=exe, images_per_prompt=12, port=8123, max_model_len=4096,
-                      extra_flags=["--enforce-eager"]).args
+    args = VLLMServer(
+        "org/model",
+        executable=exe,
+        images_per_prompt=12,
+        port=8123,
+        max_model_len=4096,
+        extra_flags=["--enforce-eager"],
+    ).args
     assert args[:3] == [exe, "serve", "org/model"]
     assert args[args.index("--limit-mm-per-prompt") + 1] == '{"image": 12, "video": 0}'
     assert args[args.index("--data-parallel-size") + 1] == "3"
@@ -120,11 +135,23 @@ def test_serve_entry_sizes_images_for_few_shot_and_mode(tmp_path):
 
     n_examples = len(compose(["env=cartpole", "few_shot=cartpole"]).few_shot.examples)
     n_pairs = len(compose(["env=cartpole", "few_shot=cartpole"]).few_shot.pairs)
-    common = ["rm=vlm_tiny", "rm.tiny=qwen2_vl", f"rm.tiny_dir={tmp_path}", "env=cartpole", "few_shot=cartpole",
-              "rm.vllm.endpoints=[http://127.0.0.1:8321/v1]", "rm.vllm.server.port=null"]
+    common = [
+        "rm=vlm_tiny",
+        "rm.tiny=qwen2_vl",
+        f"rm.tiny_dir={tmp_path}",
+        "env=cartpole",
+        "few_shot=cartpole",
+        "rm.vllm.endpoints=[http://127.0.0.1:8321/v1]",
+        "rm.vllm.server.port=null",
+    ]
     absolute = serve_command(common).args
     relative = serve_command(common + ["rm.mode=relative"]).args
-    assert absolute[absolute.index("--limit-mm-per-prompt") + 1] == f'{{"image": {n_examples + 1}, "video": 0}}'
-    assert relative[relative.index("--limit-mm-per-prompt") + 1] == f'{{"image": {2 * (n_pairs + 1)}, "video": 0}}'
+    assert (
+        absolute[absolute.index("--limit-mm-per-prompt") + 1] == f'{{"image": {n_examples + 1}, "video": 0}}'
+    )
+    assert (
+        relative[relative.index("--limit-mm-per-prompt") + 1]
+        == f'{{"image": {2 * (n_pairs + 1)}, "video": 0}}'
+    )
     assert absolute[absolute.index("--port") + 1] == "8321"  # where the run's clients look
     assert absolute[absolute.index("--dtype") + 1] == "float32" and "--enforce-eager" in absolute

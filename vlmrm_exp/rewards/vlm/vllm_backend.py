@@ -41,8 +41,10 @@ from vlmrm_exp.rewards.vlm.backend import (
 
 log = logging.getLogger("vlmrm_exp")
 
-HOW_TO_SERVE = ("start one with `make vllm-serve` (python -m vlmrm_exp.rewards.vlm.server rm=<this rm>), "
-                "or let the run start it: rm.vllm.server.autostart=true")
+HOW_TO_SERVE = (
+    "start one with `make vllm-serve` (python -m vlmrm_exp.rewards.vlm.server rm=<this rm>), "
+    "or let the run start it: rm.vllm.server.autostart=true"
+)
 
 
 def base_url(endpoint: str) -> str:
@@ -110,11 +112,25 @@ class VLLMBackend(VLMBackend):
           ``vllm serve`` for ``model`` and uses it instead of ``endpoints``.
     """
 
-    def __init__(self, model: str, max_images: int = 1, run_dir: str | None = None, seed: int = 0, *,
-                 endpoints: list[str] | tuple = ("http://127.0.0.1:8000/v1",), served_model_name: str | None = None,
-                 api_key: str = "EMPTY", concurrency: int = 64, timeout_s: float = 120.0, retries: int = 4,
-                 backoff_s: float = 1.0, connect_timeout_s: float = 5.0, jpeg_quality: int = 90,
-                 top_logprobs: int = 10, server: dict | None = None):
+    def __init__(
+        self,
+        model: str,
+        max_images: int = 1,
+        run_dir: str | None = None,
+        seed: int = 0,
+        *,
+        endpoints: list[str] | tuple = ("http://127.0.0.1:8000/v1",),
+        served_model_name: str | None = None,
+        api_key: str = "EMPTY",
+        concurrency: int = 64,
+        timeout_s: float = 120.0,
+        retries: int = 4,
+        backoff_s: float = 1.0,
+        connect_timeout_s: float = 5.0,
+        jpeg_quality: int = 90,
+        top_logprobs: int = 10,
+        server: dict | None = None,
+    ):
         del seed  # greedy decoding: nothing to seed
         self.model_name = served_model_name or model
         self.concurrency, self.timeout_s = int(concurrency), float(timeout_s)
@@ -140,7 +156,9 @@ class VLLMBackend(VLMBackend):
         self._endpoints = self._run(self._make_endpoints(api_key))
         self._probe(max_images)
 
-    def _autostart(self, model: str, max_images: int, run_dir: str | None, server: dict, timeout: float) -> str:
+    def _autostart(
+        self, model: str, max_images: int, run_dir: str | None, server: dict, timeout: float
+    ) -> str:
         """Start ``vllm serve`` (or use the one already serving this model at host:port); its URL."""
         from vlmrm_exp.rewards.vlm.server import VLLMServer
 
@@ -170,26 +188,33 @@ class VLLMBackend(VLMBackend):
             models.raise_for_status()
             served = [m["id"] for m in models.json().get("data", [])]
         except (httpx.HTTPError, ValueError, KeyError) as e:
-            raise RewardModelUnavailable(f"vLLM endpoint {url} is unreachable ({type(e).__name__}: {e}); "
-                                         f"{HOW_TO_SERVE}") from None
+            raise RewardModelUnavailable(
+                f"vLLM endpoint {url} is unreachable ({type(e).__name__}: {e}); {HOW_TO_SERVE}"
+            ) from None
         if self.model_name not in served:
-            raise RewardModelUnavailable(f"vLLM endpoint {url} serves {', '.join(served) or 'no model'}, "
-                                         f"not {self.model_name}; start it with this model, or set "
-                                         "rm.vllm.served_model_name to the name it serves")
+            raise RewardModelUnavailable(
+                f"vLLM endpoint {url} serves {', '.join(served) or 'no model'}, "
+                f"not {self.model_name}; start it with this model, or set "
+                "rm.vllm.served_model_name to the name it serves"
+            )
 
     def _probe(self, images: int) -> None:
         """One request with as many images as a conversation holds: a server started with a smaller
         --limit-mm-per-prompt or max model length fails here, not as fallback rewards in every step."""
         blank = np.full((64, 64, 3), 128, dtype=np.uint8)
-        content = [{"type": "image", "image": blank} for _ in range(max(1, images))] + [{"type": "text", "text": "0"}]
+        content = [{"type": "image", "image": blank} for _ in range(max(1, images))] + [
+            {"type": "text", "text": "0"}
+        ]
         answer = self.generate([VLMRequest([{"role": "user", "content": content}], max_tokens=1)])[0]
         self.stats.update(requests=0, errors=0, peak_in_flight=0)
         if answer.error is not None:
             self.close()
-            raise RewardModelUnavailable(f"vLLM server {self.urls[0]} rejects a conversation with {images} images "
-                                         f"({answer.error}); restart it with the run's rm/few_shot/env overrides "
-                                         "(python -m vlmrm_exp.rewards.vlm.server <overrides>) so "
-                                         "--limit-mm-per-prompt and --max-model-len fit")
+            raise RewardModelUnavailable(
+                f"vLLM server {self.urls[0]} rejects a conversation with {images} images "
+                f"({answer.error}); restart it with the run's rm/few_shot/env overrides "
+                "(python -m vlmrm_exp.rewards.vlm.server <overrides>) so "
+                "--limit-mm-per-prompt and --max-model-len fit"
+            )
 
     # ---- the event loop in the background thread ------------------------------------------
     def _run(self, coro):
@@ -202,9 +227,19 @@ class VLLMBackend(VLMBackend):
         # Our own retries (across endpoints) replace the client's; the pool fits all requests in flight.
         limits = httpx.Limits(max_connections=self.concurrency, max_keepalive_connections=self.concurrency)
         self._semaphore = asyncio.Semaphore(self.concurrency)
-        return [_Endpoint(url, AsyncOpenAI(base_url=url, api_key=api_key, max_retries=0, timeout=self.timeout_s,
-                                           http_client=httpx.AsyncClient(limits=limits, timeout=self.timeout_s)))
-                for url in self.urls]
+        return [
+            _Endpoint(
+                url,
+                AsyncOpenAI(
+                    base_url=url,
+                    api_key=api_key,
+                    max_retries=0,
+                    timeout=self.timeout_s,
+                    http_client=httpx.AsyncClient(limits=limits, timeout=self.timeout_s),
+                ),
+            )
+            for url in self.urls
+        ]
 
     def _pick(self) -> _Endpoint:
         """The up endpoint with the fewest requests in flight (all of them if none is up)."""
@@ -230,13 +265,19 @@ class VLLMBackend(VLMBackend):
         self.stats["requests"] += len(requests)
         self.stats["errors"] += sum(a.error is not None for a in answers)
         if gone and not self._any_up():
-            raise RewardModelUnavailable(f"no vLLM server answers any more ({', '.join(self.urls)}) after "
-                                         f"{self.retries} retries: {answers[0].error or 'see the server log'}")
+            raise RewardModelUnavailable(
+                f"no vLLM server answers any more ({', '.join(self.urls)}) after "
+                f"{self.retries} retries: {answers[0].error or 'see the server log'}"
+            )
         return answers
 
     def _body(self, req: VLMRequest) -> dict:
-        body = {"model": self.model_name, "messages": [self._message(m) for m in req.messages],
-                "max_tokens": req.max_tokens, "temperature": 0.0}
+        body = {
+            "model": self.model_name,
+            "messages": [self._message(m) for m in req.messages],
+            "max_tokens": req.max_tokens,
+            "temperature": 0.0,
+        }
         if req.regex:
             body["extra_body"] = {"structured_outputs": {"regex": req.regex}}
         if req.logprobs:
@@ -268,24 +309,32 @@ class VLLMBackend(VLMBackend):
                 endpoint = self._pick()
                 endpoint.in_flight += 1
                 endpoint.sent += 1
-                self.stats["peak_in_flight"] = max(self.stats["peak_in_flight"],
-                                                   sum(e.in_flight for e in self._endpoints))
+                self.stats["peak_in_flight"] = max(
+                    self.stats["peak_in_flight"], sum(e.in_flight for e in self._endpoints)
+                )
                 try:
                     return await endpoint.client.chat.completions.create(**body)
                 except fatal:
                     raise
-                except (openai.APIConnectionError, openai.APITimeoutError, openai.InternalServerError,
-                        openai.RateLimitError, openai.APIStatusError) as e:
+                except (
+                    openai.APIConnectionError,
+                    openai.APITimeoutError,
+                    openai.InternalServerError,
+                    openai.RateLimitError,
+                    openai.APIStatusError,
+                ) as e:
                     if isinstance(e, openai.APIConnectionError):  # includes timeouts
-                        endpoint.down_until = time.monotonic() + self.backoff_s * 2 ** attempt
+                        endpoint.down_until = time.monotonic() + self.backoff_s * 2**attempt
                     last = e
                 finally:
                     endpoint.in_flight -= 1
                 if attempt < self.retries:
                     self.stats["retries"] += 1
-                    await asyncio.sleep(self.backoff_s * 2 ** attempt * (0.5 + random.random()))
-            raise _ServerGone(f"{type(last).__name__} from {endpoint.url} after {self.retries} retries: {last}"
-                              .splitlines()[0][:300])
+                    await asyncio.sleep(self.backoff_s * 2**attempt * (0.5 + random.random()))
+            first_line = str(last).splitlines()[0][:300] if str(last) else ""
+            raise _ServerGone(
+                f"{type(last).__name__} from {endpoint.url} after {self.retries} retries: {first_line}"
+            )
 
     def _answer(self, req: VLMRequest, response) -> VLMAnswer:
         choice = response.choices[0]
@@ -315,6 +364,7 @@ class VLLMBackend(VLMBackend):
     def close(self) -> None:
         loop = getattr(self, "_loop", None)
         if loop is not None and loop.is_running():
+
             async def _close_clients():
                 for e in getattr(self, "_endpoints", []):
                     await e.client.close()
