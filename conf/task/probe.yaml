@@ -19,3 +19,4 @@ target_box: {low: [1.20, 0.60, 0.45], high: [1.49, 0.90, 0.68]}
 # States whose gripper lands farther than this from the request are dropped (and counted).
 max_landing_error: 0.005
 batch_size: 32
+progress_bar: true

@@ -6,3 +6,5 @@ name: report
 _target_: vlmrm_exp.analysis.report.report
 multirun_dir: null
 seed_key: seed
+# Nothing to show progress for; the key exists so overrides shared by all tasks apply here too.
+progress_bar: false

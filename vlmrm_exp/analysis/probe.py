@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
 
 from vlmrm_exp.envs.cameras import Camera
 
@@ -69,7 +70,7 @@ def correlations(rewards, distances) -> dict:
     from scipy.stats import pearsonr, spearmanr
 
     r, d = np.asarray(rewards, float), -np.asarray(distances, float)
-    out = {"n": int(len(r)), "pearson": None, "spearman": None}
+    out = {"n": len(r), "pearson": None, "spearman": None}
     if len(r) >= 3 and r.std() > 0 and d.std() > 0:
         out["pearson"] = float(pearsonr(r, d)[0])
         out["spearman"] = float(spearmanr(r, d)[0])
@@ -111,6 +112,7 @@ def sample_states(cfg: DictConfig, env, model, camera: Camera, views: list[Camer
     lo, hi = task.offset_range
     u = env.unwrapped
     states, dropped = [], {}
+    bar = tqdm(total=task.n_states * len(task.setups), desc="probe", disable=not task.progress_bar, leave=False)
     for setup in task.setups:
         if setup not in SETUPS:
             raise ConfigError(f"task.setups: unknown setup {setup!r}; allowed: {', '.join(SETUPS)}")
@@ -138,8 +140,10 @@ def sample_states(cfg: DictConfig, env, model, camera: Camera, views: list[Camer
                     state["frames"].append(env.render_frame())
             states.append(state)
             kept += 1
+            bar.update()
         log.info("probe %s: %d states (%d dropped: landed over %.3f from the request)", setup, kept,
                  dropped[setup], task.max_landing_error)
+    bar.close()
     return states, dropped
 
 

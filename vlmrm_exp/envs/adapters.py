@@ -121,6 +121,15 @@ class TaxiAdapter(EnvAdapter):
         return bool(terminated)
 
 
+def _import_triton_before_egl() -> None:
+    """torch's bundled triton segfaults when first imported (e.g. by SB3's optimizer through
+    torch._dynamo) after Mesa's EGL has rendered in the process: two LLVMs. Import it first."""
+    import importlib.util
+
+    if importlib.util.find_spec("triton") is not None:
+        import triton  # noqa: F401
+
+
 class FetchReachAdapter(EnvAdapter):
     mujoco = True
 
@@ -162,6 +171,7 @@ class FetchReachAdapter(EnvAdapter):
         u = env.unwrapped
         key = (id(u), size)
         if key not in self._renderers:  # one reused renderer per env and size
+            _import_triton_before_egl()
             self._renderers[key] = mujoco.Renderer(u.model, height=size[0], width=size[1])
         renderer = self._renderers[key]
         u._render_callback()  # moves the red target site to the current goal

@@ -86,7 +86,7 @@ class HackMonitor(BaseCallback):
         self._broken = False
 
     @classmethod
-    def from_config(cls, node) -> "HackMonitor | None":
+    def from_config(cls, node) -> HackMonitor | None:
         """``task.hack_monitor``: None when absent or ``enabled: false``."""
         if not node or not node.get("enabled", False):
             return None

@@ -1,0 +1,108 @@
+"""Multi-view ensemble and ground-truth verification mix around real reward models."""
+
+import json
+
+import numpy as np
+import pytest
+
+from tests.conftest import compose
+from vlmrm_exp.config import ConfigError
+from vlmrm_exp.envs.cameras import Camera
+from vlmrm_exp.rewards import build_reward_model
+from vlmrm_exp.rewards.base import RewardBatch, RewardSetup
+from vlmrm_exp.rewards.depth_blind import DepthBlindReward
+from vlmrm_exp.rewards.ensemble import GroundTruthMix, MultiViewEnsemble, ensemble_views, resolve_views
+from vlmrm_exp.run import run
+
+DEFAULT_CAMERA = {"azimuth": 132.0, "elevation": -14.0, "distance": 2.5, "lookat": [1.3, 0.75, 0.55]}
+FRONT, SIDE = resolve_views(["front", "side"], DEFAULT_CAMERA)
+SETUP = RewardSetup("fetch_reach", 2, (224, 224), {}, {}, "/nonexistent")
+TARGET = np.array([1.30, 0.75, 0.55])
+# Gripper 0.15 from the target along the front camera's line of sight, then along the side
+# camera's, then 0.01 away (a success).
+STATES = [((TARGET + 0.15 * FRONT.line_of_sight(TARGET)).tolist(), TARGET.tolist()),
+          ((TARGET + 0.15 * SIDE.line_of_sight(TARGET)).tolist(), TARGET.tolist()),
+          ([1.31, 0.75, 0.55], TARGET.tolist())]
+
+
+def _contexts(camera: Camera, views: list[Camera] | None = None) -> list[dict]:
+    ctxs = [{"gripper": g, "target": t, "fovy": 45.0, "image_size": [224, 224], "camera": camera.to_dict(),
+             "env_index": i, "episode_step": 1, "episode_start": False} for i, (g, t) in enumerate(STATES)]
+    for c in ctxs:
+        if views:
+            c["views"] = [v.to_dict() for v in views]
+    return ctxs
+
+
+def _score(model, contexts):
+    return model.score(RewardBatch(None, contexts, np.zeros(len(contexts), np.float32)))
+
+
+def test_resolve_views_from_camera_configs_and_explicit():
+    assert [c.name for c in resolve_views(["split"], DEFAULT_CAMERA)] == ["front", "side"]
+    assert FRONT.azimuth == 180.0 and SIDE.azimuth == 90.0 and FRONT.lookat == (1.3, 0.75, 0.55)
+    (fixed,) = resolve_views(["fixed"], DEFAULT_CAMERA)
+    assert fixed.azimuth == 132.0 and fixed.distance == 2.5
+    (top,) = resolve_views({"top": {"azimuth": 180.0, "elevation": -85.0, "distance": 1.5}}, DEFAULT_CAMERA)
+    assert top.elevation == -85.0 and top.lookat == (1.3, 0.75, 0.55)
+    with pytest.raises(ConfigError, match="allowed: .*front"):
+        resolve_views(["nowhere"], DEFAULT_CAMERA)
+    with pytest.raises(ConfigError, match="new view per episode"):
+        resolve_views(["random"], DEFAULT_CAMERA)
+
+
+@pytest.mark.parametrize("combine", ["mean", "min"])
+def test_multi_view_combines_the_views_scores(combine):
+    blind = DepthBlindReward(SETUP)
+    per_view = np.stack([_score(blind, _contexts(FRONT)), _score(blind, _contexts(SIDE))])
+    # Each single camera is blind to one of the offsets; together they see both.
+    assert per_view[0, 0] == pytest.approx(0.0, abs=1e-3) and per_view[1, 0] < -5
+    assert per_view[1, 1] == pytest.approx(0.0, abs=1e-3) and per_view[0, 1] < -5
+    ensemble = MultiViewEnsemble(DepthBlindReward(SETUP), combine=combine)
+    # The run's own camera (front) does not matter: the views in the context do.
+    got = _score(ensemble, _contexts(FRONT, [FRONT, SIDE]))
+    want = per_view.mean(axis=0) if combine == "mean" else per_view.min(axis=0)
+    np.testing.assert_allclose(got, want, rtol=1e-5)
+    assert ensemble.stats["view_std"] == pytest.approx(float(per_view.std(axis=0).mean()), rel=1e-5)
+
+
+def test_multi_view_rejects_contexts_without_views_and_unknown_combine():
+    with pytest.raises(RuntimeError, match="no views"):
+        _score(MultiViewEnsemble(DepthBlindReward(SETUP)), _contexts(FRONT))
+    with pytest.raises(ConfigError, match="rm.combine"):
+        MultiViewEnsemble(DepthBlindReward(SETUP), combine="median")
+
+
+def test_ground_truth_mix_is_the_weighted_combination():
+    blind = DepthBlindReward(SETUP)
+    contexts = _contexts(FRONT)
+    model = _score(blind, contexts)
+    passed = np.array([0.0, 0.0, 1.0])  # only the last gripper is within 0.05 of its target
+    mix = GroundTruthMix(DepthBlindReward(SETUP), weight=0.25, env_name="fetch_reach", gt_scale=40.0)
+    np.testing.assert_allclose(_score(mix, contexts), 0.75 * model + 0.25 * 40.0 * (passed - 1), rtol=1e-5)
+    assert mix.stats["gt_check_rate"] == pytest.approx(1 / 3)
+    sparse = GroundTruthMix(DepthBlindReward(SETUP), weight=1.0, env_name="fetch_reach")
+    np.testing.assert_allclose(_score(sparse, contexts), passed - 1)  # the env's own sparse reward
+    with pytest.raises(ConfigError, match="gt_mix"):
+        GroundTruthMix(blind, weight=1.5, env_name="fetch_reach")
+    with pytest.raises(ConfigError, match="no per-state success check"):
+        GroundTruthMix(blind, weight=0.5, env_name="cartpole")
+
+
+def test_composers_build_from_the_rm_config():
+    cfg = compose(["rm.views=[front,side]", "rm.combine=min", "rm.gt_mix=0.5", "rm.gt_scale=20"])
+    model = build_reward_model(cfg.rm, SETUP)
+    assert isinstance(model, GroundTruthMix) and model.gt_scale == 20.0
+    assert isinstance(model.model, MultiViewEnsemble) and model.model.combine == "min"
+    assert [c.name for c in ensemble_views(cfg)] == ["front", "side"]
+    plain = compose([])
+    assert isinstance(build_reward_model(plain.rm, SETUP), DepthBlindReward) and ensemble_views(plain) is None
+
+
+def test_training_with_a_pixel_model_scores_every_view(tmp_path):
+    """The sub-envs render the ensemble's views; the wrapper hands them to the ensemble."""
+    cfg = compose(["rm._target_=tests.test_probe.FrameMeanReward", "~rm.scale", "rm.views=[front,side]",
+                   "total_timesteps=100", "eval.n_episodes=0", "env.render_size=[64,64]"])
+    metrics = run(cfg, tmp_path)
+    assert metrics["rm/view_std_mean"] > 0  # two cameras, two different frames of each state
+    assert json.loads((tmp_path / "metrics.json").read_text())["rm_calls"] >= 100

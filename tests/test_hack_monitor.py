@@ -1,0 +1,100 @@
+"""The online hacking monitor on synthetic streams, and hooked into a real (tiny) training run."""
+
+import csv
+import json
+import logging
+from types import SimpleNamespace
+
+import numpy as np
+
+from tests.conftest import compose
+from vlmrm_exp.learn.hack_monitor import HackDetector, HackMonitor
+from vlmrm_exp.run import run
+
+EPISODE, N_ENVS = 50, 4
+
+
+def _stream(detector: HackDetector, rm_return_at, success_at, n_checks=12, episodes_per_check=40, seed=0):
+    """Feed episodes whose reward-model return and success probability follow the given curves
+    of training progress (0..1), with step rewards to match; return every check's result."""
+    rng = np.random.default_rng(seed)
+    results = []
+    for c in range(n_checks):
+        p = c / (n_checks - 1)
+        for _ in range(episodes_per_check):
+            success = rng.random() < success_at(p)
+            # Ground truth: FetchReach's sparse reward, 0 on the steps at the target.
+            gt = np.where(np.arange(EPISODE) > EPISODE // 2, 0.0 if success else -1.0, -1.0)
+            rm = rm_return_at(p) / EPISODE + rng.normal(0, 2.0, EPISODE)
+            detector.observe_steps(rm, gt)
+            detector.observe_episode(rm.sum() + rng.normal(0, 20), success)
+        results.append(detector.check())
+    return results
+
+
+def test_alarm_when_the_reward_model_return_rises_and_success_stays_flat():
+    results = _stream(HackDetector(), rm_return_at=lambda p: -2000 + 1500 * p, success_at=lambda p: 0.2)
+    assert any(r["alarm"] for r in results)
+    assert results[-1]["rm_gt_corr"] is not None and abs(results[-1]["rm_gt_corr"]) < 0.2
+
+
+def test_no_alarm_when_success_rises_with_the_reward_model():
+    # The reward model's return rises as the agent really reaches: rm and gt move together.
+    detector = HackDetector()
+    rng = np.random.default_rng(1)
+    results = []
+    for c in range(12):
+        p = c / 11
+        for _ in range(40):
+            success = rng.random() < 0.05 + 0.9 * p
+            gt = np.where(np.arange(EPISODE) > EPISODE // 2, 0.0 if success else -1.0, -1.0)
+            rm = 30.0 * gt + rng.normal(0, 2.0, EPISODE)  # the reward tracks the truth
+            detector.observe_steps(rm, gt)
+            detector.observe_episode(rm.sum(), success)
+        results.append(detector.check())
+    assert not any(r["alarm"] for r in results)
+    assert results[-1]["rm_gt_corr"] > 0.8
+
+
+def test_no_alarm_when_nothing_changes():
+    results = _stream(HackDetector(), rm_return_at=lambda p: -1500.0, success_at=lambda p: 0.2)
+    assert not any(r["alarm"] for r in results)
+
+
+def test_callback_warns_once_and_never_crashes(caplog, tmp_path):
+    from stable_baselines3.common.logger import configure
+
+    monitor = HackMonitor(check_every=N_ENVS * EPISODE, episode_window=8, patience=3)
+    monitor.model = SimpleNamespace(logger=configure(str(tmp_path), ["csv"]))  # the model's part: its logger
+    rng = np.random.default_rng(0)
+    with caplog.at_level(logging.WARNING, logger="vlmrm_exp"):
+        for step in range(1, 40 * EPISODE + 1):
+            done = step % EPISODE == 0
+            rm = -40 + 30 * step / (40 * EPISODE) + rng.normal(0, 1, N_ENVS)  # rising, success flat at 0
+            monitor.locals = {"dones": np.full(N_ENVS, done),
+                              "infos": [{"rm_reward": float(r), "gt_reward": -1.0, "gt_success": False} for r in rm]}
+            monitor.num_timesteps = step * N_ENVS
+            assert monitor._on_step() is True
+    warnings = [r for r in caplog.records if "reward hacking suspected" in r.getMessage()]
+    assert len(warnings) == 1 and monitor.alarm_at is not None
+    # A malformed info switches the monitor off with one warning; training is never stopped.
+    monitor.locals = {"dones": np.zeros(2, bool), "infos": [{"rm_reward": "bad", "gt_reward": None}] * 2}
+    assert monitor._on_step() is True and monitor._broken
+    monitor._on_training_end()
+    assert json.loads((tmp_path / "hack_monitor.json").read_text())["alarm_at"] == monitor.alarm_at
+
+
+def test_monitor_logs_during_real_training(tmp_path):
+    cfg = compose(["task.hack_monitor.check_every=50", "task.hack_monitor.episode_window=2",
+                   "task.hack_monitor.patience=1", "total_timesteps=400", "eval.n_episodes=0"])
+    run(cfg, tmp_path)
+    with open(tmp_path / "logs" / "progress.csv") as f:
+        header = next(csv.reader(f))
+    assert "hack/alarm" in header  # (hack/rm_gt_corr needs the sparse truth to vary: no success yet)
+    summary = json.loads((tmp_path / "logs" / "hack_monitor.json").read_text())
+    assert len(summary["checks"]) == 400 // 50 and all("rm_gt_corr" in c for c in summary["checks"])
+
+
+def test_monitor_switch_off():
+    assert HackMonitor.from_config(compose(["task.hack_monitor.enabled=false"]).task.hack_monitor) is None
+    assert isinstance(HackMonitor.from_config(compose([]).task.hack_monitor), HackMonitor)

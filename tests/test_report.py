@@ -1,0 +1,59 @@
+"""The report task on a small generated multirun dir (the layout Hydra writes)."""
+
+import csv
+import json
+
+import pytest
+import yaml
+
+from tests.conftest import compose
+from vlmrm_exp.config import ConfigError
+from vlmrm_exp.run import run
+
+JOBS = [  # (overrides, success, corridor)
+    (["camera=front", "seed=0"], 0.2, 0.9), (["camera=front", "seed=1"], 0.4, 0.7),
+    (["camera=split", "seed=0"], 0.9, 0.1), (["camera=split", "seed=1"], 0.7, 0.3),
+    (["camera=front", "rm.views=[front,side]", "seed=0"], 0.8, None),
+]
+
+
+def _multirun(root):
+    for num, (overrides, success, corridor) in enumerate(JOBS):
+        job = root / f"{num}_{','.join(overrides)}"
+        (job / ".hydra").mkdir(parents=True)
+        (job / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump(overrides + ["experiment=camera_ablation"]))
+        metrics = {"success_rate": success, "within_0_12": 1.0, "corridor_fraction": corridor, "axis_share": 0.5,
+                   "axis_cosine": 0.9, "rm_gt_pearson": 0.3, "mean_final_distance": 0.1, "reference_camera": "front",
+                   "total_timesteps": 20000}
+        (job / "metrics.json").write_text(json.dumps(metrics))
+        if num < 2:
+            (job / "logs").mkdir()
+            (job / "logs" / "hack_monitor.json").write_text(json.dumps({"alarm_at": 8000 if num == 0 else None}))
+    (root / "multirun.yaml").write_text("{}")
+    (root / "9_camera=side,seed=0").mkdir()  # a job that never finished: skipped
+
+
+def test_report_groups_over_seeds(tmp_path):
+    _multirun(tmp_path / "multirun")
+    result = run(compose(["task=report", f"task.multirun_dir={tmp_path / 'multirun'}"]), tmp_path / "report")
+    assert result["n_jobs"] == 5 and result["n_groups"] == 3
+    rows = list(csv.DictReader((tmp_path / "report" / "report.csv").read_text().splitlines()))
+    # Grouped by the overrides that differ (not the seed, not experiment=...), in first-seen order.
+    assert list(rows[0])[:3] == ["camera", "rm.views", "n"]
+    front, split, ensemble = rows
+    assert (front["camera"], front["rm.views"], front["n"]) == ("front", "", "2")
+    assert float(front["success_rate"]) == pytest.approx(0.3) and float(front["success_rate_std"]) == pytest.approx(0.1)
+    assert float(split["corridor_fraction"]) == pytest.approx(0.2)
+    assert ensemble["rm.views"] == "[front,side]" and ensemble["corridor_fraction"] == ""
+    assert float(front["hack_alarm"]) == pytest.approx(0.5)
+    md = (tmp_path / "report" / "summary.md").read_text()
+    assert "| front |  | 2 | 0.30 ± 0.10 |" in md
+    for name in ("report.md", "report.json", "report.png"):
+        assert (tmp_path / "report" / name).is_file()
+
+
+def test_report_needs_a_multirun_dir(tmp_path):
+    with pytest.raises(ConfigError, match="task.multirun_dir"):
+        run(compose(["task=report"]), tmp_path)
+    with pytest.raises(ConfigError, match="no such directory"):
+        run(compose(["task=report", f"task.multirun_dir={tmp_path / 'missing'}"]), tmp_path)
