@@ -232,10 +232,11 @@ def test_random_weights_need_the_declaration(tiny_root, tmp_path):
         run(cfg, tmp_path)
 
 
+@pytest.mark.slow  # ~60-80 s on the shared 2 cores (one generate call per vectorized step)
 def test_short_cartpole_training_run_with_the_tiny_vlm(tiny_root, tmp_path):
     # zero-shot keeps it to seconds on 2 cores (each few-shot call re-encodes 14 example images)
     cfg = compose(["env=cartpole", "rm=vlm_tiny", f"rm.tiny_dir={tiny_root}", "few_shot=none",
-                   "total_timesteps=40", "eval.n_episodes=2", "rm.log_answers=true"])
+                   "total_timesteps=40", "eval.n_episodes=2", "rm.log_answers=true", "rm.max_tokens=4"])
     metrics = run(cfg, tmp_path)
     assert metrics["total_timesteps"] >= 40
     assert metrics["rm/calls"] >= 40 and metrics["rm/backend_errors"] == 0
