@@ -16,8 +16,14 @@ from tests.conftest import compose
 from vlmrm_exp.config import ConfigError
 from vlmrm_exp.rewards import RewardBatch, RewardModelUnavailable, build_reward_model
 from vlmrm_exp.rewards.vlm import tiny
-from vlmrm_exp.rewards.vlm.backend import (BACKENDS, TokenStep, VLMAnswer, VLMBackend, expected_choice,
-                                           expected_number)
+from vlmrm_exp.rewards.vlm.backend import (
+    BACKENDS,
+    TokenStep,
+    VLMAnswer,
+    VLMBackend,
+    expected_choice,
+    expected_number,
+)
 from vlmrm_exp.rewards.vlm.parsing import Fallback, parse_number
 from vlmrm_exp.run import StateRenderer, reward_setup, run
 
@@ -109,7 +115,7 @@ def test_relative_mode_compares_with_the_frame_offset_steps_back(tiny_root, tmp_
 
 
 def test_logprob_expected_value_is_a_smooth_score_on_the_scale(tiny_root, tmp_path):
-    cfg, renderer, model = _model(["env=pendulum", "rm=vlm_tiny", "rm.tiny=gemma3", f"rm.tiny_dir={tiny_root}",
+    _, renderer, model = _model(["env=pendulum", "rm=vlm_tiny", "rm.tiny=gemma3", f"rm.tiny_dir={tiny_root}",
                                    "rm.logprobs=true", "rm.log_answers=true"], tmp_path)
     try:
         rewards = model.score(_batch(renderer([{"angle": 0.0}, {"angle": 3.0}]), 1))
@@ -160,7 +166,7 @@ class ScriptedBackend(VLMBackend):
     """Stands in for a model that misbehaves in ways a tiny random one cannot be made to:
     garbage, out-of-range numbers, failed requests."""
 
-    script = ["0.4", "garbage", "5", None, "-0.5", "0.25"]
+    script = ("0.4", "garbage", "5", None, "-0.5", "0.25")
 
     def __init__(self, model, max_images, run_dir, seed, **kwargs):
         self.answers = iter(self.script)
@@ -177,7 +183,7 @@ class ScriptedBackend(VLMBackend):
 def test_bad_answers_take_the_fallback_are_counted_and_clipped(tiny_root, tmp_path, monkeypatch,
                                                                fallback, expected_fallback):
     monkeypatch.setitem(BACKENDS, "scripted", f"{__name__}.ScriptedBackend")
-    cfg, renderer, model = _model(["env=cartpole", "rm=vlm_tiny", f"rm.tiny_dir={tiny_root}", "rm.backend=scripted",
+    _, renderer, model = _model(["env=cartpole", "rm=vlm_tiny", f"rm.tiny_dir={tiny_root}", "rm.backend=scripted",
                                    f"rm.fallback={fallback}"], tmp_path)
     try:
         frame = renderer([{}])

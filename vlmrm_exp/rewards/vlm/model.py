@@ -79,7 +79,7 @@ class VLMReward(RewardModel):
         self._frames: list[deque] = [deque(maxlen=offset + 1) for _ in range(n)]
         self._log = None
         if log_answers:
-            self._log = open(Path(setup.run_dir) / ANSWER_LOG, "a", encoding="utf-8", buffering=1)
+            self._log = open(Path(setup.run_dir) / ANSWER_LOG, "a", encoding="utf-8", buffering=1)  # noqa: SIM115 - open for the run
             self._log.write(json.dumps({"prefix": _describe(self.conversation.prefix), "mode": mode,
                                         "model": path, "backend": backend}) + "\n")
 

@@ -50,7 +50,7 @@ class Scale:
     def format(self, value: float) -> str:
         """How an example's reward is written in the conversation (as the model should answer)."""
         if self.integer:
-            return str(int(round(value)))
+            return str(round(value))
         return f"{value:.2f}".rstrip("0").rstrip(".") or "0"
 
 

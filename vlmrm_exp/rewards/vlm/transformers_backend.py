@@ -18,8 +18,14 @@ from pathlib import Path
 import numpy as np
 
 from vlmrm_exp.rewards.base import RewardModelUnavailable
-from vlmrm_exp.rewards.vlm.backend import (TokenStep, VLMAnswer, VLMBackend, VLMRequest, expected_choice,
-                                           expected_number)
+from vlmrm_exp.rewards.vlm.backend import (
+    TokenStep,
+    VLMAnswer,
+    VLMBackend,
+    VLMRequest,
+    expected_choice,
+    expected_number,
+)
 
 log = logging.getLogger("vlmrm_exp")
 NUMBER_CHARS = set("0123456789-.")
