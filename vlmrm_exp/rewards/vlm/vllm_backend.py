@@ -170,6 +170,11 @@ class VLLMBackend(VLMBackend):
                 return url
             except RewardModelUnavailable:
                 pass
+        if self.model_name != model:  # rm.vllm.served_model_name: serve under that name
+            server = {
+                **server,
+                "extra_flags": [*server.get("extra_flags", []), "--served-model-name", self.model_name],
+            }
         try:
             self.server = VLLMServer(model, images_per_prompt=max_images, log_dir=run_dir, **server).start()
         except (OSError, RuntimeError, TimeoutError) as e:
@@ -199,21 +204,20 @@ class VLLMBackend(VLMBackend):
             )
 
     def _probe(self, images: int) -> None:
-        """One request with as many images as a conversation holds: a server started with a smaller
-        --limit-mm-per-prompt or max model length fails here, not as fallback rewards in every step."""
-        blank = np.full((64, 64, 3), 128, dtype=np.uint8)
-        content = [{"type": "image", "image": blank} for _ in range(max(1, images))] + [
-            {"type": "text", "text": "0"}
-        ]
+        """One request with as many frame-sized images as a conversation holds: a server started with
+        a smaller --limit-mm-per-prompt or --max-model-len fails here, not as a fallback reward in
+        every step of a long run."""
+        blank = np.full((224, 224, 3), 128, dtype=np.uint8)
+        content = [{"type": "image", "image": blank} for _ in range(max(1, images))]
+        content.append({"type": "text", "text": "0"})
         answer = self.generate([VLMRequest([{"role": "user", "content": content}], max_tokens=1)])[0]
         self.stats.update(requests=0, errors=0, peak_in_flight=0)
         if answer.error is not None:
             self.close()
             raise RewardModelUnavailable(
-                f"vLLM server {self.urls[0]} rejects a conversation with {images} images "
-                f"({answer.error}); restart it with the run's rm/few_shot/env overrides "
-                "(python -m vlmrm_exp.rewards.vlm.server <overrides>) so "
-                "--limit-mm-per-prompt and --max-model-len fit"
+                f"vLLM server {self.urls[0]} rejects a conversation with {images} images ({answer.error}); "
+                "serve it for this run's rm/few_shot/env (python -m vlmrm_exp.rewards.vlm.server <the run's "
+                "overrides>), raise rm.vllm.server.max_model_len, or use fewer few-shot examples"
             )
 
     # ---- the event loop in the background thread ------------------------------------------
@@ -265,9 +269,10 @@ class VLLMBackend(VLMBackend):
         self.stats["requests"] += len(requests)
         self.stats["errors"] += sum(a.error is not None for a in answers)
         if gone and not self._any_up():
+            where = f" (server log: {self.server.log_path})" if self.server and self.server.log_path else ""
             raise RewardModelUnavailable(
-                f"no vLLM server answers any more ({', '.join(self.urls)}) after "
-                f"{self.retries} retries: {answers[0].error or 'see the server log'}"
+                f"no vLLM server answers any more ({', '.join(self.urls)}) after {self.retries} retries: "
+                f"{next(a.error for a in answers if a.error)}{where}"
             )
         return answers
 
