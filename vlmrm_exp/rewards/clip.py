@@ -152,7 +152,8 @@ class CLIPReward(RewardModel):
             raise ConfigError(f"rm.pretrained is null for rm.model={model}: name a pretrained tag or a weights file; "
                               "random weights only when declared with rm.random_weights=true")
         if not isinstance(goal, str) or not goal.strip():
-            raise ConfigError("rm.goal is empty: set prompt.clip.goal (or rm.goal) to the goal prompt")
+            raise ConfigError(f"rm.goal={goal!r}: set prompt.clip.goal (or rm.goal) to the goal prompt "
+                              "(experiment=prompt_search: search.goal must index prompt.clip.candidates.goal)")
         if not 0 <= alpha <= 1:
             raise ConfigError(f"rm.alpha={alpha}: must lie in [0, 1] (0 = cosine similarity)")
         if alpha > 0 and not baseline:

@@ -1,0 +1,1 @@
+../../sweeps/alpha_search.yaml

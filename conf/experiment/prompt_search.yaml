@@ -1,0 +1,1 @@
+../../sweeps/prompt_search.yaml
