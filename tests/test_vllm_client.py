@@ -125,6 +125,9 @@ def test_server_flags(monkeypatch, tmp_path):
     assert args[args.index("--data-parallel-size") + 1] == "3"
     assert args[args.index("--host") + 1] == "127.0.0.1" and args[args.index("--port") + 1] == "8123"
     assert "--enable-prefix-caching" in args and args[-1] == "--enforce-eager"
+    monkeypatch.setenv("CUDA_VISIBLE_DEVICES", "0,1,2,3")
+    four = VLLMServer("m", executable=exe, port=1, extra_flags=["--tensor-parallel-size", "2"]).args
+    assert four[four.index("--data-parallel-size") + 1] == "2"  # two replicas of two GPUs each
     monkeypatch.setenv("CUDA_VISIBLE_DEVICES", "")
     assert "--data-parallel-size" not in VLLMServer("m", executable=exe, port=1).args
 

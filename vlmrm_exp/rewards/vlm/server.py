@@ -110,8 +110,15 @@ class VLLMServer:
         self.model, self.host = model, host
         self.port = int(port) if port else free_port(host)
         self.executable = find_vllm(executable)
-        gpus = visible_gpus()
-        self.data_parallel_size = max(1, gpus) if data_parallel_size == "auto" else int(data_parallel_size)
+        extra_flags = [str(a) for a in extra_flags]
+        if data_parallel_size == "auto":  # one replica per visible GPU, or per tensor-parallel group of them
+            tp = (
+                int(extra_flags[extra_flags.index("--tensor-parallel-size") + 1])
+                if "--tensor-parallel-size" in extra_flags[:-1]
+                else 1
+            )
+            data_parallel_size = max(1, visible_gpus() // tp)
+        self.data_parallel_size = int(data_parallel_size)
         self.startup_timeout_s = float(startup_timeout_s)
         self.env = {k: str(v) for k, v in (env or {}).items()}
         self.args = [
@@ -137,7 +144,7 @@ class VLLMServer:
         for flag, value in optional.items():
             if value is not None:
                 self.args += [flag, str(value)]
-        self.args += [str(a) for a in extra_flags]
+        self.args += extra_flags
         self.log_path = Path(log_dir) / "vllm_server.log" if log_dir else None
         self.proc: subprocess.Popen | None = None
 
