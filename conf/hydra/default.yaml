@@ -18,6 +18,12 @@ job_logging:
   root:
     level: INFO
 callbacks:
-  # An unwritable hydra.run.dir / hydra.sweep.dir: one line, exit 2 (vlmrm_exp/launchers.py).
+  # Checks and per-job GPUs for sweeps (vlmrm_exp/launchers.py).
+  slurm_site_check:
+    _target_: vlmrm_exp.launchers.SlurmSiteCheck
+    required: [partition, account]  # unless the site's slurm.required says otherwise
   output_dir_check:
     _target_: vlmrm_exp.launchers.OutputDirCheck
+  gpu_split:
+    _target_: vlmrm_exp.launchers.GpuSplit
+    per_job: 1
