@@ -155,6 +155,20 @@ def test_missing_weights_fail_fast_with_one_clear_line(tmp_path, monkeypatch):
     assert not (tmp_path / "run" / "metrics.json").exists()
 
 
+def test_unreachable_hub_fails_at_once_instead_of_retrying(tmp_path, monkeypatch):
+    from huggingface_hub import constants
+
+    monkeypatch.setattr(constants, "HF_HUB_OFFLINE", False)
+    monkeypatch.setattr(constants, "ENDPOINT", "https://127.0.0.1:9")  # nothing listens there: refused at once
+    for proxy in ("HTTPS_PROXY", "https_proxy", "ALL_PROXY", "all_proxy"):
+        monkeypatch.delenv(proxy, raising=False)
+    start = time.time()
+    with pytest.raises(ConfigError, match=r"rm.pretrained=laion2b_s34b_b79k: .*127.0.0.1 is unreachable"):
+        build(["rm.random_weights=false", "rm.model=ViT-B-32", "rm.pretrained=laion2b_s34b_b79k",
+               f"rm.cache_dir={tmp_path}"], tmp_path)
+    assert time.time() - start < 10
+
+
 @pytest.mark.parametrize("overrides, match", [
     (["rm.random_weights=false"], "rm.pretrained is null"),
     (["rm.pretrained=/no/such/file.bin"], "rm.random_weights=true with rm.pretrained"),

@@ -18,7 +18,9 @@ from __future__ import annotations
 
 import logging
 import os
+import socket
 from pathlib import Path
+from urllib.parse import urlparse
 
 import numpy as np
 
@@ -78,17 +80,31 @@ def resolve_weights(model: str, pretrained: str, cache_dir: str | None) -> tuple
             pass
     where = f"hub repo {repo}, file {filename}" if hub else f"url {tag_cfg.get('url')}"
     how = (f"fill the Hugging Face hub cache on a machine with network (`hf download {repo} {filename}`, or any "
-           "run with network; HF_HOME or rm.cache_dir choose the cache) or set rm.pretrained=/path/to/weights file; "
+           "run with network; HF_HOME or rm.cache_dir choose the cache) or set rm.pretrained=/path/to/open_clip_pytorch_model.bin; "
            "rm=clip_tiny has declared random weights for plumbing and tests")
-    if constants.HF_HUB_OFFLINE:
+    offline = "HF_HUB_OFFLINE is set" if constants.HF_HUB_OFFLINE else _unreachable(constants.ENDPOINT)
+    if offline:
         raise ConfigError(f"rm.model={model} rm.pretrained={pretrained}: weights not in the local cache and "
-                          f"HF_HUB_OFFLINE is set ({where}): {how}")
+                          f"{offline} ({where}): {how}")
     try:
         return open_clip.download_pretrained(tag_cfg, cache_dir=cache_dir), tag_cfg
     except Exception as e:  # noqa: BLE001 - any download failure means the same to the user
         reason = str(e).splitlines()[0][:160]
         raise ConfigError(f"rm.model={model} rm.pretrained={pretrained}: weights not cached and the download "
                           f"failed ({where}: {reason}): {how}") from None
+
+
+def _unreachable(endpoint: str, timeout: float = 3.0) -> str | None:
+    """Why the hub cannot be reached, or None. One quick TCP connect, so that a machine without
+    network fails at once instead of after the hub client's retries (about a minute)."""
+    if any(os.environ.get(k) for k in ("HTTPS_PROXY", "https_proxy", "ALL_PROXY", "all_proxy")):
+        return None  # behind a proxy only the download itself can tell
+    url = urlparse(endpoint)
+    try:
+        socket.create_connection((url.hostname, url.port or 443), timeout=timeout).close()
+    except OSError as e:
+        return f"{url.hostname} is unreachable ({e.strerror or e})"
+    return None
 
 
 class CLIPReward(RewardModel):
@@ -105,6 +121,7 @@ class CLIPReward(RewardModel):
 
         from vlmrm_exp.run import resolve_device
 
+        logging.getLogger("open_clip").setLevel(logging.WARNING)  # its INFO lines narrate every model build
         open_clip.add_model_config(MODEL_CONFIG_DIR)
         if model not in open_clip.list_models():
             raise ConfigError(f"rm.model={model!r}: not an open_clip architecture (see open_clip.list_models())")
