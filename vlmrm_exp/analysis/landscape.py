@@ -210,8 +210,7 @@ def plot_heatmap(values: np.ndarray, goals: list[tuple[int, int]], result: dict,
     plt = _plt()
     fig, axes = plt.subplots(1, 4, figsize=(15, 4.2))
     low, high = np.nanmin(values), np.nanmax(values)
-    cmap = plt.get_cmap("viridis").copy()
-    cmap.set_bad("lightgrey")  # walls
+    cmap = plt.get_cmap("viridis").with_extremes(bad="lightgrey")  # walls
     for d, ax in enumerate(axes):
         im = ax.imshow(values[d], cmap=cmap, vmin=low, vmax=high)
         for (y, x), v in np.ndenumerate(values[d]):
