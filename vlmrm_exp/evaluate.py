@@ -28,8 +28,10 @@ def run_episodes(cfg: DictConfig, policy, reward_model: RewardModel, n_episodes:
                  progress: bool = False) -> dict:
     """Roll out ``n_episodes`` (split evenly over the eval envs) and collect what happened."""
     n_envs = min(int(cfg.eval.n_envs), n_episodes)
+    # Same every_k as training: the sub-envs render only the steps the model scores.
     venv = RewardModelVecEnv(make_vec_env(cfg, reward_model.needs_frames, n_envs=n_envs,
-                                          seed=cfg.seed + EVAL_SEED_OFFSET), reward_model)
+                                          seed=cfg.seed + EVAL_SEED_OFFSET), reward_model,
+                             every_k=cfg.rm.every_k, fill=cfg.rm.fill)
     targets = [(n_episodes + i) // n_envs for i in range(n_envs)]
     done_count = [0] * n_envs
     rm_steps, gt_steps, episodes = [], [], []

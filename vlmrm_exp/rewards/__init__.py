@@ -24,8 +24,16 @@ COMPOSER_OPTIONS: tuple[str, ...] = ("combine", "gt_scale", "table_dir")
 
 WRAPPER_KEYS = ("name", "every_k", "fill", *COMPOSERS, *COMPOSER_OPTIONS)
 
-__all__ = ["COMPOSERS", "RewardBatch", "RewardModel", "RewardModelUnavailable", "RewardSetup", "WRAPPER_KEYS",
-           "build_reward_model", "model_kwargs"]
+__all__ = [
+    "COMPOSERS",
+    "WRAPPER_KEYS",
+    "RewardBatch",
+    "RewardModel",
+    "RewardModelUnavailable",
+    "RewardSetup",
+    "build_reward_model",
+    "model_kwargs",
+]
 
 
 def model_kwargs(rm_cfg: DictConfig) -> dict:

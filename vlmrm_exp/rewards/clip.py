@@ -18,14 +18,13 @@ from __future__ import annotations
 
 import logging
 import os
-import socket
 from pathlib import Path
-from urllib.parse import urlparse
 
 import numpy as np
 
 from vlmrm_exp.config import ConfigError
 from vlmrm_exp.rewards.base import RewardBatch, RewardModel, RewardSetup
+from vlmrm_exp.rewards.weights import hub_offline_reason
 
 log = logging.getLogger("vlmrm_exp")
 
@@ -58,7 +57,7 @@ def resolve_weights(model: str, pretrained: str, cache_dir: str | None) -> tuple
     tag's settings (preprocessing, quick_gelu). Looks in the HF hub cache first, so a cached
     model loads without touching the network; downloads only when the hub is not offline."""
     import open_clip
-    from huggingface_hub import constants, hf_hub_download
+    from huggingface_hub import hf_hub_download
     from huggingface_hub.errors import LocalEntryNotFoundError
     from open_clip.pretrained import _get_safe_alternatives
 
@@ -82,7 +81,7 @@ def resolve_weights(model: str, pretrained: str, cache_dir: str | None) -> tuple
     how = (f"fill the Hugging Face hub cache on a machine with network (`hf download {repo} {filename}`, or any "
            "run with network; HF_HOME or rm.cache_dir choose the cache) or set rm.pretrained=/path/to/open_clip_pytorch_model.bin; "
            "rm=clip_tiny has declared random weights for plumbing and tests")
-    offline = "HF_HUB_OFFLINE is set" if constants.HF_HUB_OFFLINE else _unreachable(constants.ENDPOINT)
+    offline = hub_offline_reason()
     if offline:
         raise ConfigError(f"rm.model={model} rm.pretrained={pretrained}: weights not in the local cache and "
                           f"{offline} ({where}): {how}")
@@ -92,19 +91,6 @@ def resolve_weights(model: str, pretrained: str, cache_dir: str | None) -> tuple
         reason = str(e).splitlines()[0][:160]
         raise ConfigError(f"rm.model={model} rm.pretrained={pretrained}: weights not cached and the download "
                           f"failed ({where}: {reason}): {how}") from None
-
-
-def _unreachable(endpoint: str, timeout: float = 3.0) -> str | None:
-    """Why the hub cannot be reached, or None. One quick TCP connect, so that a machine without
-    network fails at once instead of after the hub client's retries (about a minute)."""
-    if any(os.environ.get(k) for k in ("HTTPS_PROXY", "https_proxy", "ALL_PROXY", "all_proxy")):
-        return None  # behind a proxy only the download itself can tell
-    url = urlparse(endpoint)
-    try:
-        socket.create_connection((url.hostname, url.port or 443), timeout=timeout).close()
-    except OSError as e:
-        return f"{url.hostname} is unreachable ({e.strerror or e})"
-    return None
 
 
 class CLIPReward(RewardModel):

@@ -12,7 +12,6 @@ per-step scores, so the expected value is over the numbers the model can emit.
 from __future__ import annotations
 
 import logging
-import os
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +25,7 @@ from vlmrm_exp.rewards.vlm.backend import (
     expected_choice,
     expected_number,
 )
+from vlmrm_exp.rewards.weights import hub_offline_reason
 
 log = logging.getLogger("vlmrm_exp")
 NUMBER_CHARS = set("0123456789-.")
@@ -40,7 +40,8 @@ def _missing_weights(model: str, reason: str) -> RewardModelUnavailable:
 
 
 def _check_available(model: str) -> None:
-    """Fail in milliseconds, without touching the network, when offline and not cached."""
+    """Fail at once, not after the hub client's retries, when the weights are neither on disk nor
+    reachable."""
     if Path(model).is_dir():
         if not (Path(model) / "config.json").is_file():
             raise _missing_weights(model, "the directory has no config.json")
@@ -49,9 +50,11 @@ def _check_available(model: str) -> None:
         raise _missing_weights(model, "no such directory")
     from huggingface_hub import try_to_load_from_cache
 
-    offline = os.environ.get("HF_HUB_OFFLINE", "0").lower() in ("1", "true", "yes")
-    if offline and not isinstance(try_to_load_from_cache(model, "config.json"), str):
-        raise _missing_weights(model, "not in the HF cache and HF_HUB_OFFLINE=1")
+    if isinstance(try_to_load_from_cache(model, "config.json"), str):
+        return
+    offline = hub_offline_reason()
+    if offline:
+        raise _missing_weights(model, f"not in the HF cache and {offline}")
 
 
 class _NumberTokens:
