@@ -1,0 +1,110 @@
+"""The GPU checks (``bash benchmarks/gpu.sh``; under 10 minutes on one H100), each skipped with its
+reason when what it needs is missing:
+
+- CLIP ViT-H-14 (the study's model, random weights) image throughput in bf16 at several batch sizes,
+  and fp32 at one for comparison;
+- FetchReach rendering through EGL at the model's 224x224 and at 480x480;
+- pipeline ratio 1 (reward throughput inside the pipeline vs raw forward) with ViT-H-14 on the GPU.
+
+Writes ``<out>/gpu.json`` and prints it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+import time
+import traceback
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+BATCH_SIZES = (1, 8, 32, 64, 128)
+
+
+def clip_throughput() -> dict:
+    import open_clip
+    import torch
+
+    if not torch.cuda.is_available():
+        return {"skipped": "torch sees no CUDA device"}
+    model = open_clip.create_model("ViT-H-14", pretrained=None, device="cuda").eval()
+    out = {"model": "ViT-H-14 (random weights)", "device": torch.cuda.get_device_name(0), "bf16_img_s": {}}
+    for precision, sizes in (("bf16", BATCH_SIZES), ("fp32", (32,))):
+        for b in sizes:
+            x = torch.randn(b, 3, 224, 224, device="cuda")
+            with torch.inference_mode(), torch.autocast("cuda", dtype=torch.bfloat16, enabled=precision == "bf16"):
+                for _ in range(3):
+                    model.encode_image(x)
+                torch.cuda.synchronize()
+                reps = max(3, 256 // b)
+                start = time.perf_counter()
+                for _ in range(reps):
+                    model.encode_image(x)
+                torch.cuda.synchronize()
+            rate = b * reps / (time.perf_counter() - start)
+            out.setdefault(f"{precision}_img_s", {})[str(b)] = round(rate, 1)
+    out["bf16_vs_fp32_at_32"] = round(out["bf16_img_s"]["32"] / out["fp32_img_s"]["32"], 2)
+    out["peak_memory_gib"] = round(torch.cuda.max_memory_allocated() / 2**30, 2)
+    return out
+
+
+def egl_rendering(frames: int = 300) -> dict:
+    import numpy as np
+
+    from benchmarks.common import compose
+    from vlmrm_exp.envs import make_env
+
+    out = {"MUJOCO_GL": os.environ.get("MUJOCO_GL")}
+    for px in (224, 480):
+        env = make_env(compose(["env=fetch_reach", f"env.render_size=[{px},{px}]"]), need_frames=True)
+        env.reset(seed=0)
+        env.render_frame()
+        rng = np.random.default_rng(0)
+        start = time.perf_counter()
+        for _ in range(frames):
+            env.step(rng.uniform(-1, 1, 4))
+            env.render_frame()
+        out[f"step_render_fps_{px}"] = round(frames / (time.perf_counter() - start), 1)
+        env.close()
+    return out
+
+
+def pipeline_ratio_gpu() -> dict:
+    from benchmarks.common import SIZES
+    from benchmarks.reward_throughput import pipeline_ratio
+
+    rows = {}
+    for n_envs in (8, 32):
+        r = pipeline_ratio(["rm=clip_tiny", "rm.model=ViT-H-14", "rm.precision=bf16", "rm.batch_size=64"],
+                           SIZES["quick"], Path(tempfile.mkdtemp()), device="cuda", n_envs=n_envs)
+        rows[f"ViT-H-14 bf16, batch {n_envs}"] = {k: round(v, 3) for k, v in r.items()}
+    return {"goal": ">= 0.9", "cases": rows}
+
+
+CHECKS = {"clip_vit_h_14_throughput": clip_throughput, "egl_rendering_fetch_reach": egl_rendering,
+          "pipeline_ratio_1": pipeline_ratio_gpu}
+
+
+def main(out_dir: str) -> int:
+    results = {"started": time.strftime("%Y-%m-%dT%H:%M:%S"), "python": sys.version.split()[0]}
+    for name, check in CHECKS.items():
+        start = time.perf_counter()
+        try:
+            results[name] = check()
+        except ImportError as e:
+            results[name] = {"skipped": f"missing package: {e}"}
+        except Exception as e:  # noqa: BLE001 - report and go on to the next check
+            results[name] = {"error": f"{type(e).__name__}: {e}".splitlines()[0][:300],
+                             "trace": traceback.format_exc().splitlines()[-4:]}
+        results[name]["wall_s"] = round(time.perf_counter() - start, 1)
+        print(f"[gpu] {name}: {json.dumps(results[name])}", flush=True)
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    (Path(out_dir) / "gpu.json").write_text(json.dumps(results, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1] if len(sys.argv) > 1 else "benchmarks/results"))

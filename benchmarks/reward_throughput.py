@@ -1,0 +1,92 @@
+"""1. Reward throughput inside the pipeline vs the same model's raw forward pass, same batch size.
+
+Inside the pipeline counts what the reward wrapper adds around the model for one vectorized
+step: gathering the sub-envs' frames and contexts, the model's own preprocessing (uint8 ->
+normalised tensor), the forward pass, the reward formula and the bookkeeping; that is, the
+wrapper's ``step_wait`` minus the inner env's ``step_wait`` (env stepping and rendering, which
+item 3 measures). The raw side is ``encode_image`` on a pre-made normalised tensor of the same
+batch size and precision. Ratio = raw seconds / pipeline seconds (= pipeline throughput / raw).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from benchmarks.common import (
+    Row,
+    Size,
+    build_rm,
+    compose,
+    median,
+    random_actions,
+    time_method,
+    vitb32_overrides,
+)
+
+TITLE = "Reward throughput in the pipeline vs raw forward"
+N_ENVS = 8
+
+
+def pipeline_ratio(overrides: list[str], size: Size, work_dir: Path, device: str = "cpu",
+                   n_envs: int = N_ENVS) -> dict:
+    """Median raw/pipeline time ratio and the throughputs behind it, CartPole with ``n_envs`` envs."""
+    import time
+
+    import torch
+
+    from vlmrm_exp.envs import make_vec_env
+    from vlmrm_exp.wrappers import RewardModelVecEnv
+
+    cfg = compose(["env=cartpole", f"n_envs={n_envs}", f"device={device}", *overrides])
+    model, renderer = build_rm(cfg, work_dir)
+    vec = make_vec_env(cfg, need_frames=True)
+    inner = time_method(vec, "step_wait")
+    reward_env = RewardModelVecEnv(vec, model)
+    outer = time_method(reward_env, "step_wait")
+    score = time_method(model, "score")
+    reward_env.reset()
+    actions = random_actions(reward_env, size.pipeline_steps)
+    x = torch.randn(n_envs, 3, *cfg.env.render_size, device=device)
+    autocast = torch.autocast(torch.device(device).type, dtype=torch.bfloat16, enabled=cfg.rm.precision == "bf16")
+
+    def raw() -> float:
+        start = time.perf_counter()
+        with torch.inference_mode(), autocast:
+            for _ in range(size.pipeline_steps):
+                model.model.encode_image(x)
+        if x.is_cuda:
+            torch.cuda.synchronize()
+        return time.perf_counter() - start
+
+    def pipeline() -> tuple[float, float]:
+        for w in (inner, outer, score):
+            w.reset()
+        for a in actions:
+            reward_env.step(a)
+        return outer.seconds - inner.seconds, score.seconds
+
+    raw(), pipeline()  # warm-up
+    ratios, pipe_s, raw_s, score_s = [], [], [], []
+    for _ in range(size.repeats):
+        p, s = pipeline()
+        r = raw()
+        ratios.append(r / p)
+        pipe_s.append(p), raw_s.append(r), score_s.append(s)
+    reward_env.close()
+    renderer.close()
+    frames = size.pipeline_steps * n_envs
+    return {"ratio": median(ratios), "pipeline_img_s": frames / median(pipe_s), "raw_img_s": frames / median(raw_s),
+            "score_share_of_pipeline": median(score_s) / median(pipe_s)}
+
+
+def measure(size: Size, work_dir: Path) -> list[Row]:
+    cases = {"clip_tiny fp32": ["rm=clip_tiny"]}
+    if size.big_models:
+        cases["ViT-B-32 fp32"] = vitb32_overrides()
+        cases["ViT-B-32 bf16"] = [*vitb32_overrides(), "rm.precision=bf16"]
+    rows = []
+    for name, overrides in cases.items():
+        r = pipeline_ratio(overrides, size, work_dir)
+        rows.append(Row(f"{name}, batch {N_ENVS} (CartPole)", "pipeline / raw throughput", r.pop("ratio"),
+                        ">= 0.9", details=r))
+    return rows

@@ -1,0 +1,52 @@
+"""The benchmark suite runs at its smallest size and writes results in the promised schema.
+Never asserts on speed: the numbers of a smoke run mean nothing."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from benchmarks.run import BENCHMARKS, main, markdown, run_one
+
+ROW_KEYS = {"case", "metric", "value", "goal", "met", "details"}
+RECORD_KEYS = {"name", "item", "title", "size", "repeats", "torch_threads", "cpus", "machine", "started", "wall_s",
+               "skipped", "error", "rows"}
+# Minutes of work at any size (training runs, a demo subprocess, a vLLM server): run with the slow tests.
+SLOW = {"training_cost", "precompute", "memory"}
+
+
+def _marks(name: str) -> list:
+    if name == "vllm_client":
+        return [pytest.mark.integration, pytest.mark.slow]
+    return [pytest.mark.slow] if name in SLOW else []
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=_marks(n), id=n) for n in BENCHMARKS])
+def test_benchmark_smoke_run_writes_its_schema(name, tmp_path):
+    record = run_one(name, "smoke", tmp_path, threads=None)
+    assert record["error"] is None, record["error"]
+    saved = json.loads((tmp_path / f"{name}.json").read_text())
+    assert saved == record and set(saved) == RECORD_KEYS
+    assert saved["item"] == BENCHMARKS[name] and saved["size"] == "smoke"
+    if saved["skipped"]:
+        assert saved["rows"] == [] and isinstance(saved["skipped"], str)
+        return
+    assert saved["rows"]
+    for row in saved["rows"]:
+        assert set(row) == ROW_KEYS
+        assert isinstance(row["case"], str) and isinstance(row["metric"], str) and isinstance(row["details"], dict)
+        assert isinstance(row["value"], float)
+        if row["goal"] is not None:
+            op, threshold = row["goal"].split()
+            assert op in (">=", "<=") and float(threshold) >= 0
+            assert row["met"] == (row["value"] >= float(threshold) if op == ">=" else row["value"] <= float(threshold))
+    assert record["title"] in markdown([record])
+
+
+def test_runner_writes_the_table_and_rejects_unknown_names(tmp_path, capsys):
+    assert main(["--smoke", "--only", "wrapper_overhead", "--out", str(tmp_path)]) == 0
+    table = (tmp_path / "latest.md").read_text()
+    assert "| 2 | Reward wrapper overhead" in table and table in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        main(["--smoke", "--only", "no_such_benchmark", "--out", str(tmp_path)])
