@@ -154,3 +154,27 @@ def test_failed_write_keeps_the_good_checkpoint(tmp_path):
     assert find(tmp_path).num_timesteps == 0
     reward_env.close()
     assert np.isfinite(model.replay_buffer.size())
+
+
+def test_on_policy_stop_drops_the_unfinished_rollout(tmp_path):
+    """PPO: a signal inside a rollout saves the state at the rollout's start (the policy never
+    trained on the cut rollout), so the resumed run redoes it and the totals still match."""
+    run_dir, total, n_steps = tmp_path / "run", 1920, 32
+    cli = [sys.executable, "-m", "vlmrm_exp", "env=cartpole", "algo=ppo", f"+algo.kwargs.n_steps={n_steps}",
+           "+algo.kwargs.batch_size=32", "+algo.kwargs.n_epochs=2", f"total_timesteps={total}", f"n_envs={N_ENVS}",
+           "eval.n_episodes=2", "task.progress_bar=false", "task.video.n_episodes=0", "verbose=false",
+           "task.checkpoint.every=64", f"hydra.run.dir={run_dir}"]
+    proc = subprocess.Popen(cli, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while not (run_dir / "checkpoint.zip").exists() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + signal.SIGTERM, err[-2000:]
+    stopped = _meta(run_dir)["num_timesteps"]
+    assert 0 < stopped < total and stopped % (n_steps * N_ENVS) == 0
+    done = subprocess.run(cli, cwd=REPO, capture_output=True, text=True, timeout=180)
+    assert done.returncode == 0, done.stderr[-2000:]
+    final = _meta(run_dir)
+    assert final["num_timesteps"] == total and final["replay_buffer_transitions"] is None
+    assert final["n_updates"] == total // (n_steps * N_ENVS) * 2  # n_epochs per rollout, each rollout once

@@ -16,6 +16,7 @@ only so a resumed run writes to the same W&B run; the checkpoint in the run dir 
 from __future__ import annotations
 
 import csv
+import uuid
 from pathlib import Path
 
 import numpy as np
@@ -118,7 +119,7 @@ def start_wandb(cfg: DictConfig, run_dir: Path):
     import wandb
 
     id_file = Path(run_dir) / WANDB_ID_FILE
-    run_id = id_file.read_text().strip() if id_file.exists() else wandb.util.generate_id()
+    run_id = id_file.read_text().strip() if id_file.exists() else uuid.uuid4().hex[:8]
     id_file.write_text(run_id + "\n")
     return wandb.init(project=settings.get("project"), entity=settings.get("entity"), group=settings.get("group"),
                       tags=list(settings.get("tags") or []), name=settings.get("name") or Path(run_dir).name,

@@ -307,7 +307,8 @@ class Checkpointer(BaseCallback):
         return int(self.model.num_timesteps if self._off_policy else self._rollout_start)
 
     def save(self, final: bool = False) -> int:
-        steps = self.consistent_timesteps()
+        """Checkpoint now; ``final`` after ``learn`` returned (everything collected is trained on)."""
+        steps = int(self.model.num_timesteps) if final else self.consistent_timesteps()
         t0 = time.time()
         write(self.path, self.model, self.vec_normalize, self.reward_env, self.callbacks, self.cfg, steps, final,
               self.train_time())
