@@ -21,7 +21,7 @@ class Camera:
     lookat: tuple[float, float, float]
 
     @classmethod
-    def from_dict(cls, name: str, d: dict) -> "Camera":
+    def from_dict(cls, name: str, d: dict) -> Camera:
         return cls(name, float(d["azimuth"]), float(d["elevation"]), float(d["distance"]),
                    tuple(float(v) for v in d["lookat"]))
 
