@@ -133,8 +133,10 @@ class CLIPReward(RewardModel):
         if self.preprocess_cfg.get("resize_mode", "shortest") not in RESIZE_MODES:
             raise ConfigError(f"rm.model={model}: resize_mode {self.preprocess_cfg['resize_mode']!r} is not "
                               f"supported; allowed: {', '.join(RESIZE_MODES)}")
-        self._mean = torch.tensor(self.preprocess_cfg["mean"], device=self.device).view(1, 3, 1, 1)
-        self._std = torch.tensor(self.preprocess_cfg["std"], device=self.device).view(1, 3, 1, 1)
+        mean = torch.tensor(self.preprocess_cfg["mean"], device=self.device).view(1, 3, 1, 1)
+        std = torch.tensor(self.preprocess_cfg["std"], device=self.device).view(1, 3, 1, 1)
+        # (x / 255 - mean) / std as one multiply-add on 0..255 pixels (see _pixels)
+        self._scale, self._shift = 1 / (255 * std), -mean / std
         self.tokenizer = open_clip.get_tokenizer(model)
         # Text embeddings once per run: the hot path only encodes frames.
         texts = [goal] + ([baseline] if baseline else [])
@@ -186,7 +188,10 @@ class CLIPReward(RewardModel):
         import torch
         import torch.nn.functional as F
 
-        x = torch.from_numpy(np.ascontiguousarray(frames)).to(self.device).permute(0, 3, 1, 2).float() / 255
+        # One contiguous NCHW float copy, then in-place ops: on a CPU, elementwise ops over the permuted
+        # (channels-last) uint8 view cost as much as a small model's forward pass (benchmarks item 1).
+        x = torch.from_numpy(np.ascontiguousarray(frames)).to(self.device).permute(0, 3, 1, 2)
+        x = x.to(torch.float32, memory_format=torch.contiguous_format)
         size = self.preprocess_cfg["size"]
         out_h, out_w = (size, size) if isinstance(size, int) else size
         h, w = x.shape[-2:]
@@ -198,10 +203,10 @@ class CLIPReward(RewardModel):
         if (new_h, new_w) != (h, w):
             mode = self.preprocess_cfg.get("interpolation", "bicubic")
             x = F.interpolate(x, size=(new_h, new_w), mode=mode, antialias=mode in ("bilinear", "bicubic"),
-                              align_corners=False if mode != "nearest" else None).clamp_(0, 1)
+                              align_corners=False if mode != "nearest" else None).clamp_(0, 255)
         top, left = round((new_h - out_h) / 2), round((new_w - out_w) / 2)  # as torchvision's CenterCrop
         x = x[..., top:top + out_h, left:left + out_w]
-        return (x - self._mean) / self._std
+        return x.mul_(self._scale).add_(self._shift)
 
     def embed_images(self, frames: np.ndarray):
         """Unit image embeddings (N, D), float32, in ``batch_size`` chunks, order kept."""
