@@ -1,7 +1,8 @@
 """6. The vLLM client (``VLLMBackend``) against the CPU vLLM server with the tiny random Qwen2-VL.
 
 Throughput: requests/s of our client at concurrency 32 (the pipeline's way: one ``generate``
-call per vectorized step of 32 envs, each with its own 224x224 frame) vs the server's capacity
+call per vectorized step of 32 envs, each with its own rendered 224x224 CartPole frame; JPEG
+encoding is inside the timing, as in training) vs the server's capacity
 as vLLM's own benchmark tool measures it (``vllm bench serve``, chat endpoint, random
 multimodal dataset, one 224x224 image, the same text length and output length, at
 ``--max-concurrency 32``). Ratio = ours / vLLM's [>= 0.9].
@@ -47,15 +48,18 @@ def _client(model_dir: str, url: str):
     return VLLMBackend(model_dir, max_images=FEW_SHOT + 1, endpoints=[url], concurrency=CONCURRENCY)
 
 
-def _frames(n: int, seed: int = 0) -> np.ndarray:
-    """Distinct frames (the client caches image encodings by content: training frames all differ)."""
-    return np.random.default_rng(seed).integers(0, 256, (n, 224, 224, 3), dtype=np.uint8)
+def _frames(renderer, n: int, seed: int = 0) -> np.ndarray:
+    """Distinct rendered CartPole frames, as training sends them (the client caches image encodings
+    by content, and JPEG encoding of rendered scenes costs what it costs in training, not noise's)."""
+    rng = np.random.default_rng(seed)
+    return renderer([{"cart_position": float(x), "pole_angle": float(a)}
+                     for x, a in zip(rng.uniform(-2, 2, n), rng.uniform(-0.2, 0.2, n))])
 
 
-def client_throughput(backend, n: int) -> dict:
+def client_throughput(backend, renderer, n: int) -> dict:
     from vlmrm_exp.rewards.vlm.backend import VLMRequest
 
-    frames = _frames(n)
+    frames = _frames(renderer, n)
     requests = [VLMRequest([{"role": "user", "content": [{"type": "image", "image": f},
                                                           {"type": "text", "text": QUERY}]}],
                            max_tokens=OUTPUT_TOKENS) for f in frames]
@@ -103,7 +107,7 @@ def few_shot_latency(backend, renderer, n: int) -> dict:
     few_shot["examples"] = few_shot["examples"][:FEW_SHOT]
     conv = Conversation(OmegaConf.to_container(cfg.prompt.vlm, resolve=True), "absolute", few_shot, "cartpole")
     conv.render_examples(renderer)
-    frames = _frames(n, seed=1)
+    frames = _frames(renderer, n, seed=1)
     requests = [VLMRequest(conv.request([f]), regex=conv.regex, max_tokens=8) for f in frames]
     backend.generate(requests[:2])  # warm-up (and, with caching on, the prefix enters the cache)
     start = time.perf_counter()
@@ -135,7 +139,7 @@ def measure(size: Size, work_dir: Path) -> list[Row]:
         try:
             backend = _client(model_dir, server.url)
             if caching:
-                ours = client_throughput(backend, size.vllm_prompts)
+                ours = client_throughput(backend, renderer, size.vllm_prompts)
                 theirs = vllm_bench(model_dir, server.url, size.vllm_prompts, input_tokens, work_dir)
                 rows.append(Row(f"tiny Qwen2-VL, 1 image 224x224, concurrency {CONCURRENCY}",
                                 "client / vllm bench serve req/s", ours["req_s"] / theirs["req_s"], ">= 0.9",
