@@ -17,15 +17,23 @@ import numpy as np
 import pytest
 
 from tests.conftest import compose
-from vlmrm_exp.rewards.depth_blind import DepthBlindReward
 from vlmrm_exp.rewards.base import RewardModelUnavailable
+from vlmrm_exp.rewards.depth_blind import DepthBlindReward
 
 REPO = Path(__file__).resolve().parents[1]
 TOTAL, N_ENVS, LEARNING_STARTS = 300, 2, 240
 # Few gradient steps (SAC updates only after learning_starts) keep each run at seconds.
-FAST = [f"total_timesteps={TOTAL}", f"n_envs={N_ENVS}", "eval.n_episodes=2", "task.progress_bar=false",
-        f"env.algo_kwargs.sac.learning_starts={LEARNING_STARTS}", "env.algo_kwargs.sac.batch_size=32",
-        "env.algo_kwargs.sac.buffer_size=5000", "task.video.n_episodes=0", "verbose=false"]
+FAST = [
+    f"total_timesteps={TOTAL}",
+    f"n_envs={N_ENVS}",
+    "eval.n_episodes=2",
+    "task.progress_bar=false",
+    f"env.algo_kwargs.sac.learning_starts={LEARNING_STARTS}",
+    "env.algo_kwargs.sac.batch_size=32",
+    "env.algo_kwargs.sac.buffer_size=5000",
+    "task.video.n_episodes=0",
+    "verbose=false",
+]
 
 
 def _cli(run_dir: Path, *overrides: str) -> list[str]:
@@ -45,8 +53,14 @@ def _logged_steps(run_dir: Path) -> list[int]:
 def test_sigterm_then_resume_trains_exactly_the_target(tmp_path):
     run_dir = tmp_path / "run"
     env = dict(os.environ, MUJOCO_GL="egl")
-    proc = subprocess.Popen(_cli(run_dir, "task.checkpoint.every=100"), cwd=REPO, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        _cli(run_dir, "task.checkpoint.every=100"),
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.time() + 120
     while not (run_dir / "checkpoint.zip").exists() and proc.poll() is None and time.time() < deadline:
         time.sleep(0.2)
@@ -59,8 +73,15 @@ def test_sigterm_then_resume_trains_exactly_the_target(tmp_path):
     assert not (run_dir / "metrics.json").exists()
     steps_before = _logged_steps(run_dir) if (run_dir / "logs" / "progress.csv").stat().st_size else []
 
-    done = subprocess.run(_cli(run_dir, "task.checkpoint.every=100"), cwd=REPO, env=env,
-                          capture_output=True, text=True, timeout=180)
+    done = subprocess.run(
+        _cli(run_dir, "task.checkpoint.every=100"),
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=180,
+        check=False,
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     metrics = json.loads((run_dir / "metrics.json").read_text())
     final = _meta(run_dir)
@@ -70,13 +91,15 @@ def test_sigterm_then_resume_trains_exactly_the_target(tmp_path):
     assert final["n_updates"] == (TOTAL - LEARNING_STARTS) // N_ENVS
     assert metrics["rm_calls"] == TOTAL  # the reward wrapper's counters continued
     steps = _logged_steps(run_dir)
-    assert steps[:len(steps_before)] == steps_before and steps == sorted(set(steps))  # appended, no repeats
+    assert steps[: len(steps_before)] == steps_before and steps == sorted(set(steps))  # appended, no repeats
     assert max(steps) > stopped["num_timesteps"]
     manifest = json.loads((run_dir / "manifest.json").read_text())
     assert [s["resumed_from_step"] for s in manifest["starts"]] == [None, stopped["num_timesteps"]]
 
-    again = subprocess.run(_cli(run_dir), cwd=REPO, env=env, capture_output=True, text=True, timeout=120)
-    assert again.returncode == 0 and json.loads((run_dir / "metrics.json").read_text()) == metrics
+    from vlmrm_exp.run import run
+
+    # Once more: the run is complete, so nothing trains and the metrics stay.
+    assert run(compose([*FAST, "task.checkpoint.every=100"]), run_dir) == metrics
 
 
 class UnavailableAfter(DepthBlindReward):
@@ -97,7 +120,9 @@ def test_reward_model_lost_checkpoints_and_resumes(tmp_path, capsys):
     from vlmrm_exp.learn.checkpoint import RunInterrupted
     from vlmrm_exp.run import run
 
-    cfg = compose(FAST + ["task.checkpoint.every=0", f"rm._target_={__name__}.UnavailableAfter", "+rm.fail_after=60"])
+    cfg = compose(
+        FAST + ["task.checkpoint.every=0", f"rm._target_={__name__}.UnavailableAfter", "+rm.fail_after=60"]
+    )
     with pytest.raises(RunInterrupted) as stop:
         run(cfg, tmp_path)
     assert stop.value.code == 3
@@ -113,7 +138,7 @@ def test_corrupt_checkpoint_is_one_line_and_left_alone(tmp_path):
     run_dir.mkdir()
     broken = b"PK\x03\x04 half a checkpoint"
     (run_dir / "checkpoint.zip").write_bytes(broken)
-    out = subprocess.run(_cli(run_dir), cwd=REPO, capture_output=True, text=True, timeout=60)
+    out = subprocess.run(_cli(run_dir), cwd=REPO, capture_output=True, text=True, timeout=60, check=False)
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and "checkpoint.zip is corrupt" in lines[0], out.stderr
@@ -138,7 +163,9 @@ def test_failed_write_keeps_the_good_checkpoint(tmp_path):
     from vlmrm_exp.wrappers import RewardModelVecEnv
 
     cfg = compose(FAST)
-    reward_env = RewardModelVecEnv(make_vec_env(cfg, False), build_reward_model(cfg.rm, reward_setup(cfg, tmp_path, None)))
+    reward_env = RewardModelVecEnv(
+        make_vec_env(cfg, False), build_reward_model(cfg.rm, reward_setup(cfg, tmp_path, None))
+    )
     model = build_model(cfg, reward_env, "cpu")
     path = tmp_path / "checkpoint.zip"
     write(path, model, None, reward_env, {}, cfg, 0)
@@ -156,14 +183,29 @@ def test_failed_write_keeps_the_good_checkpoint(tmp_path):
     assert np.isfinite(model.replay_buffer.size())
 
 
+@pytest.mark.slow
 def test_on_policy_stop_drops_the_unfinished_rollout(tmp_path):
     """PPO: a signal inside a rollout saves the state at the rollout's start (the policy never
     trained on the cut rollout), so the resumed run redoes it and the totals still match."""
     run_dir, total, n_steps = tmp_path / "run", 1920, 32
-    cli = [sys.executable, "-m", "vlmrm_exp", "env=cartpole", "algo=ppo", f"+algo.kwargs.n_steps={n_steps}",
-           "+algo.kwargs.batch_size=32", "+algo.kwargs.n_epochs=2", f"total_timesteps={total}", f"n_envs={N_ENVS}",
-           "eval.n_episodes=2", "task.progress_bar=false", "task.video.n_episodes=0", "verbose=false",
-           "task.checkpoint.every=64", f"hydra.run.dir={run_dir}"]
+    cli = [
+        sys.executable,
+        "-m",
+        "vlmrm_exp",
+        "env=cartpole",
+        "algo=ppo",
+        f"+algo.kwargs.n_steps={n_steps}",
+        "+algo.kwargs.batch_size=32",
+        "+algo.kwargs.n_epochs=2",
+        f"total_timesteps={total}",
+        f"n_envs={N_ENVS}",
+        "eval.n_episodes=2",
+        "task.progress_bar=false",
+        "task.video.n_episodes=0",
+        "verbose=false",
+        "task.checkpoint.every=64",
+        f"hydra.run.dir={run_dir}",
+    ]
     proc = subprocess.Popen(cli, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
     while not (run_dir / "checkpoint.zip").exists() and proc.poll() is None and time.time() < deadline:
@@ -173,7 +215,7 @@ def test_on_policy_stop_drops_the_unfinished_rollout(tmp_path):
     assert proc.returncode == 128 + signal.SIGTERM, err[-2000:]
     stopped = _meta(run_dir)["num_timesteps"]
     assert 0 < stopped < total and stopped % (n_steps * N_ENVS) == 0
-    done = subprocess.run(cli, cwd=REPO, capture_output=True, text=True, timeout=180)
+    done = subprocess.run(cli, cwd=REPO, capture_output=True, text=True, timeout=180, check=False)
     assert done.returncode == 0, done.stderr[-2000:]
     final = _meta(run_dir)
     assert final["num_timesteps"] == total and final["replay_buffer_transitions"] is None

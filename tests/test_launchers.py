@@ -17,8 +17,14 @@ import pytest
 from vlmrm_exp.launchers import gpus_for_job
 
 REPO = Path(__file__).resolve().parents[1]
-TINY = ["total_timesteps=40", "n_envs=2", "eval.n_episodes=2", "task.progress_bar=false",
-        "task.video.n_episodes=0", "verbose=false"]
+TINY = [
+    "total_timesteps=40",
+    "n_envs=2",
+    "eval.n_episodes=2",
+    "task.progress_bar=false",
+    "task.video.n_episodes=0",
+    "verbose=false",
+]
 
 
 def _cli(*args: str) -> list[str]:
@@ -39,9 +45,22 @@ def test_gpus_for_job_round_robin():
 def test_local_multirun_runs_each_job_on_its_own_gpu(tmp_path):
     sweep = tmp_path / "sweep"
     env = dict(os.environ, CUDA_VISIBLE_DEVICES="0,1")  # no GPU here: only the assignment is checked
-    out = subprocess.run(_cli("-m", "hydra/launcher=local", "hydra.launcher.gpus_per_node=2", "seed=0,1", *TINY,
-                              f"hydra.sweep.dir={sweep}"), cwd=REPO, env=env, capture_output=True, text=True,
-                         timeout=240)
+    out = subprocess.run(
+        _cli(
+            "-m",
+            "hydra/launcher=local",
+            "hydra.launcher.gpus_per_node=2",
+            "seed=0,1",
+            *TINY,
+            f"hydra.sweep.dir={sweep}",
+        ),
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=240,
+    )
     assert out.returncode == 0, out.stderr[-3000:]
     jobs = _job_dirs(sweep)
     assert [j.name.split("_")[0] for j in jobs] == ["0", "1"]
@@ -53,11 +72,30 @@ def test_local_multirun_runs_each_job_on_its_own_gpu(tmp_path):
         seen.append(start["gpu"]["cuda_visible_devices"])
     assert seen == ["0", "1"]
 
+    # One command turns the multirun dir into a table (task=report, vlmrm_exp/analysis/report.py).
+    from tests.conftest import compose
+    from vlmrm_exp.run import run
+
+    run(compose(["task=report", f"task.multirun_dir={sweep}"], shrink=False), tmp_path / "report")
+    assert "| 2 |" in (tmp_path / "report" / "report.md").read_text()  # both seeds in one group
+
 
 def test_slurm_without_site_fields_submits_nothing(tmp_path):
     sweep = tmp_path / "sweep"
-    out = subprocess.run(_cli("-m", "hydra/launcher=slurm", "hydra.launcher.partition=null", "seed=0,1",
-                              f"hydra.sweep.dir={sweep}"), cwd=REPO, capture_output=True, text=True, timeout=60)
+    out = subprocess.run(
+        _cli(
+            "-m",
+            "hydra/launcher=slurm",
+            "hydra.launcher.partition=null",
+            "seed=0,1",
+            f"hydra.sweep.dir={sweep}",
+        ),
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and "needs partition" in lines[0], out.stderr
@@ -80,9 +118,20 @@ def test_slurm_submits_one_array_task_per_sweep_point_with_site_settings(tmp_pat
     (conf_dir / "local").mkdir(parents=True)
     (conf_dir / "local" / "default.yaml").write_text((REPO / "conf" / "local_example.yaml").read_text())
     env = dict(os.environ, PATH=f"{bin_dir}:{os.environ['PATH']}", FAKE_SBATCH_OUT=str(tmp_path))
-    proc = subprocess.Popen(_cli("--config-dir", str(conf_dir), "-m", "hydra/launcher=slurm", "seed=0,1,2",
-                                 f"hydra.sweep.dir={sweep}"), cwd=REPO, env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        _cli(
+            "--config-dir",
+            str(conf_dir),
+            "-m",
+            "hydra/launcher=slurm",
+            "seed=0,1,2",
+            f"hydra.sweep.dir={sweep}",
+        ),
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     submitted = tmp_path / "submitted.sh"
     deadline = time.time() + 60
     while not submitted.exists() and time.time() < deadline and proc.poll() is None:
@@ -90,7 +139,13 @@ def test_slurm_submits_one_array_task_per_sweep_point_with_site_settings(tmp_pat
     proc.kill()  # it would now wait for a cluster that is not there
     proc.wait()
     script = submitted.read_text()
-    for line in ("--array=0-2", "--partition=gpu", "--account=my_lab", "--signal=USR2@180", "--gpus-per-node=1"):
+    for line in (
+        "--array=0-2",
+        "--partition=gpu",
+        "--account=my_lab",
+        "--signal=USR2@180",
+        "--gpus-per-node=1",
+    ):
         assert line in script
     assert "source ~/vlmrm_exp/.venv/bin/activate" in script  # the site's setup lines
 
@@ -98,8 +153,14 @@ def test_slurm_submits_one_array_task_per_sweep_point_with_site_settings(tmp_pat
 def test_unwritable_output_dir_is_one_line(tmp_path):
     blocker = tmp_path / "a_file"
     blocker.write_text("")
-    out = subprocess.run(_cli(f"hydra.run.dir={blocker}/run", *TINY), cwd=REPO, capture_output=True, text=True,
-                         timeout=60)
+    out = subprocess.run(
+        _cli(f"hydra.run.dir={blocker}/run", *TINY),
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=60,
+    )
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and "not writable" in lines[0], out.stderr
@@ -110,11 +171,26 @@ def test_preempted_local_job_is_requeued_and_resumes(tmp_path):
     """SIGUSR2 (what SLURM sends before a time limit, and submitit's local executor too) reaches a
     running job: it checkpoints, submitit requeues it, and the requeued job finishes the same run dir."""
     sweep, steps = tmp_path / "sweep", 3000
-    proc = subprocess.Popen(_cli("-m", "hydra/launcher=local", "seed=0", f"total_timesteps={steps}", "n_envs=2",
-                                 "env.algo_kwargs.sac.learning_starts=2900", "env.algo_kwargs.sac.batch_size=32",
-                                 "task.checkpoint.every=200", "eval.n_episodes=2", "task.progress_bar=false",
-                                 "task.video.n_episodes=0", f"hydra.sweep.dir={sweep}"),
-                            cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        _cli(
+            "-m",
+            "hydra/launcher=local",
+            "seed=0",
+            f"total_timesteps={steps}",
+            "n_envs=2",
+            "env.algo_kwargs.sac.learning_starts=2900",
+            "env.algo_kwargs.sac.batch_size=32",
+            "task.checkpoint.every=200",
+            "eval.n_episodes=2",
+            "task.progress_bar=false",
+            "task.video.n_episodes=0",
+            f"hydra.sweep.dir={sweep}",
+        ),
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.time() + 180
     while time.time() < deadline and proc.poll() is None and not list(sweep.glob("0_*/checkpoint.zip")):
         time.sleep(0.2)
@@ -125,5 +201,9 @@ def test_preempted_local_job_is_requeued_and_resumes(tmp_path):
     assert proc.returncode == 0, err[-3000:]
     assert json.loads((job / "metrics.json").read_text())["total_timesteps"] == steps
     starts = json.loads((job / "manifest.json").read_text())["starts"]
-    assert len(starts) == 2 and starts[0]["resumed_from_step"] is None and 0 < starts[1]["resumed_from_step"] < steps
+    assert (
+        len(starts) == 2
+        and starts[0]["resumed_from_step"] is None
+        and 0 < starts[1]["resumed_from_step"] < steps
+    )
     assert starts[1]["pid"] != pid

@@ -13,7 +13,12 @@ import numpy as np
 from tests.conftest import compose
 from vlmrm_exp.tracking import AppendingCSV, metric_name
 
-FAST = ["n_envs=2", "eval.n_episodes=2", "env.algo_kwargs.sac.learning_starts=1000", "task.checkpoint.every=0"]
+FAST = [
+    "n_envs=2",
+    "eval.n_episodes=2",
+    "env.algo_kwargs.sac.learning_starts=1000",
+    "task.checkpoint.every=0",
+]
 
 
 def test_wandb_offline_run_lives_in_the_run_dir_and_resumes_as_the_same_run(tmp_path):
@@ -23,11 +28,22 @@ def test_wandb_offline_run_lives_in_the_run_dir_and_resumes_as_the_same_run(tmp_
     run(compose(FAST + ["logger=wandb", "total_timesteps=200", "task.video.n_episodes=1"]), tmp_path)
     run_id = (tmp_path / "wandb_run_id").read_text().strip()
     (first,) = (tmp_path / "wandb").glob(f"offline-run-*-{run_id}")
-    names = [n.encode() for n in ("rm/reward", "gt/reward", "rm/calls", "eval/success_rate",
-                                    "hack/corridor_fraction", "run/total_timesteps")]
+    names = [
+        n.encode()
+        for n in (
+            "rm/reward",
+            "gt/reward",
+            "rm/calls",
+            "eval/success_rate",
+            "hack/corridor_fraction",
+            "run/total_timesteps",
+        )
+    ]
     deadline = time.time() + 30  # W&B's service may still be writing the file after finish()
-    while not all(n in (data := (first / f"run-{run_id}.wandb").read_bytes()) for n in names) \
-            and time.time() < deadline:
+    while (
+        not all(n in (data := (first / f"run-{run_id}.wandb").read_bytes()) for n in names)
+        and time.time() < deadline
+    ):
         time.sleep(0.5)
     assert [n for n in names if n not in data] == []
     assert list(first.glob("files/media/videos/**/*.mp4"))
@@ -45,8 +61,13 @@ def test_manifest_and_videos(tmp_path):
 
     run(compose(FAST + ["total_timesteps=50", "camera=split", "task.video.n_episodes=2"]), tmp_path)
     manifest = json.loads((tmp_path / "manifest.json").read_text())
-    assert re.fullmatch(r"[0-9a-f]{40}", manifest["git"]["sha"]) and isinstance(manifest["git"]["dirty"], bool)
-    assert manifest["packages"]["torch"] == torch.__version__.split("+")[0] or manifest["packages"]["torch"] == torch.__version__
+    assert re.fullmatch(r"[0-9a-f]{40}", manifest["git"]["sha"]) and isinstance(
+        manifest["git"]["dirty"], bool
+    )
+    assert (
+        manifest["packages"]["torch"] == torch.__version__.split("+")[0]
+        or manifest["packages"]["torch"] == torch.__version__
+    )
     assert manifest["packages"]["stable-baselines3"] and manifest["python"]
     assert (tmp_path / "config.yaml").samefile(manifest["config"])
     (start,) = manifest["starts"]

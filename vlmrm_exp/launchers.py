@@ -49,8 +49,10 @@ class OutputDirCheck(Callback):
     def _check(self, directory: str, key: str) -> None:
         problem = check_writable(directory)
         if problem:
-            print(f"output dir error: {key}={directory} is not writable ({problem}); pass a writable "
-                  f"{key}=...", file=sys.stderr)
+            print(
+                f"output dir error: {key}={directory} is not writable ({problem}); pass a writable {key}=...",
+                file=sys.stderr,
+            )
             sys.exit(2)
 
     def on_run_start(self, config, **kwargs) -> None:
@@ -79,9 +81,12 @@ class SlurmSiteCheck(Callback):
         required = OmegaConf.select(config, "slurm.required", default=self.required)
         missing = missing_site_fields(launcher, list(required or []))
         if missing:
-            print(f"launcher error: hydra/launcher=slurm needs {', '.join(missing)} on this site; set slurm."
-                  f"{missing[0]}: ... in conf/local/default.yaml (see conf/local_example.yaml) or pass "
-                  f"hydra.launcher.{missing[0]}=...; nothing was submitted", file=sys.stderr)
+            print(
+                f"launcher error: hydra/launcher=slurm needs {', '.join(missing)} on this site; set slurm."
+                f"{missing[0]}: ... in conf/local/default.yaml (see conf/local_example.yaml) or pass "
+                f"hydra.launcher.{missing[0]}=...; nothing was submitted",
+                file=sys.stderr,
+            )
             sys.exit(2)
 
 
@@ -91,7 +96,7 @@ def gpus_for_job(job_num: int, pool: list[str], per_job: int) -> list[str]:
         return list(pool)
     slots = len(pool) // per_job
     start = (job_num % slots) * per_job
-    return pool[start:start + per_job]
+    return pool[start : start + per_job]
 
 
 class GpuSplit(Callback):
@@ -101,7 +106,11 @@ class GpuSplit(Callback):
     def on_job_start(self, config, **kwargs) -> None:
         visible = os.environ.get("CUDA_VISIBLE_DEVICES", "")
         pool = [g for g in visible.split(",") if g.strip()]
-        if not self.per_job or os.environ.get("SUBMITIT_EXECUTOR") != LOCAL_EXECUTOR or len(pool) <= self.per_job:
+        if (
+            not self.per_job
+            or os.environ.get("SUBMITIT_EXECUTOR") != LOCAL_EXECUTOR
+            or len(pool) <= self.per_job
+        ):
             return
         if "torch" in sys.modules and sys.modules["torch"].cuda.is_initialized():
             log.warning("GpuSplit: CUDA is already initialised; CUDA_VISIBLE_DEVICES left at %s", visible)

@@ -165,23 +165,24 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
         raise exc
 
     vec_normalize = env if isinstance(env, VecNormalize) else None
+    every = OmegaConf.select(cfg, "task.checkpoint.every", default=0)
+    trained_before = resume.meta.get("train_time_s", 0.0) if resume else 0.0
+    target = cfg.total_timesteps
     with ckpt.SignalCatcher() as signals:
-        checkpointer = ckpt.Checkpointer(run_dir / ckpt.CHECKPOINT_NAME, cfg, vec_normalize, reward_env, callbacks,
-                                         every=OmegaConf.select(cfg, "task.checkpoint.every", default=0),
-                                         signals=signals,
-                                         train_time_before=resume.meta.get("train_time_s", 0.0) if resume else 0.0)
+        checkpointer = ckpt.Checkpointer(run_dir / ckpt.CHECKPOINT_NAME, cfg, vec_normalize, reward_env,
+                                         callbacks, every, signals, train_time_before=trained_before)
         try:
             if remaining > 0:
                 model.learn(total_timesteps=remaining, callback=[*callbacks.values(), checkpointer],
                             progress_bar=cfg.task.progress_bar, reset_num_timesteps=resume is None)
                 checkpointer.save(final=True)
         except ckpt.Preempted as p:
-            stop(ckpt.RunInterrupted(128 + p.signum, ckpt.stop_message(p.signum, checkpointer.saved_at,
-                                                                       cfg.total_timesteps, run_dir)), signals)
+            message = ckpt.stop_message(p.signum, checkpointer.saved_at, target, run_dir)
+            stop(ckpt.RunInterrupted(128 + p.signum, message), signals)
         except RewardModelUnavailable as e:
             steps = checkpointer.save()
             stop(ckpt.RunInterrupted(ckpt.EXIT_RM_UNAVAILABLE,
-                                     f"reward model unavailable ({e}): checkpoint at step {steps}/{cfg.total_timesteps} "
+                                     f"reward model unavailable ({e}): checkpoint at step {steps}/{target} "
                                      f"saved; rerun with hydra.run.dir={run_dir} once it is back"))
     train_time = checkpointer.train_time()
     if cfg.task.save_model:
@@ -189,10 +190,12 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
         if vec_normalize is not None:
             vec_normalize.save(str(run_dir / "vecnormalize.pkl"))
     try:
-        metrics, videos = evaluate_and_report(cfg, run_dir, model, vec_normalize, reward_env, callbacks["metrics"])
+        metrics, videos = evaluate_and_report(cfg, run_dir, model, vec_normalize, reward_env,
+                                              callbacks["metrics"])
     except RewardModelUnavailable as e:
-        stop(ckpt.RunInterrupted(ckpt.EXIT_RM_UNAVAILABLE, f"reward model unavailable during evaluation ({e}); "
-                                 f"training is saved: rerun with hydra.run.dir={run_dir} to evaluate"))
+        stop(ckpt.RunInterrupted(ckpt.EXIT_RM_UNAVAILABLE,
+                                 f"reward model unavailable during evaluation ({e}); training is saved: "
+                                 f"rerun with hydra.run.dir={run_dir} to evaluate"))
     metrics["train_time_s"] = train_time
     metrics["wall_time_s"] = time.time() - start
     (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
@@ -220,8 +223,9 @@ def evaluate_and_report(cfg: DictConfig, run_dir: Path, model, vec_normalize, re
         if "gripper" in rollout["episodes"][0]["final_context"]:
             write_final_offsets(rollout["episodes"], run_dir / "final_offsets.csv")
         write_plots(cfg, rollout["episodes"], run_dir)
-    videos = record_videos(cfg, model, run_dir, int(OmegaConf.select(cfg, "task.video.n_episodes", default=0)),
-                           normalizer, fps=int(OmegaConf.select(cfg, "task.video.fps", default=25)))
+    n_videos = int(OmegaConf.select(cfg, "task.video.n_episodes", default=0))
+    videos = record_videos(cfg, model, run_dir, n_videos, normalizer,
+                           fps=int(OmegaConf.select(cfg, "task.video.fps", default=25)))
     metrics.update({f"rm/{k}": v for k, v in reward_model.stats.items()})
     (run_dir / "training_curve.json").write_text(json.dumps(curve_cb.curve))
     plot_training_curve(curve_cb.curve, run_dir / "training_curve.png")

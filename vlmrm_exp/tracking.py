@@ -35,10 +35,21 @@ WANDB_MODES = ("offline", "online", "disabled")
 WANDB_ID_FILE = "wandb_run_id"
 STEP_KEY = "time/total_timesteps"
 # metrics.json keys outside the eval/ namespace (the rest of the evaluation's keys are eval/...).
-RUN_KEYS = {"total_timesteps": "run/total_timesteps", "train_time_s": "run/train_time_s",
-            "wall_time_s": "run/wall_time_s", "rm_calls": "rm/calls", "rm_calls_per_step": "rm/calls_per_step"}
-HACK_KEYS = ("within_0_12", "corridor_fraction", "axis_share", "axis_cosine", "mean_final_distance",
-             "reference_camera")
+RUN_KEYS = {
+    "total_timesteps": "run/total_timesteps",
+    "train_time_s": "run/train_time_s",
+    "wall_time_s": "run/wall_time_s",
+    "rm_calls": "rm/calls",
+    "rm_calls_per_step": "rm/calls_per_step",
+}
+HACK_KEYS = (
+    "within_0_12",
+    "corridor_fraction",
+    "axis_share",
+    "axis_cosine",
+    "mean_final_distance",
+    "reference_camera",
+)
 PREFIXES = ("rm/", "gt/", "eval/", "hack/", "run/")
 
 
@@ -92,7 +103,11 @@ class WandbWriter(KVWriter):
 
     def write(self, key_values: dict, key_excluded: dict, step: int = 0) -> None:
         values = filter_excluded_keys(key_values, key_excluded, "wandb")
-        data = {k: float(v) for k, v in values.items() if isinstance(v, (int, float, np.number)) and not isinstance(v, bool)}
+        data = {
+            k: float(v)
+            for k, v in values.items()
+            if isinstance(v, (int, float, np.number)) and not isinstance(v, bool)
+        }
         if data:
             self.run.log(data, step=int(step))
 
@@ -107,7 +122,9 @@ def wandb_settings(cfg: DictConfig) -> dict | None:
         return None
     settings = OmegaConf.to_container(node, resolve=True)
     if settings.get("mode") not in WANDB_MODES:
-        raise ConfigError(f"logger.wandb.mode={settings.get('mode')!r}: allowed values are {', '.join(WANDB_MODES)}")
+        raise ConfigError(
+            f"logger.wandb.mode={settings.get('mode')!r}: allowed values are {', '.join(WANDB_MODES)}"
+        )
     return settings
 
 
@@ -121,19 +138,31 @@ def start_wandb(cfg: DictConfig, run_dir: Path):
     id_file = Path(run_dir) / WANDB_ID_FILE
     run_id = id_file.read_text().strip() if id_file.exists() else uuid.uuid4().hex[:8]
     id_file.write_text(run_id + "\n")
-    return wandb.init(project=settings.get("project"), entity=settings.get("entity"), group=settings.get("group"),
-                      tags=list(settings.get("tags") or []), name=settings.get("name") or Path(run_dir).name,
-                      id=run_id, resume="allow", dir=str(run_dir), mode=settings["mode"],
-                      config=OmegaConf.to_container(cfg, resolve=True),
-                      settings=wandb.Settings(console=settings.get("console", "off"), silent=True))
+    return wandb.init(
+        project=settings.get("project"),
+        entity=settings.get("entity"),
+        group=settings.get("group"),
+        tags=list(settings.get("tags") or []),
+        name=settings.get("name") or Path(run_dir).name,
+        id=run_id,
+        resume="allow",
+        dir=str(run_dir),
+        mode=settings["mode"],
+        config=OmegaConf.to_container(cfg, resolve=True),
+        settings=wandb.Settings(console=settings.get("console", "off"), silent=True),
+    )
 
 
 def build_logger(cfg: DictConfig, run_dir: Path, resume_step: int | None = None, wandb_run=None) -> Logger:
     """SB3's logger writing ``cfg.logger.formats`` into ``<run_dir>/logs`` (and to W&B when it runs)."""
     folder = Path(run_dir) / "logs"
     folder.mkdir(parents=True, exist_ok=True)
-    writers = [AppendingCSV(folder / "progress.csv", resume_step) if fmt == "csv" else make_output_format(fmt, str(folder))
-               for fmt in cfg.logger.formats]
+    writers = [
+        AppendingCSV(folder / "progress.csv", resume_step)
+        if fmt == "csv"
+        else make_output_format(fmt, str(folder))
+        for fmt in cfg.logger.formats
+    ]
     if wandb_run is not None:
         writers.append(WandbWriter(wandb_run))
     return Logger(str(folder), writers)
@@ -146,7 +175,9 @@ def finish_wandb(run, metrics: dict | None = None, videos: list[Path] = ()) -> N
     import wandb
 
     if metrics:
-        clean = {k: v for k, v in namespaced(metrics).items() if v is None or isinstance(v, (int, float, str))}
+        clean = {
+            k: v for k, v in namespaced(metrics).items() if v is None or isinstance(v, (int, float, str))
+        }
         run.summary.update(clean)
     for path in videos:
         run.log({f"video/{Path(path).stem}": wandb.Video(str(path), format="mp4")})

@@ -26,7 +26,9 @@ def _overview_camera(cfg: DictConfig) -> Camera | None:
     return Camera.from_dict("fixed", cfg.env.default_camera)
 
 
-def record_episode(cfg: DictConfig, policy, rank: int, seed: int, obs_normalizer=None) -> tuple[np.ndarray, str]:
+def record_episode(
+    cfg: DictConfig, policy, rank: int, seed: int, obs_normalizer=None
+) -> tuple[np.ndarray, str]:
     """Frames (T, H, W', 3) of one deterministic episode and the name of the model's camera."""
     env = make_env(cfg, rank=rank, need_frames=False, render=True)
     overview = _overview_camera(cfg)
@@ -51,8 +53,9 @@ def record_episode(cfg: DictConfig, policy, rank: int, seed: int, obs_normalizer
     return np.stack(frames), camera
 
 
-def record_videos(cfg: DictConfig, policy, run_dir: Path, n_episodes: int, obs_normalizer=None,
-                  fps: int = 25) -> list[Path]:
+def record_videos(
+    cfg: DictConfig, policy, run_dir: Path, n_episodes: int, obs_normalizer=None, fps: int = 25
+) -> list[Path]:
     """Record ``n_episodes`` evaluation episodes; returns the MP4 paths (none when n_episodes is 0)."""
     import imageio.v2 as imageio
 

@@ -94,7 +94,7 @@ class SignalCatcher:
         self.received: int | None = None
         self._previous: dict[int, object] = {}
 
-    def __enter__(self) -> SignalCatcher:
+    def __enter__(self) -> Self:
         if threading.current_thread() is not threading.main_thread():
             return self  # only the main thread may set handlers; the run then stops only by being killed
         for sig in preemption_signals():
@@ -153,11 +153,15 @@ class Checkpoint:
                 self.meta = json.loads(zf.read("meta.json"))
                 self.members = set(zf.namelist())
         except (zipfile.BadZipFile, KeyError, ValueError, OSError, EOFError) as e:
-            raise CheckpointError(f"checkpoint {path} is corrupt ({type(e).__name__}: {e}); move it away to "
-                                  "start this run dir over, or use another hydra.run.dir") from None
+            raise CheckpointError(
+                f"checkpoint {path} is corrupt ({type(e).__name__}: {e}); move it away to "
+                "start this run dir over, or use another hydra.run.dir"
+            ) from None
         if self.meta.get("version") != FORMAT_VERSION:
-            raise CheckpointError(f"checkpoint {path} has format version {self.meta.get('version')}, "
-                                  f"this code reads version {FORMAT_VERSION}")
+            raise CheckpointError(
+                f"checkpoint {path} has format version {self.meta.get('version')}, "
+                f"this code reads version {FORMAT_VERSION}"
+            )
 
     @property
     def num_timesteps(self) -> int:
@@ -169,8 +173,10 @@ class Checkpoint:
         for key in COMPATIBILITY_KEYS:
             saved, now = self.meta["config"].get(key), _select(cfg, key)
             if saved != now:
-                raise ConfigError(f"{key}={now}: the run dir's checkpoint ({self.path}) was trained with "
-                                  f"{key}={saved}; resume with the same value or use another hydra.run.dir")
+                raise ConfigError(
+                    f"{key}={now}: the run dir's checkpoint ({self.path}) was trained with "
+                    f"{key}={saved}; resume with the same value or use another hydra.run.dir"
+                )
 
     def read(self, name: str) -> bytes:
         try:
@@ -209,7 +215,9 @@ class Checkpoint:
             if name in callbacks and hasattr(callbacks[name], "load_state"):
                 callbacks[name].load_state(cb_state)
         # Fresh, deterministic episodes, different from the ones the run started with.
-        reward_env.seed(int(np.random.SeedSequence([int(model.seed or 0), self.num_timesteps]).generate_state(1)[0]))
+        reward_env.seed(
+            int(np.random.SeedSequence([int(model.seed or 0), self.num_timesteps]).generate_state(1)[0])
+        )
 
 
 def find(run_dir: Path) -> Checkpoint | None:
@@ -218,22 +226,41 @@ def find(run_dir: Path) -> Checkpoint | None:
     return Checkpoint(path) if path.exists() else None
 
 
-def write(path: Path, model, vec_normalize, reward_env, callbacks: dict, cfg, num_timesteps: int,
-          final: bool = False, train_time_s: float = 0.0) -> None:
+def write(
+    path: Path,
+    model,
+    vec_normalize,
+    reward_env,
+    callbacks: dict,
+    cfg,
+    num_timesteps: int,
+    final: bool = False,
+    train_time_s: float = 0.0,
+) -> None:
     """Write the checkpoint atomically: temp file, verify, fsync, ``os.replace``."""
     rm = reward_env.reward_model
     state = {
-        "rng": {"python": random.getstate(), "numpy": np.random.get_state(), "torch": _torch_rng(),
-                "action_space": model.action_space.np_random.bit_generator.state},
+        "rng": {
+            "python": random.getstate(),
+            "numpy": np.random.get_state(),
+            "torch": _torch_rng(),
+            "action_space": model.action_space.np_random.bit_generator.state,
+        },
         "reward_env": {"calls": reward_env.calls, "steps": reward_env.steps},
         "reward_model": {"stats": dict(rm.stats), "state": rm.state()},
         "callbacks": {name: cb.state() for name, cb in callbacks.items() if hasattr(cb, "state")},
     }
-    meta = {"version": FORMAT_VERSION, "num_timesteps": int(num_timesteps), "final": final,
-            "target_timesteps": int(cfg.total_timesteps), "n_updates": int(getattr(model, "_n_updates", 0)),
-            "written": time.strftime("%Y-%m-%dT%H:%M:%S"), "train_time_s": float(train_time_s),
-            "config": {k: _select(cfg, k) for k in COMPATIBILITY_KEYS},
-            "replay_buffer_transitions": None}
+    meta = {
+        "version": FORMAT_VERSION,
+        "num_timesteps": int(num_timesteps),
+        "final": final,
+        "target_timesteps": int(cfg.total_timesteps),
+        "n_updates": int(getattr(model, "_n_updates", 0)),
+        "written": time.strftime("%Y-%m-%dT%H:%M:%S"),
+        "train_time_s": float(train_time_s),
+        "config": {k: _select(cfg, k) for k in COMPATIBILITY_KEYS},
+        "replay_buffer_transitions": None,
+    }
     model_bytes = io.BytesIO()
     saved_steps = model.num_timesteps
     model.num_timesteps = int(num_timesteps)  # on-policy: the step count at the rollout's start
@@ -281,8 +308,17 @@ class Checkpointer(BaseCallback):
     snapshot. ``save()`` may also be called from outside ``learn`` (reward model lost).
     """
 
-    def __init__(self, path: Path, cfg, vec_normalize, reward_env, callbacks: dict, every: int,
-                 signals: SignalCatcher | None = None, train_time_before: float = 0.0):
+    def __init__(
+        self,
+        path: Path,
+        cfg,
+        vec_normalize,
+        reward_env,
+        callbacks: dict,
+        every: int,
+        signals: SignalCatcher | None = None,
+        train_time_before: float = 0.0,
+    ):
         super().__init__()
         self.train_time_before, self.started = train_time_before, time.time()
         self.path, self.cfg, self.vec_normalize, self.reward_env = Path(path), cfg, vec_normalize, reward_env
@@ -310,8 +346,17 @@ class Checkpointer(BaseCallback):
         """Checkpoint now; ``final`` after ``learn`` returned (everything collected is trained on)."""
         steps = int(self.model.num_timesteps) if final else self.consistent_timesteps()
         t0 = time.time()
-        write(self.path, self.model, self.vec_normalize, self.reward_env, self.callbacks, self.cfg, steps, final,
-              self.train_time())
+        write(
+            self.path,
+            self.model,
+            self.vec_normalize,
+            self.reward_env,
+            self.callbacks,
+            self.cfg,
+            steps,
+            final,
+            self.train_time(),
+        )
         self.saved_at = steps
         log.info("checkpoint at step %d written to %s (%.1f s)", steps, self.path, time.time() - t0)
         return steps
@@ -341,8 +386,10 @@ class Checkpointer(BaseCallback):
 
 
 def stop_message(signum: int, steps: int, target: int, run_dir: Path) -> str:
-    return (f"interrupted by {signal.Signals(signum).name} at step {steps}/{target}: checkpoint saved; "
-            f"resume with: python -m vlmrm_exp <same overrides> hydra.run.dir={run_dir}")
+    return (
+        f"interrupted by {signal.Signals(signum).name} at step {steps}/{target}: checkpoint saved; "
+        f"resume with: python -m vlmrm_exp <same overrides> hydra.run.dir={run_dir}"
+    )
 
 
 def report(exc: RunInterrupted) -> None:
