@@ -255,6 +255,11 @@ def main(argv: list[str]) -> int:
     """Serve in the foreground what ``rm.vllm.server.autostart`` would start (Ctrl-C stops it)."""
     server = serve_command(argv)
     print("+", " ".join(f"{k}={v}" for k, v in server.env.items()), " ".join(server.args), flush=True)
+    print(
+        f"serving at {server.url}: runs with rm.vllm.server.autostart=true and rm.vllm.server.port={server.port} "
+        f"use it, as do runs with rm.vllm.endpoints=[{server.url}]",
+        flush=True,
+    )
     os.execvpe(server.args[0], server.args, {**os.environ, **server.env})
 
 
