@@ -93,6 +93,7 @@ def test_sigterm_then_resume_trains_exactly_the_target(tmp_path):
     steps = _logged_steps(run_dir)
     assert steps[: len(steps_before)] == steps_before and steps == sorted(set(steps))  # appended, no repeats
     assert max(steps) > stopped["num_timesteps"]
+    assert len(list((run_dir / "logs").glob("events.out.tfevents.*"))) == 2  # TensorBoard: one file per segment
     manifest = json.loads((run_dir / "manifest.json").read_text())
     assert [s["resumed_from_step"] for s in manifest["starts"]] == [None, stopped["num_timesteps"]]
 
@@ -152,6 +153,10 @@ def test_checkpoint_of_another_config_is_refused(tmp_path):
     run(compose(FAST + ["total_timesteps=20", "eval.n_episodes=0"]), tmp_path)
     with pytest.raises(ConfigError, match="n_envs=4"):
         run(compose(FAST + ["total_timesteps=40", "n_envs=4"]), tmp_path)
+    with pytest.raises(ConfigError, match="resume=never"):
+        run(compose(FAST + ["total_timesteps=40", "task.checkpoint.resume=never"]), tmp_path)
+    # A finished run asked for more steps continues from its final checkpoint.
+    assert run(compose(FAST + ["total_timesteps=40", "eval.n_episodes=0"]), tmp_path)["total_timesteps"] == 40
 
 
 def test_failed_write_keeps_the_good_checkpoint(tmp_path):
