@@ -27,6 +27,7 @@ TYPED_KEYS = {
     "eval.n_episodes": (int, 0),
     "eval.n_envs": (int, 1),
     "rm.every_k": (int, 1),
+    "torch_threads": (int, 1),
 }
 
 
@@ -52,6 +53,13 @@ def _check_choices(cfg: DictConfig) -> None:
     if algo.get("her") and rm.name != "ground_truth":
         raise ConfigError(f"algo={algo.name} with rm={rm.name}: HER relabels goals through the env's "
                           "compute_reward, which a reward model cannot answer; use rm=ground_truth or algo=sac")
+    if rm.get("views"):
+        from vlmrm_exp.rewards.ensemble import ensemble_views
+
+        try:
+            ensemble_views(cfg)
+        except ConfigError as e:
+            raise ConfigError(f"rm.views: {e}") from None
     if rm.get("fill") not in ("hold", "extrapolate"):
         raise ConfigError(f"rm.fill={rm.get('fill')!r}: allowed values are hold, extrapolate")
 

@@ -24,6 +24,13 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict:
     return get_method(cfg.task._target_)(cfg, run_dir)
 
 
+def set_torch_threads(n: int | None) -> None:
+    if n:
+        import torch
+
+        torch.set_num_threads(int(n))
+
+
 def resolve_device(device: str) -> str:
     if device != "auto":
         return device
@@ -133,6 +140,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     OmegaConf.save(cfg, run_dir / "config.yaml", resolve=True)
     write_manifest(run_dir, run_dir / "config.yaml", resume.num_timesteps if resume else None)
     set_random_seed(cfg.seed)
+    set_torch_threads(cfg.get("torch_threads"))
     device = resolve_device(cfg.device)
     renderer = StateRenderer(cfg)
     reward_model = build_reward_model(cfg.rm, reward_setup(cfg, run_dir, renderer))
