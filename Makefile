@@ -34,9 +34,8 @@ ablation: install ## the camera ablation at CPU scale: front vs split cameras, 3
 test: install ## the fast test suite (the one CI runs)
 	$(PY) -m pytest -q
 
-test-full: install ## every test, slow ones included
+test-full: install ## every test but the vLLM-server ones, slow ones included (make test-integration runs those)
 	$(PY) -m pytest -q -m "not integration"
-	$(PY) -m pytest -q -m slow
 
 vllm-cpu: ## the CPU vLLM server's own venv (.venv-vllm, ~3.5 GB, 2-5 min; a rerun takes under a second)
 	@bash scripts/setup_vllm_cpu.sh
