@@ -26,6 +26,12 @@ def _overview_camera(cfg: DictConfig) -> Camera | None:
     return Camera.from_dict("fixed", cfg.env.default_camera)
 
 
+def _batch_of_one(obs):
+    if isinstance(obs, dict):
+        return {k: np.asarray(v)[None] for k, v in obs.items()}
+    return np.asarray(obs)[None]
+
+
 def record_episode(
     cfg: DictConfig, policy, rank: int, seed: int, obs_normalizer=None
 ) -> tuple[np.ndarray, str]:
@@ -43,7 +49,10 @@ def record_episode(
 
         frames, done = [frame()], False
         while not done:
-            action, _ = policy.predict(obs_normalizer(obs) if obs_normalizer else obs, deterministic=True)
+            # Predict on a batch of one, as in training (scalar observations such as Taxi's too).
+            batch = _batch_of_one(obs)
+            actions, _ = policy.predict(obs_normalizer(batch) if obs_normalizer else batch, deterministic=True)
+            action = actions[0]
             obs, _, terminated, truncated, _ = env.step(action)
             frames.append(frame())
             done = terminated or truncated
