@@ -49,10 +49,10 @@ def test_compose_imports_no_heavy_library():
 
 def test_cfg_job_is_fast():
     start = time.time()
-    out = subprocess.run([sys.executable, "-m", "vlmrm_exp", "env=fetch_reach", "camera=random", "--cfg", "job"],
+    out = subprocess.run([sys.executable, "-m", "vlmrm_exp", "env=fetch_reach", "rm=gemma3", "camera=random", "--cfg", "job"],
                          capture_output=True, text=True, cwd=Path(CONF_DIR).parent)
     assert out.returncode == 0, out.stderr
-    assert "FetchReach-v4" in out.stdout
+    assert "FetchReach-v4" in out.stdout and "google/gemma-3-27b-it" in out.stdout
     assert time.time() - start < 10
 
 
