@@ -26,8 +26,6 @@ def _pipeline(k: int, overrides: list[str], work_dir: Path):
 
 def measure(size: Size, work_dir: Path) -> list[Row]:
     cases = {"clip_tiny": ["rm=clip_tiny"]}
-    if size.big_models:
-        cases["ViT-B-32 bf16"] = ["rm=clip_tiny", "rm.model=ViT-B-32", "rm.precision=bf16"]
     rows = []
     steps = 10 * size.pipeline_steps
     for name, overrides in cases.items():

@@ -69,7 +69,7 @@ def _fmt(value) -> str:
 
 def markdown(records: list[dict]) -> str:
     r0 = records[0] if records else {}
-    lines = [(f"# Benchmarks ({r0.get('size')} size, {r0.get('started')}, {r0.get('cpus')} CPUs, "
+    lines = [(f"# Benchmarks ({r0.get('size')} size, from {r0.get('started')}, {r0.get('cpus')} CPUs, "
               f"torch threads: {r0.get('torch_threads') or 'default'})"), "",
              ("Ratios measured side by side in one run (median of interleaved repetitions); the absolute "
               "numbers in the details are context only, not comparable between runs."), "",
@@ -116,6 +116,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"[bench] {name}: {records[-1]['wall_s']} s"
               + (f", skipped: {records[-1]['skipped']}" if records[-1]["skipped"] else "")
               + (f", ERROR: {records[-1]['error']}" if records[-1]["error"] else ""), file=sys.stderr, flush=True)
+    # The table lists every benchmark with a result in --out (each row's ratio is from one run).
+    ran = {r["name"] for r in records}
+    for name in BENCHMARKS:
+        path = args.out / f"{name}.json"
+        if name not in ran and path.is_file():
+            records.append(json.loads(path.read_text()))
+    records.sort(key=lambda r: r["item"])
     table = markdown(records)
     (args.out / "latest.md").write_text(table)
     print(table)
