@@ -16,7 +16,8 @@ TITLE = "FetchReach rendering: model resolution vs 480x480"
 
 def _renders(env, actions, render) -> None:
     for a in actions:
-        env.step(a)
+        if any(env.step(a)[2:4]):  # terminated or truncated (FetchReach: 50-step episodes)
+            env.reset()
         render()
 
 
