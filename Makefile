@@ -8,7 +8,7 @@ export HF_HUB_OFFLINE ?= 1
 export WANDB_MODE ?= offline
 
 .DEFAULT_GOAL := help
-.PHONY: help install system-deps demo ablation test test-full test-integration vllm-cpu vllm-serve vllm-serve-tiny lint format clean
+.PHONY: help install system-deps demo ablation test test-full test-integration vllm-cpu vllm-serve vllm-serve-tiny bench bench-gpu lint format clean
 
 help: ## show this help
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  \033[36m%-18s\033[0m %s\n", $$1, $$2}'
@@ -50,11 +50,18 @@ vllm-serve-tiny: install vllm-cpu ## serve the tiny random Qwen2-VL on CPU at 12
 test-integration: install vllm-cpu ## tests against a real CPU vLLM server (~3-4 min, ~4 GB RAM)
 	$(PY) -m pytest -q -m integration
 
+BENCH_ARGS ?= --quick --threads 1
+bench: install ## benchmark suite of measured ratios -> benchmarks/results/*.json + latest.md (BENCH_ARGS="--quick --threads 1")
+	$(PY) -m benchmarks $(BENCH_ARGS)
+
+bench-gpu: ## GPU checks, one H100, < 10 min: ViT-H-14 bf16 throughput, EGL FetchReach rendering, pipeline ratio 1
+	bash benchmarks/gpu.sh
+
 lint: install ## ruff
-	$(VENV)/bin/ruff check vlmrm_exp tests
+	$(VENV)/bin/ruff check vlmrm_exp tests benchmarks
 
 format: install ## ruff format
-	$(VENV)/bin/ruff format vlmrm_exp tests
+	$(VENV)/bin/ruff format vlmrm_exp tests benchmarks
 
 clean: ## caches and build leftovers (keeps .venv and outputs/)
 	rm -rf .pytest_cache .ruff_cache *.egg-info

@@ -43,6 +43,15 @@ def make_env(cfg: DictConfig, rank: int = 0, need_frames: bool = True, render: b
                         views=ensemble_views(cfg))
 
 
+class FreshInfos(list):
+    """DummyVecEnv's info list. SB3 deep-copies it every step; our sub-envs return new info
+    dicts each step, so a shallow copy is as safe and skips copying every frame and context
+    (about 45% of a CartPole step in the benchmark)."""
+
+    def __deepcopy__(self, memo):
+        return list(self)
+
+
 def make_vec_env(cfg: DictConfig, need_frames: bool, n_envs: int | None = None, seed: int | None = None,
                  render: bool | None = None):
     """The vectorized env; SubprocVecEnv when ``env.vec_env=subproc`` (rendering in parallel)."""
@@ -50,6 +59,10 @@ def make_vec_env(cfg: DictConfig, need_frames: bool, n_envs: int | None = None, 
 
     n = n_envs or cfg.n_envs
     fns = [(lambda r=r: make_env(cfg, r, need_frames, render)) for r in range(n)]
-    vec = SubprocVecEnv(fns) if cfg.env.get("vec_env", "dummy") == "subproc" else DummyVecEnv(fns)
+    if cfg.env.get("vec_env", "dummy") == "subproc":
+        vec = SubprocVecEnv(fns)
+    else:
+        vec = DummyVecEnv(fns)
+        vec.buf_infos = FreshInfos(vec.buf_infos)
     vec.seed(cfg.seed if seed is None else seed)
     return vec
