@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import socket
 import stat
+import sys
 import time
 
 import pytest
@@ -146,6 +147,8 @@ def test_serve_entry_sizes_images_for_few_shot_and_mode(tmp_path):
         "few_shot=cartpole",
         "rm.vllm.endpoints=[http://127.0.0.1:8321/v1]",
         "rm.vllm.server.port=null",
+        # the flags are checked, nothing is started: any executable stands in for `vllm`
+        f"rm.vllm.server.executable={sys.executable}",
     ]
     absolute = serve_command(common).args
     relative = serve_command(common + ["rm.mode=relative"]).args
