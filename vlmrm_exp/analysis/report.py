@@ -41,9 +41,15 @@ def load_rows(multirun_dirs: list[str | Path]) -> tuple[list[dict], list[str]]:
     return rows, override_keys
 
 
+# Overrides that change how a run is shown or stored, not what it measures (prefixes).
+NOT_A_CONDITION = ("experiment", "verbose", "hydra.", "task.progress_bar", "task.video.", "task.checkpoint.")
+
+
 def group_keys(rows: list[dict], override_keys: list[str], seed_key: str = "seed") -> list[str]:
-    """The overrides that tell the groups apart: all but the seed and those equal in every job."""
-    return [k for k in override_keys if k != seed_key and len({r.get(k, "") for r in rows}) > 1]
+    """The overrides that tell the groups apart: all but the seed, those that only change how a
+    run is shown or stored, and those equal in every job."""
+    return [k for k in override_keys if k != seed_key and not k.startswith(NOT_A_CONDITION)
+            and len({r.get(k, "") for r in rows}) > 1]
 
 
 def report(cfg: DictConfig, run_dir: Path) -> dict:
