@@ -28,8 +28,10 @@ install: $(VENV)/.installed ## create .venv and install the project with its tes
 demo: install ## the main job: FetchReach + depth_blind reward, front camera, SAC (~10 min on 2 CPU cores)
 	$(PY) -m vlmrm_exp
 
-ablation: install ## the camera ablation at CPU scale: front vs split cameras, 3 seeds, then its table
-	$(PY) -m vlmrm_exp --multirun camera=front,split seed=0,1,2
+ABLATION_DIR ?= outputs/multirun/camera_ablation_cpu
+ablation: install ## the camera ablation at CPU scale: front vs split cameras, 3 seeds (~20 min), then its table
+	$(PY) -m vlmrm_exp --multirun camera=front,split seed=0,1,2 hydra.sweep.dir=$(ABLATION_DIR)
+	$(PY) -m vlmrm_exp task=report task.multirun_dir=$(ABLATION_DIR) hydra.run.dir=$(ABLATION_DIR)/report
 
 test: install ## the fast test suite (the one CI runs)
 	$(PY) -m pytest -q
