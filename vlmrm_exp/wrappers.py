@@ -37,38 +37,48 @@ class RewardModelVecEnv(VecEnvWrapper):
 
     def step_wait(self):
         obs, env_rewards, dones, infos = self.venv.step_wait()
+        if self.every_k == 1:  # the common case: every env scored, nothing held in between
+            rewards = self._score(infos, env_rewards, range(self.num_envs))
+            queried = [True] * self.num_envs
+        else:
+            rewards, queried = self._score_every_k(infos, env_rewards, dones)
+        for info, gt, rm, q in zip(infos, env_rewards.tolist(), rewards.tolist(), queried):
+            info.pop("frame", None)  # frames are large: never carry them into buffers or logs
+            info.pop("view_frames", None)
+            info["gt_reward"], info["rm_reward"], info["rm_queried"] = gt, rm, q
+        self.steps += self.num_envs
+        return obs, rewards, dones, infos
+
+    def _score(self, infos: list[dict], env_rewards: np.ndarray, idx) -> np.ndarray:
+        """One model call for the envs in ``idx``; returns their rewards as float32."""
+        frames, extras = None, {}
+        if self.reward_model.needs_frames:
+            frames = np.stack([infos[i]["frame"] for i in idx])
+            if "view_frames" in infos[idx[0]]:  # rm.views: the same states from the ensemble's cameras
+                extras["view_frames"] = np.stack([infos[i]["view_frames"] for i in idx])
+        batch = RewardBatch(frames, [infos[i]["rm_context"] for i in idx], env_rewards[idx], extras)
+        scores = np.asarray(self.reward_model.score(batch), dtype=np.float32).reshape(-1)
+        if scores.shape != (len(idx),):
+            raise RuntimeError(f"{type(self.reward_model).__name__}.score returned shape {scores.shape}, "
+                               f"expected ({len(idx)},)")
+        self.calls += len(idx)
+        return scores
+
+    def _score_every_k(self, infos: list[dict], env_rewards: np.ndarray, dones: np.ndarray):
         contexts = [info["rm_context"] for info in infos]
-        query = np.array([self.every_k == 1 or c["episode_step"] % self.every_k == 0 or d
-                          for c, d in zip(contexts, dones)])
+        query = np.array([c["episode_step"] % self.every_k == 0 or d for c, d in zip(contexts, dones)])
         rewards = np.empty(self.num_envs, dtype=np.float32)
         idx = np.flatnonzero(query)
         if len(idx):
-            frames, extras = None, {}
-            if self.reward_model.needs_frames:
-                frames = np.stack([infos[i]["frame"] for i in idx])
-                if "view_frames" in infos[idx[0]]:  # rm.views: the same states from the ensemble's cameras
-                    extras["view_frames"] = np.stack([infos[i]["view_frames"] for i in idx])
-            batch = RewardBatch(frames, [contexts[i] for i in idx], np.asarray(env_rewards)[idx], extras)
-            scores = np.asarray(self.reward_model.score(batch), dtype=np.float32).reshape(-1)
-            if scores.shape != (len(idx),):
-                raise RuntimeError(f"{type(self.reward_model).__name__}.score returned shape {scores.shape}, "
-                                   f"expected ({len(idx)},)")
+            scores = self._score(infos, env_rewards, idx)
             fresh = np.array([contexts[i]["episode_start"] for i in idx])
             self._slope[idx] = np.where(fresh, 0.0, (scores - self._last[idx]) / np.maximum(self._since[idx], 1))
             self._last[idx], self._since[idx] = scores, 0
             rewards[idx] = scores
-            self.calls += len(idx)
         rest = np.flatnonzero(~query)
         self._since[rest] += 1
         rewards[rest] = self._last[rest] + (self._slope[rest] * self._since[rest] if self.fill == "extrapolate" else 0)
-        for i, info in enumerate(infos):
-            info.pop("frame", None)  # frames are large: never carry them into buffers or logs
-            info.pop("view_frames", None)
-            info["gt_reward"] = float(env_rewards[i])
-            info["rm_reward"] = float(rewards[i])
-            info["rm_queried"] = bool(query[i])
-        self.steps += self.num_envs
-        return obs, rewards, dones, infos
+        return rewards, query.tolist()
 
     def close(self):
         self.reward_model.close()
