@@ -25,7 +25,7 @@ $(VENV)/.installed: pyproject.toml
 
 install: $(VENV)/.installed ## create .venv and install the project with its test tools
 
-demo: install ## the main job: FetchReach + depth_blind reward, front camera, SAC (~10 min on 2 CPU cores)
+demo: install ## the main job: FetchReach + depth_blind reward, front camera, SAC (~2 min on 2 idle CPU cores)
 	$(PY) -m vlmrm_exp
 
 ABLATION_DIR ?= outputs/multirun/camera_ablation_cpu
