@@ -10,6 +10,7 @@ import pytest
 
 from tests.conftest import compose
 from vlmrm_exp.config import ConfigError
+from vlmrm_exp.envs import make_env
 from vlmrm_exp.rewards import WRAPPER_KEYS, RewardBatch, build_reward_model
 from vlmrm_exp.rewards.table import STATE_SPACES, observe
 from vlmrm_exp.run import StateRenderer, reward_setup, run
@@ -53,13 +54,31 @@ def test_minigrid_table_lookup_equals_direct_scoring(tmp_path):
     renderer.close()
 
 
-def test_taxi_table_has_all_500_states_keyed_by_state(tmp_path):
+def test_taxi_table_has_all_500_states_in_4_orientations(tmp_path):
     model, renderer = build(["env=taxi", "rm=ground_truth", "rm.precompute=true", f"rm.table_dir={tmp_path}"],
                             tmp_path)
     renderer.close()
-    assert model.stats["table_states"] == 500 and sorted(model.table) == list(range(500))
+    assert model.stats["table_states"] == 2000
+    assert sorted(model.table) == [(s, o) for s in range(500) for o in range(4)]
     record = json.loads(model.path.read_text())
-    assert record["env"] == "taxi" and [s["state"] for s in record["states"]] == list(range(500))
+    assert record["env"] == "taxi" and {s["state"] for s in record["states"]} == set(range(500))
+
+
+def test_taxi_table_lookup_equals_scoring_the_live_frame(tmp_path):
+    """Frames from real Taxi steps (the taxi turned by its moves) score as their table entries."""
+    tabled, _ = build(["env=taxi", "rm=clip_tiny", "rm.precompute=true", f"rm.table_dir={tmp_path}"], tmp_path)
+    direct, _ = build(["env=taxi", "rm=clip_tiny"], tmp_path)
+    env = make_env(compose(["env=taxi"]), rank=0, need_frames=True)
+    env.reset(seed=0)
+    frames, contexts = [], []
+    for action in [0, 1, 2, 3, 4, 5, 3, 3, 0, 2]:  # moves (turn the taxi), pickup and dropoff (do not)
+        _, _, _, _, info = env.step(action)
+        frames.append(info["frame"])
+        contexts.append(info["rm_context"])
+    env.close()
+    batch = RewardBatch(np.stack(frames), contexts, np.zeros(len(frames)))
+    np.testing.assert_allclose(tabled.score(batch), direct.score(batch), atol=1e-6)
+    assert len({c["taxi_orientation"] for c in contexts}) > 1
 
 
 def test_training_with_a_table_needs_no_frames(tmp_path):

@@ -111,10 +111,16 @@ class TaxiAdapter(EnvAdapter):
     # Taxi draws fixed-size tiles: it keeps its own frame size (456x536).
 
     def context(self, env):
-        return {"state": int(env.unwrapped.s)}
+        u = env.unwrapped
+        # The frame also shows which way the taxi faces: its last move (0-3), else as before.
+        facing = u.lastaction if u.lastaction in (0, 1, 2, 3) else u.taxi_orientation
+        return {"state": int(u.s), "taxi_orientation": int(facing)}
 
     def set_state(self, env, state):
-        env.unwrapped.s = int(state["state"])
+        u = env.unwrapped
+        u.s = int(state["state"])
+        if "taxi_orientation" in state:
+            u.lastaction, u.taxi_orientation = None, int(state["taxi_orientation"])
 
     def success(self, history, terminated, truncated, reward, criterion):
         # Taxi terminates only when the passenger is dropped at the destination.

@@ -7,11 +7,11 @@ model, and stored as JSON under ``rm.table_dir``. Training then looks rewards up
 state in each step's context: no rendering and no model calls.
 
 A table's file name carries a hash of the reward model's settings, the prompts, the env and
-the rendered frames themselves, so any change to the model, the prompt or the rendering (size,
+a spread sample of the rendered frames, so any change to the model, the prompt or the rendering (size,
 tiles, layout) gives a new table instead of stale rewards.
 
-Taxi draws the taxi facing its last move; the context has only the state number, so its
-table holds the frame with the renderer's orientation (the one after reset).
+Taxi draws the taxi facing its last move, so its table has each of the 500 states in each of
+the 4 orientations (2,000 frames): a look-up is exactly what scoring the live frame gives.
 """
 
 from __future__ import annotations
@@ -32,18 +32,21 @@ log = logging.getLogger("vlmrm_exp")
 REPO_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_TABLE_DIR = REPO_ROOT / "outputs" / "reward_tables"
 SCORE_BATCH = 64  # states per call to the inner model while building
+KEY_FRAMES = 32  # frames rendered to fingerprint the rendering in a table's key
 # Settings that change where or how fast a model runs, not what it answers: not part of the key.
 KEY_EXCLUDED = ("device", "batch_size")
 
 
 class TaxiStates:
-    """Taxi-v4: state = ((row * 5 + col) * 5 + passenger) * 4 + destination, 500 in all."""
+    """Taxi-v4: state = ((row * 5 + col) * 5 + passenger) * 4 + destination, 500 in all, each
+    drawn with the taxi facing one of 4 ways."""
 
     def states(self, env) -> list[dict]:
-        return [{"state": s} for s in range(int(env.unwrapped.observation_space.n))]
+        return [{"state": s, "taxi_orientation": o} for s in range(int(env.unwrapped.observation_space.n))
+                for o in range(4)]
 
     def key(self, context: dict):
-        return int(context["state"])
+        return int(context["state"]), int(context["taxi_orientation"])
 
 
 class MiniGridStates:
@@ -94,12 +97,16 @@ def build_table(model: RewardModel, setup: RewardSetup, rm_kwargs: dict, rm_name
     if not hasattr(renderer, "env"):
         raise ConfigError("rm.precompute=true needs the run's StateRenderer in setup.render_states")
     states = space.states(renderer.env(0))
-    frames, contexts = observe(renderer, states, model.needs_frames)
-    key = table_key(rm_kwargs, setup, states, frames)
+    # The key fingerprints the rendering with a spread sample of frames: rendering all of them
+    # just to find a stored table took longer than training (Taxi: 2,000 frames, 12 s).
+    sample = states[:: max(1, len(states) // KEY_FRAMES)]
+    sample_frames, _ = observe(renderer, sample, model.needs_frames)
+    key = table_key(rm_kwargs, setup, states, sample_frames)
     path = Path(table_dir) / f"{setup.env_name}_{rm_name}_{key[:16]}.json"
     built = not path.is_file()
     if built:
         log.info("precomputing %d %s rewards with rm=%s -> %s", len(states), setup.env_name, rm_name, path)
+        frames, contexts = observe(renderer, states, model.needs_frames)
         rewards = []
         for start in range(0, len(states), SCORE_BATCH):
             end = min(start + SCORE_BATCH, len(states))
