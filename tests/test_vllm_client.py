@@ -96,8 +96,21 @@ def _running(pid: int) -> bool:
 
 def test_autostart_failure_is_one_clear_error(tmp_path):
     exe = _script(tmp_path / "vllm", "exit 1\n")
-    with pytest.raises(RewardModelUnavailable, match="could not start the vLLM server for m"):
-        VLLMBackend("m", run_dir=str(tmp_path), server={"autostart": True, "executable": exe, "port": None})
+    model = tmp_path / "m"  # a model dir, so the weights check passes and the server start is what fails
+    model.mkdir()
+    (model / "config.json").write_text("{}")
+    with pytest.raises(RewardModelUnavailable, match=f"could not start the vLLM server for {model}"):
+        VLLMBackend(str(model), run_dir=str(tmp_path), server={"autostart": True, "executable": exe, "port": None})
+
+
+def test_autostart_with_missing_weights_fails_before_starting_a_server(tmp_path):
+    marker = tmp_path / "started"
+    exe = _script(tmp_path / "vllm", f"touch {marker}\nexit 1\n")
+    start = time.monotonic()
+    with pytest.raises(RewardModelUnavailable, match="cannot load VLM weights for 'no-org/no-such-model'"):
+        VLLMBackend("no-org/no-such-model", run_dir=str(tmp_path),
+                    server={"autostart": True, "executable": exe, "port": None})
+    assert not marker.exists() and time.monotonic() - start < 10
 
 
 def test_taken_port_is_refused_before_starting(tmp_path):

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import os
 import socket
+from pathlib import Path
 from urllib.parse import urlparse
+
+from vlmrm_exp.rewards.base import RewardModelUnavailable
 
 
 def hub_offline_reason(timeout: float = 3.0) -> str | None:
@@ -24,3 +27,28 @@ def hub_offline_reason(timeout: float = 3.0) -> str | None:
     except OSError as e:
         return f"{url.hostname} is unreachable ({e.strerror or e})"
     return None
+
+
+def missing_weights(model: str, reason: str) -> RewardModelUnavailable:
+    return RewardModelUnavailable(
+        f"cannot load VLM weights for {model!r} ({reason}). Provide them: on a machine with network run "
+        f"`huggingface-cli download {model}` (it fills the HF cache: HF_HOME / HF_HUB_CACHE, copy it over "
+        f"for offline use), or set rm.model=/path/to/a/local/model/dir")
+
+
+def check_hf_model(model: str) -> None:
+    """Raise at once, not after a hub client's retries (or a server's start-up), when a hub id or
+    local dir of a transformers model has neither its files on disk nor a reachable hub."""
+    if Path(model).is_dir():
+        if not (Path(model) / "config.json").is_file():
+            raise missing_weights(model, "the directory has no config.json")
+        return
+    if Path(model).is_absolute() or model.startswith((".", "~")):
+        raise missing_weights(model, "no such directory")
+    from huggingface_hub import try_to_load_from_cache
+
+    if isinstance(try_to_load_from_cache(model, "config.json"), str):
+        return
+    offline = hub_offline_reason()
+    if offline:
+        raise missing_weights(model, f"not in the HF cache and {offline}")

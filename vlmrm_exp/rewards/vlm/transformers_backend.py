@@ -12,7 +12,6 @@ per-step scores, so the expected value is over the numbers the model can emit.
 from __future__ import annotations
 
 import logging
-from pathlib import Path
 
 import numpy as np
 
@@ -25,36 +24,11 @@ from vlmrm_exp.rewards.vlm.backend import (
     expected_choice,
     expected_number,
 )
-from vlmrm_exp.rewards.weights import hub_offline_reason
+from vlmrm_exp.rewards.weights import check_hf_model, missing_weights
 
 log = logging.getLogger("vlmrm_exp")
 NUMBER_CHARS = set("0123456789-.")
 TOP_LOGPROBS = 20
-
-
-def _missing_weights(model: str, reason: str) -> RewardModelUnavailable:
-    return RewardModelUnavailable(
-        f"cannot load VLM weights for {model!r} ({reason}). Provide them: on a machine with network run "
-        f"`huggingface-cli download {model}` (it fills the HF cache: HF_HOME / HF_HUB_CACHE, copy it over "
-        f"for offline use), or set rm.model=/path/to/a/local/model/dir")
-
-
-def _check_available(model: str) -> None:
-    """Fail at once, not after the hub client's retries, when the weights are neither on disk nor
-    reachable."""
-    if Path(model).is_dir():
-        if not (Path(model) / "config.json").is_file():
-            raise _missing_weights(model, "the directory has no config.json")
-        return
-    if Path(model).is_absolute() or model.startswith((".", "~")):
-        raise _missing_weights(model, "no such directory")
-    from huggingface_hub import try_to_load_from_cache
-
-    if isinstance(try_to_load_from_cache(model, "config.json"), str):
-        return
-    offline = hub_offline_reason()
-    if offline:
-        raise _missing_weights(model, f"not in the HF cache and {offline}")
 
 
 class _NumberTokens:
@@ -85,7 +59,7 @@ class _NumberTokens:
 class TransformersBackend(VLMBackend):
     def __init__(self, model: str, max_images: int = 1, run_dir: str | None = None, seed: int = 0,
                  device: str = "auto", dtype: str = "auto", batch_size: int = 16, constrain: bool = True):
-        _check_available(model)
+        check_hf_model(model)
         import torch
         from transformers import AutoModelForImageTextToText, AutoProcessor
 
@@ -98,7 +72,7 @@ class TransformersBackend(VLMBackend):
             self.processor = AutoProcessor.from_pretrained(model)
             self.model = AutoModelForImageTextToText.from_pretrained(model, dtype=getattr(torch, dtype))
         except (OSError, ValueError) as e:
-            raise _missing_weights(model, str(e).splitlines()[0]) from None
+            raise missing_weights(model, str(e).splitlines()[0]) from None
         self.model.to(self.device).eval()
         self.tokenizer = self.processor.tokenizer
         self.tokenizer.padding_side = "left"  # generation continues from the right end

@@ -161,6 +161,7 @@ class VLLMBackend(VLMBackend):
     ) -> str:
         """Start ``vllm serve`` (or use the one already serving this model at host:port); its URL."""
         from vlmrm_exp.rewards.vlm.server import VLLMServer
+        from vlmrm_exp.rewards.weights import check_hf_model
 
         if server.get("port"):
             url = f"http://{server.get('host', '127.0.0.1')}:{server['port']}/v1"
@@ -170,6 +171,7 @@ class VLLMBackend(VLMBackend):
                 return url
             except RewardModelUnavailable:
                 pass
+        check_hf_model(model)  # seconds, instead of a server start-up that fails on missing weights
         if self.model_name != model:  # rm.vllm.served_model_name: serve under that name
             server = {
                 **server,
