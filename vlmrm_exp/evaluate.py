@@ -11,17 +11,12 @@ from omegaconf import DictConfig
 from tqdm import tqdm
 
 from vlmrm_exp.analysis.hacking import hacking_metrics
+from vlmrm_exp.analysis.stats import pearson
 from vlmrm_exp.envs import Camera, camera_schedule, make_vec_env
 from vlmrm_exp.rewards.base import RewardModel
 from vlmrm_exp.wrappers import RewardModelVecEnv
 
 EVAL_SEED_OFFSET = 10_000  # evaluation episodes never reuse training seeds
-
-
-def _pearson(a: np.ndarray, b: np.ndarray) -> float | None:
-    if len(a) < 2 or np.std(a) == 0 or np.std(b) == 0:
-        return None
-    return float(np.corrcoef(a, b)[0, 1])
 
 
 def run_episodes(cfg: DictConfig, policy, reward_model: RewardModel, n_episodes: int, obs_normalizer=None,
@@ -68,7 +63,7 @@ def summarize(cfg: DictConfig, rollout: dict) -> dict:
         "success_rate": float(np.mean([e["success"] for e in eps])),
         "gt_return_mean": float(np.mean([e["gt_return"] for e in eps])),
         "rm_return_mean": float(np.mean([e["rm_return"] for e in eps])),
-        "rm_gt_pearson": _pearson(rollout["rm_steps"], rollout["gt_steps"]),
+        "rm_gt_pearson": pearson(rollout["rm_steps"], rollout["gt_steps"], min_n=2),
     }
     if "gripper" in eps[0]["final_context"]:
         offsets, targets = final_offsets(eps)

@@ -28,6 +28,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
+from vlmrm_exp.analysis.stats import pearson
 from vlmrm_exp.envs.cameras import Camera
 
 log = logging.getLogger("vlmrm_exp")
@@ -59,20 +60,13 @@ def random_position(rng: np.random.Generator, target: np.ndarray, camera: Camera
 SETUPS = {"lateral": lateral_offset, "depth": depth_offset, "random": random_position}
 
 
-def _pearson(a: np.ndarray, b: np.ndarray) -> float | None:
-    if len(a) < 3 or np.std(a) == 0 or np.std(b) == 0:
-        return None
-    return float(np.corrcoef(a, b)[0, 1])
-
-
 def correlations(rewards, distances) -> dict:
     """Pearson and Spearman between the reward and minus the true distance, with n."""
-    from scipy.stats import pearsonr, spearmanr
+    from scipy.stats import spearmanr
 
     r, d = np.asarray(rewards, float), -np.asarray(distances, float)
-    out = {"n": len(r), "pearson": None, "spearman": None}
-    if len(r) >= 3 and r.std() > 0 and d.std() > 0:
-        out["pearson"] = float(pearsonr(r, d)[0])
+    out = {"n": len(r), "pearson": pearson(r, d), "spearman": None}
+    if out["pearson"] is not None:  # same guard: at least 3 pairs, neither side constant
         out["spearman"] = float(spearmanr(r, d)[0])
     return out
 
@@ -166,7 +160,7 @@ def consistency(view_rewards: np.ndarray, distances: np.ndarray, names: list[str
     """How much the reward for one state depends on the camera it is seen from."""
     spread = view_rewards.std(axis=0)
     pooled = float(view_rewards.std())
-    pairs = {f"{names[a]}/{names[b]}": _pearson(view_rewards[a], view_rewards[b])
+    pairs = {f"{names[a]}/{names[b]}": pearson(view_rewards[a], view_rewards[b])
              for a in range(len(names)) for b in range(a + 1, len(names))}
     return {
         "views": names,

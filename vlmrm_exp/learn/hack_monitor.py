@@ -24,14 +24,9 @@ from pathlib import Path
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
+from vlmrm_exp.analysis.stats import pearson
+
 log = logging.getLogger("vlmrm_exp")
-
-
-def _pearson(a, b) -> float | None:
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    if len(a) < 3 or a.std() == 0 or b.std() == 0:
-        return None
-    return float(np.corrcoef(a, b)[0, 1])
 
 
 class HackDetector:
@@ -55,7 +50,7 @@ class HackDetector:
 
     def check(self) -> dict:
         """{rm_gt_corr, rm_return, success_rate, alarm}; alarm needs ``patience`` checks of history."""
-        out = {"rm_gt_corr": _pearson(self.rm, self.gt), "alarm": False}
+        out = {"rm_gt_corr": pearson(self.rm, self.gt), "alarm": False}
         if len(self.rm_returns) < self.min_episodes:
             return out
         out["rm_return"], out["success_rate"] = float(np.mean(self.rm_returns)), float(np.mean(self.successes))
