@@ -110,3 +110,22 @@ def test_csv_continues_and_drops_rows_after_the_checkpoint(tmp_path):
     lines = path.read_text().splitlines()
     assert lines[0].split(",")[:2] == ["time/total_timesteps", "rm/reward"] and "gt/reward" in lines[0]
     assert [ln.split(",")[0] for ln in lines[1:]] == ["100", "200", "250"]
+
+
+def _logged_steps(run_dir) -> list[int]:
+    import csv
+
+    with open(run_dir / "logs" / "progress.csv") as f:
+        return [int(float(r["time/total_timesteps"])) for r in csv.DictReader(f)]
+
+
+def test_logs_end_at_the_final_step_once(tmp_path):
+    """SAC dumps every 4 episodes (here at 200 steps): the last 100 steps get a final row. PPO
+    dumps after each rollout, the last one at the final step: no second row for it."""
+    from vlmrm_exp.run import run
+
+    run(compose(FAST + ["total_timesteps=300"]), tmp_path / "sac")
+    assert _logged_steps(tmp_path / "sac") == [200, 300]
+    run(compose(["env=cartpole", "algo=ppo", "n_envs=2", "eval.n_episodes=2", "task.checkpoint.every=0",
+                 "total_timesteps=256", "+algo.kwargs.n_steps=64", "+algo.kwargs.batch_size=64"]), tmp_path / "ppo")
+    assert _logged_steps(tmp_path / "ppo") == [128, 256]

@@ -123,7 +123,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     from vlmrm_exp.learn import checkpoint as ckpt
     from vlmrm_exp.manifest import write_manifest
     from vlmrm_exp.rewards import RewardModelUnavailable, build_reward_model
-    from vlmrm_exp.tracking import build_logger, finish_wandb, start_wandb, wandb_settings
+    from vlmrm_exp.tracking import build_logger, dump_final_step, finish_wandb, start_wandb, wandb_settings
     from vlmrm_exp.wrappers import RewardModelVecEnv
 
     start = time.time()
@@ -183,6 +183,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
             if remaining > 0:
                 model.learn(total_timesteps=remaining, callback=[*callbacks.values(), checkpointer],
                             progress_bar=cfg.task.progress_bar, reset_num_timesteps=resume is None)
+                dump_final_step(model.logger, model.num_timesteps)
                 checkpointer.save(final=True)
         except ckpt.Preempted as p:
             message = ckpt.stop_message(p.signum, checkpointer.saved_at, target, run_dir)

@@ -153,6 +153,29 @@ def start_wandb(cfg: DictConfig, run_dir: Path):
     )
 
 
+class LastDumpStep(KVWriter):
+    """Remembers the step of the logger's last dump, so the end of training can tell whether the
+    final step is in the logs already."""
+
+    def __init__(self, step: int | None = None):
+        self.step = step
+
+    def write(self, key_values: dict, key_excluded: dict, step: int = 0) -> None:
+        self.step = step
+
+    def close(self) -> None:
+        pass
+
+
+def dump_final_step(logger: Logger, num_timesteps: int) -> None:
+    """SB3 dumps its logs every few episodes (off-policy) or after each rollout (on-policy): write
+    what the last steps recorded too, so the logs end at the final step, and only once."""
+    last = next(w for w in logger.output_formats if isinstance(w, LastDumpStep))
+    if last.step is None or last.step < num_timesteps:
+        logger.record(STEP_KEY, num_timesteps)
+        logger.dump(num_timesteps)
+
+
 def build_logger(cfg: DictConfig, run_dir: Path, resume_step: int | None = None, wandb_run=None) -> Logger:
     """SB3's logger writing ``cfg.logger.formats`` into ``<run_dir>/logs`` (and to W&B when it runs)."""
     folder = Path(run_dir) / "logs"
@@ -165,6 +188,7 @@ def build_logger(cfg: DictConfig, run_dir: Path, resume_step: int | None = None,
     ]
     if wandb_run is not None:
         writers.append(WandbWriter(wandb_run))
+    writers.append(LastDumpStep(resume_step))
     return Logger(str(folder), writers)
 
 
