@@ -27,6 +27,7 @@ class RewardInputs(gym.Wrapper):
         self.adapter, self.rank, self.render_size = adapter, rank, tuple(render_size)
         self.need_frames, self.cameras, self.success_criterion = need_frames, cameras, success_criterion
         self.frame_every = frame_every  # rm.every_k: render only the steps the model will score
+        self.base_env = env.unwrapped  # adapters read state from it: found once, not through the wrappers each step
         self.camera: Camera | None = None
         self.views = list(views or [])  # rm.views: extra cameras the ensemble scores every state from
         self.episode_step = 0
@@ -35,15 +36,17 @@ class RewardInputs(gym.Wrapper):
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
         if self.cameras is not None:
-            self.camera = self.cameras.for_episode(self.rank, self.env.unwrapped.np_random)
+            self.camera = self.cameras.for_episode(self.rank, self.base_env.np_random)
         self.episode_step = 0
         self.history.clear()
         return obs, info
 
     def context(self) -> dict:
-        ctx = self.adapter.context(self.env)
-        ctx.update(env_index=self.rank, episode_step=self.episode_step, episode_start=self.episode_step == 0,
-                   image_size=list(self.render_size))
+        ctx = self.adapter.context(self.base_env)
+        ctx["env_index"] = self.rank
+        ctx["episode_step"] = self.episode_step
+        ctx["episode_start"] = self.episode_step == 0
+        ctx["image_size"] = self.render_size  # one shared tuple: no context ever changes it
         if self.camera is not None:
             ctx["camera"] = self.camera.to_dict()
         if self.views:

@@ -16,7 +16,7 @@ class RewardModelVecEnv(VecEnvWrapper):
     The env's own reward and success stay in ``info`` (``gt_reward``, ``gt_success``) beside
     ``rm_reward``. With ``every_k > 1`` each env is scored only on every k-th step of its
     episode (and always on the first and the terminal step); in between its reward is held or
-    linearly extrapolated from its last two scores.
+    linearly extrapolated from its last two scores, and ``info["rm_queried"]`` says which it was.
     """
 
     def __init__(self, venv: VecEnv, reward_model: RewardModel, every_k: int = 1, fill: str = "hold"):
@@ -38,30 +38,38 @@ class RewardModelVecEnv(VecEnvWrapper):
     def step_wait(self):
         obs, env_rewards, dones, infos = self.venv.step_wait()
         if self.every_k == 1:  # the common case: every env scored, nothing held in between
-            rewards = self._score(infos, env_rewards, range(self.num_envs))
-            queried = [True] * self.num_envs
+            rewards = self._score(infos, env_rewards)
         else:
             rewards, queried = self._score_every_k(infos, env_rewards, dones)
-        for info, gt, rm, q in zip(infos, env_rewards.tolist(), rewards.tolist(), queried):
-            info.pop("frame", None)  # frames are large: never carry them into buffers or logs
-            info.pop("view_frames", None)
-            info["gt_reward"], info["rm_reward"], info["rm_queried"] = gt, rm, q
+            for info, q in zip(infos, queried):
+                info["rm_queried"] = q
+        if self.reward_model.needs_frames:  # frames are large: never carry them into buffers or logs
+            for info in infos:
+                info.pop("frame", None)
+                info.pop("view_frames", None)
+        for info, gt, rm in zip(infos, env_rewards.tolist(), rewards.tolist()):
+            info["gt_reward"] = gt
+            info["rm_reward"] = rm
         self.steps += self.num_envs
         return obs, rewards, dones, infos
 
-    def _score(self, infos: list[dict], env_rewards: np.ndarray, idx) -> np.ndarray:
-        """One model call for the envs in ``idx``; returns their rewards as float32."""
+    def _score(self, infos: list[dict], env_rewards: np.ndarray, idx=None) -> np.ndarray:
+        """One model call for the envs in ``idx`` (all of them when None); returns float32 rewards."""
+        picked = infos if idx is None else [infos[i] for i in idx]
         frames, extras = None, {}
         if self.reward_model.needs_frames:
-            frames = np.stack([infos[i]["frame"] for i in idx])
-            if "view_frames" in infos[idx[0]]:  # rm.views: the same states from the ensemble's cameras
-                extras["view_frames"] = np.stack([infos[i]["view_frames"] for i in idx])
-        batch = RewardBatch(frames, [infos[i]["rm_context"] for i in idx], env_rewards[idx], extras)
-        scores = np.asarray(self.reward_model.score(batch), dtype=np.float32).reshape(-1)
-        if scores.shape != (len(idx),):
-            raise RuntimeError(f"{type(self.reward_model).__name__}.score returned shape {scores.shape}, "
-                               f"expected ({len(idx)},)")
-        self.calls += len(idx)
+            frames = np.stack([info["frame"] for info in picked])
+            if "view_frames" in picked[0]:  # rm.views: the same states from the ensemble's cameras
+                extras["view_frames"] = np.stack([info["view_frames"] for info in picked])
+        rewards = env_rewards if idx is None else env_rewards[idx]
+        batch = RewardBatch(frames, [info["rm_context"] for info in picked], rewards, extras)
+        scores = np.asarray(self.reward_model.score(batch), dtype=np.float32)
+        if scores.shape != (len(picked),):
+            scores = scores.reshape(-1)
+            if scores.shape != (len(picked),):
+                raise RuntimeError(f"{type(self.reward_model).__name__}.score returned shape {scores.shape}, "
+                                   f"expected ({len(picked)},)")
+        self.calls += len(picked)
         return scores
 
     def _score_every_k(self, infos: list[dict], env_rewards: np.ndarray, dones: np.ndarray):
