@@ -31,7 +31,7 @@ PACKAGES = (
     "omegaconf",
     "open_clip_torch",
     "transformers",
-    "openai",
+    "aiohttp",
     "vllm",
     "wandb",
     "submitit",

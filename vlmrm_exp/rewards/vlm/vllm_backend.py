@@ -11,6 +11,12 @@ Images travel as base64 JPEG data URLs in ``image_url`` parts. The few-shot imag
 in every request, so their encodings are cached by content; the server's prefix cache then
 reuses their KV blocks across requests.
 
+Requests go out through aiohttp, not the OpenAI client over httpx: with 32 requests in flight
+on the tiny CPU model the httpx transport reached a third of what vLLM's own benchmark tool
+(aiohttp) gets from the same server (48 vs 172 requests/s, same bodies), and the client's
+response objects cost more on top; the chat completions API is a JSON POST, so the body and the
+answer are plain dicts here.
+
 Numbers are forced with vLLM structured outputs (``structured_outputs: {regex: ...}``; the older
 ``guided_regex`` field is silently ignored by current vLLM, which would leave answers unforced).
 """
@@ -21,6 +27,7 @@ import asyncio
 import base64
 import hashlib
 import io
+import json
 import logging
 import random
 import threading
@@ -91,6 +98,22 @@ class _Endpoint:
     def __init__(self, url: str, client):
         self.url, self.client = url, client
         self.in_flight, self.sent, self.down_until = 0, 0, 0.0
+
+
+# Not retried: the request itself is wrong (too long, too many images); other requests may be fine.
+FATAL_STATUS = (400, 404, 413, 422)
+
+
+class _HTTPError(Exception):
+    """A non-200 answer from the server: its status and the first line of its message."""
+
+    def __init__(self, status: int, text: str):
+        try:
+            message = json.loads(text).get("error", {}).get("message") or text
+        except (ValueError, AttributeError):
+            message = text
+        super().__init__(f"HTTP {status}: {str(message).strip()[:300]}")
+        self.status = status
 
 
 class _ServerGone(Exception):
@@ -227,21 +250,19 @@ class VLLMBackend(VLMBackend):
         return asyncio.run_coroutine_threadsafe(coro, self._loop).result()
 
     async def _make_endpoints(self, api_key: str) -> list[_Endpoint]:
-        import httpx
-        from openai import AsyncOpenAI
+        import aiohttp
 
-        # Our own retries (across endpoints) replace the client's; the pool fits all requests in flight.
-        limits = httpx.Limits(max_connections=self.concurrency, max_keepalive_connections=self.concurrency)
+        # Our own retries (across endpoints) handle failures; each pool fits all requests in flight.
         self._semaphore = asyncio.Semaphore(self.concurrency)
+        headers = {"Authorization": f"Bearer {api_key}"}
+        timeout = aiohttp.ClientTimeout(total=self.timeout_s)
         return [
             _Endpoint(
                 url,
-                AsyncOpenAI(
-                    base_url=url,
-                    api_key=api_key,
-                    max_retries=0,
-                    timeout=self.timeout_s,
-                    http_client=httpx.AsyncClient(limits=limits, timeout=self.timeout_s),
+                aiohttp.ClientSession(
+                    connector=aiohttp.TCPConnector(limit=self.concurrency),
+                    headers=headers,
+                    timeout=timeout,
                 ),
             )
             for url in self.urls
@@ -264,6 +285,8 @@ class VLLMBackend(VLMBackend):
             if isinstance(res, _ServerGone):
                 gone += 1
                 answers.append(VLMAnswer(error=str(res)))
+            elif isinstance(res, _HTTPError):
+                answers.append(VLMAnswer(error=str(res).splitlines()[0]))
             elif isinstance(res, Exception):
                 answers.append(VLMAnswer(error=f"{type(res).__name__}: {res}".splitlines()[0][:300]))
             else:
@@ -286,7 +309,7 @@ class VLLMBackend(VLMBackend):
             "temperature": 0.0,
         }
         if req.regex:
-            body["extra_body"] = {"structured_outputs": {"regex": req.regex}}
+            body["structured_outputs"] = {"regex": req.regex}
         if req.logprobs:
             body.update(logprobs=True, top_logprobs=self.top_logprobs)
         return body
@@ -307,10 +330,8 @@ class VLLMBackend(VLMBackend):
         return await asyncio.gather(*(self._send(b) for b in bodies), return_exceptions=True)
 
     async def _send(self, body: dict):
-        import openai
+        import aiohttp
 
-        # Not retried: the request itself is wrong (too long, too many images); other requests may be fine.
-        fatal = (openai.BadRequestError, openai.NotFoundError, openai.UnprocessableEntityError)
         async with self._semaphore:
             for attempt in range(self.retries + 1):
                 endpoint = self._pick()
@@ -320,18 +341,16 @@ class VLLMBackend(VLMBackend):
                     self.stats["peak_in_flight"], sum(e.in_flight for e in self._endpoints)
                 )
                 try:
-                    return await endpoint.client.chat.completions.create(**body)
-                except fatal:
-                    raise
-                except (
-                    openai.APIConnectionError,
-                    openai.APITimeoutError,
-                    openai.InternalServerError,
-                    openai.RateLimitError,
-                    openai.APIStatusError,
-                ) as e:
-                    if isinstance(e, openai.APIConnectionError):  # includes timeouts
-                        endpoint.down_until = time.monotonic() + self.backoff_s * 2**attempt
+                    async with endpoint.client.post(endpoint.url + "/chat/completions", json=body) as resp:
+                        if resp.status == 200:
+                            return await resp.json()
+                        last = _HTTPError(resp.status, await resp.text())
+                    if resp.status in FATAL_STATUS:
+                        raise last
+                except (TimeoutError, aiohttp.ClientConnectionError) as e:  # refused, reset, timed out
+                    endpoint.down_until = time.monotonic() + self.backoff_s * 2**attempt
+                    last = e
+                except aiohttp.ClientError as e:
                     last = e
                 finally:
                     endpoint.in_flight -= 1
@@ -343,17 +362,18 @@ class VLLMBackend(VLMBackend):
                 f"{type(last).__name__} from {endpoint.url} after {self.retries} retries: {first_line}"
             )
 
-    def _answer(self, req: VLMRequest, response) -> VLMAnswer:
-        choice = response.choices[0]
-        raw = choice.message.content or ""
+    def _answer(self, req: VLMRequest, response: dict) -> VLMAnswer:
+        choice = response["choices"][0]
+        raw = choice["message"].get("content") or ""
         expected = None
-        if req.logprobs and choice.logprobs and choice.logprobs.content:
+        tokens = (choice.get("logprobs") or {}).get("content") if req.logprobs else None
+        if tokens:
             steps, text = [], ""
-            for t in choice.logprobs.content:
+            for t in tokens:
                 if len(text) >= len(raw):  # the end-of-turn token and anything after the content
                     break
-                text += t.token
-                steps.append(TokenStep(t.token, {a.token: a.logprob for a in (t.top_logprobs or [])}))
+                text += t["token"]
+                steps.append(TokenStep(t["token"], {a["token"]: a["logprob"] for a in t.get("top_logprobs") or []}))
             expected = expected_choice(steps, req.choices) if req.choices else expected_number(steps)
         return VLMAnswer(text=raw.strip(), expected=expected)
 
