@@ -5,11 +5,13 @@ step: gathering the sub-envs' frames and contexts, the model's own preprocessing
 normalised tensor), the forward pass, the reward formula and the bookkeeping; that is, the
 wrapper's ``step_wait`` minus the inner env's ``step_wait`` (env stepping and rendering, which
 item 3 measures). The raw side is ``encode_image`` on a pre-made normalised tensor of the same
-batch size and precision. Ratio = raw seconds / pipeline seconds (= pipeline throughput / raw).
+batch size and precision, back to back (its weights stay in the CPU's caches, which the
+pipeline's rendering between steps evicts: the pipeline side carries that cost too). Ratio = raw seconds / pipeline seconds (= pipeline throughput / raw).
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 from benchmarks.common import (
@@ -80,13 +82,15 @@ def pipeline_ratio(overrides: list[str], size: Size, work_dir: Path, device: str
 
 
 def measure(size: Size, work_dir: Path) -> list[Row]:
-    cases = {"clip_tiny fp32": ["rm=clip_tiny"]}
+    # (overrides, step multiplier): clip_tiny's step costs milliseconds, so it takes 10x the steps
+    # of ViT-B-32's for a stable median
+    cases = {"clip_tiny fp32": (["rm=clip_tiny"], 10)}
     if size.big_models:
-        cases["ViT-B-32 fp32"] = vitb32_overrides()
-        cases["ViT-B-32 bf16"] = [*vitb32_overrides(), "rm.precision=bf16"]
+        cases["ViT-B-32 fp32"] = (vitb32_overrides(), 1)
+        cases["ViT-B-32 bf16"] = ([*vitb32_overrides(), "rm.precision=bf16"], 1)
     rows = []
-    for name, overrides in cases.items():
-        r = pipeline_ratio(overrides, size, work_dir)
+    for name, (overrides, more) in cases.items():
+        r = pipeline_ratio(overrides, replace(size, pipeline_steps=size.pipeline_steps * more), work_dir)
         rows.append(Row(f"{name}, batch {N_ENVS} (CartPole)", "pipeline / raw throughput", r.pop("ratio"),
                         ">= 0.9", details=r))
     return rows

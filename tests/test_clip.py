@@ -103,19 +103,38 @@ def test_one_forward_per_step_for_all_envs(tiny):
     assert model.stats["image_forwards"] == before + 1
 
 
-def test_batched_preprocessing_matches_open_clip_transforms(tmp_path):
+@pytest.mark.parametrize(
+    "env, states",
+    [
+        ("taxi", [{"state": s} for s in (0, 123, 499)]),  # 456x536 frames: resize and centre crop both happen
+        ("cartpole", [{"cart_position": x, "pole_angle": 0.1} for x in (-1.0, 0.0, 1.5)]),  # model size: neither
+    ],
+)
+def test_batched_preprocessing_matches_open_clip_transforms(tmp_path, env, states):
     import open_clip
     import torch
     from PIL import Image
 
-    cfg = compose(["env=taxi", "rm=clip_tiny"])  # 456x536 frames: resize and centre crop both happen
+    cfg = compose([f"env={env}", "rm=clip_tiny"])
     renderer = StateRenderer(cfg)
     model = build_reward_model(cfg.rm, reward_setup(cfg, tmp_path, renderer))
-    frames = renderer([{"state": s} for s in (0, 123, 499)])
+    frames = renderer(states)
     renderer.close()
     _, _, preprocess = open_clip.create_model_and_transforms("vlmrm-tiny")
     reference = torch.stack([preprocess(Image.fromarray(f)) for f in frames])
-    assert (model._pixels(frames) - reference).abs().mean() < 0.005
+    assert (model._normalise(model._pixels(frames)) - reference).abs().mean() < 0.005
+
+
+def test_normalisation_folded_into_the_patch_conv_gives_the_same_embeddings(tmp_path, tiny):
+    import torch
+
+    model, frames = tiny
+    assert model._folded_visual is not None  # a ViT: the fold applies
+    with torch.inference_mode():
+        unfolded = model.model.encode_image(model._normalise(model._pixels(frames)))
+        folded = model._folded_visual(model._pixels(frames))
+    torch.testing.assert_close(folded, unfolded, rtol=1e-4, atol=1e-5)
+    assert model.model.visual.conv1.bias is None  # the model itself is unchanged
 
 
 def test_bf16_autocast_runs_and_tracks_fp32(tmp_path, tiny):

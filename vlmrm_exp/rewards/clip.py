@@ -52,6 +52,32 @@ def clip_reward(states, goal, matrix):
     return 1 - 0.5 * ((states - goal) @ matrix).pow(2).sum(dim=-1)
 
 
+def fold_normalisation(visual, scale, shift):
+    """The image tower with the input normalisation x * scale + shift folded into its patch
+    convolution (weights W * scale, bias sum(W * shift)), sharing every other layer; or None
+    when that is not exact (a first layer that is not an unpadded, bias-free 3-channel conv).
+
+    For open_clip's ViTs this removes the two passes over every pixel that normalising costs
+    (a tenth of clip_tiny's forward pass on a CPU); the model itself is left unchanged."""
+    import copy
+
+    import torch
+
+    conv = getattr(visual, "conv1", None)
+    if (not isinstance(conv, torch.nn.Conv2d) or conv.in_channels != 3 or conv.groups != 1
+            or conv.bias is not None or conv.padding not in ((0, 0), "valid")):
+        return None
+    folded = torch.nn.Conv2d(3, conv.out_channels, conv.kernel_size, conv.stride, bias=True,
+                             device=conv.weight.device, dtype=conv.weight.dtype)
+    with torch.no_grad():
+        folded.weight.copy_(conv.weight * scale.view(1, 3, 1, 1))
+        folded.bias.copy_((conv.weight * shift.view(1, 3, 1, 1)).sum(dim=(1, 2, 3)))
+    view = copy.copy(visual)
+    view._modules = dict(visual._modules)  # its own module table: only conv1 differs
+    view.conv1 = folded
+    return view.eval()
+
+
 def resolve_weights(model: str, pretrained: str, cache_dir: str | None) -> tuple[str, dict]:
     """The local weights file for ``pretrained`` (a file path or a tag of ``model``) and the
     tag's settings (preprocessing, quick_gelu). Looks in the HF hub cache first, so a cached
@@ -135,8 +161,9 @@ class CLIPReward(RewardModel):
                               f"supported; allowed: {', '.join(RESIZE_MODES)}")
         mean = torch.tensor(self.preprocess_cfg["mean"], device=self.device).view(1, 3, 1, 1)
         std = torch.tensor(self.preprocess_cfg["std"], device=self.device).view(1, 3, 1, 1)
-        # (x / 255 - mean) / std as one multiply-add on 0..255 pixels (see _pixels)
+        # (x / 255 - mean) / std as one multiply-add on 0..255 pixels (see _normaliser)
         self._scale, self._shift = 1 / (255 * std), -mean / std
+        self._folded_visual = fold_normalisation(self.model.visual, self._scale, self._shift)
         self.tokenizer = open_clip.get_tokenizer(model)
         # Text embeddings once per run: the hot path only encodes frames.
         texts = [goal] + ([baseline] if baseline else [])
@@ -184,29 +211,42 @@ class CLIPReward(RewardModel):
         return e / e.norm(dim=-1, keepdim=True)
 
     def _pixels(self, frames: np.ndarray):
-        """uint8 (N, H, W, 3) -> normalised (N, 3, S, S) float, resized as open_clip's preprocess does."""
+        """uint8 (N, H, W, 3) -> float (N, 3, S, S) on 0..255, resized as open_clip's preprocess does.
+
+        The result is channels-last in memory (an NCHW view of NHWC data): converting (and
+        normalising, see _normalise) then run over contiguous memory, and the patch convolution
+        takes that layout as fast as NCHW. On a CPU this halves the preprocessing, which otherwise
+        costs a quarter of a small model's forward pass (benchmarks item 1)."""
         import torch
         import torch.nn.functional as F
 
-        # One contiguous NCHW float copy, then in-place ops: on a CPU, elementwise ops over the permuted
-        # (channels-last) uint8 view cost as much as a small model's forward pass (benchmarks item 1).
-        x = torch.from_numpy(np.ascontiguousarray(frames)).to(self.device).permute(0, 3, 1, 2)
-        x = x.to(torch.float32, memory_format=torch.contiguous_format)
+        x = torch.from_numpy(np.ascontiguousarray(frames)).to(self.device)  # (N, H, W, 3) uint8
         size = self.preprocess_cfg["size"]
         out_h, out_w = (size, size) if isinstance(size, int) else size
-        h, w = x.shape[-2:]
+        h, w = x.shape[1:3]
         if self.preprocess_cfg.get("resize_mode", "shortest") == "squash":
             new_h, new_w = out_h, out_w
         else:  # shortest side to the model's size, then a centre crop
             scale = max(out_h / h, out_w / w)
             new_h, new_w = max(out_h, round(h * scale)), max(out_w, round(w * scale))
-        if (new_h, new_w) != (h, w):
-            mode = self.preprocess_cfg.get("interpolation", "bicubic")
-            x = F.interpolate(x, size=(new_h, new_w), mode=mode, antialias=mode in ("bilinear", "bicubic"),
-                              align_corners=False if mode != "nearest" else None).clamp_(0, 255)
         top, left = round((new_h - out_h) / 2), round((new_w - out_w) / 2)  # as torchvision's CenterCrop
-        x = x[..., top:top + out_h, left:left + out_w]
-        return x.mul_(self._scale).add_(self._shift)
+        if (new_h, new_w) == (h, w):
+            return x[:, top:top + out_h, left:left + out_w].to(torch.float32).contiguous().permute(0, 3, 1, 2)
+        mode = self.preprocess_cfg.get("interpolation", "bicubic")
+        x = F.interpolate(x.permute(0, 3, 1, 2).float(), size=(new_h, new_w), mode=mode,
+                          antialias=mode in ("bilinear", "bicubic"),
+                          align_corners=False if mode != "nearest" else None).clamp_(0, 255)
+        return x[..., top:top + out_h, left:left + out_w].permute(0, 2, 3, 1).contiguous().permute(0, 3, 1, 2)
+
+    def _normalise(self, x):
+        """(x / 255 - mean) / std in place, as a multiply-add with one factor per pixel and channel:
+        broadcasting a 3-vector over channels-last memory would make the innermost loop 3 long."""
+        h, w = x.shape[-2:]
+        if getattr(self, "_norm_hw", None) != (h, w):
+            self._norm = tuple(t.view(3, 1, 1).expand(3, h, w).permute(1, 2, 0).contiguous().permute(2, 0, 1)
+                               for t in (self._scale, self._shift))
+            self._norm_hw = (h, w)
+        return x.mul_(self._norm[0]).add_(self._norm[1])
 
     def embed_images(self, frames: np.ndarray):
         """Unit image embeddings (N, D), float32, in ``batch_size`` chunks, order kept."""
@@ -215,10 +255,14 @@ class CLIPReward(RewardModel):
         out = []
         with torch.inference_mode(), self._autocast():
             for start in range(0, len(frames), self.batch_size):
-                e = self.model.encode_image(self._pixels(frames[start:start + self.batch_size])).float()
+                x = self._pixels(frames[start:start + self.batch_size])
+                if self._folded_visual is not None:  # normalisation happens inside its patch convolution
+                    e = self._folded_visual(x).float()
+                else:
+                    e = self.model.encode_image(self._normalise(x)).float()
                 self.stats["image_forwards"] += 1
                 out.append(e / e.norm(dim=-1, keepdim=True))
-        return torch.cat(out)
+        return out[0] if len(out) == 1 else torch.cat(out)
 
     def rewards_from_embeddings(self, states) -> np.ndarray:
         return clip_reward(states, self.goal_embedding, self.matrix).cpu().numpy().astype(np.float32)
@@ -227,7 +271,7 @@ class CLIPReward(RewardModel):
         return self.rewards_from_embeddings(self.embed_images(batch.frames))
 
     def close(self) -> None:
-        self.model = None
+        self.model = self._folded_visual = None
         if self.device.type == "cuda":
             import torch
 
