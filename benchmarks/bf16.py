@@ -12,19 +12,9 @@ import numpy as np
 
 from benchmarks.common import Row, Size, build_rm, compose, ratio, side_by_side, vitb32_overrides
 from vlmrm_exp.rewards.base import RewardBatch
+from vlmrm_exp.rewards.clip import cpu_bf16_units
 
 TITLE = "CLIP bf16 autocast vs fp32 (CPU)"
-BF16_FLAGS = ("amx_bf16", "avx512_bf16")  # without either, bf16 matmuls are emulated (slower than fp32)
-
-
-def cpu_bf16_flags() -> str:
-    try:
-        flags = set(Path("/proc/cpuinfo").read_text().split())
-    except OSError:
-        return "unknown"
-    return ",".join(f for f in BF16_FLAGS if f in flags) or "none"
-
-
 def measure(size: Size, work_dir: Path) -> list[Row]:
     model_overrides = vitb32_overrides() if size.big_models else ["rm=clip_tiny"]
     label = "ViT-B-32" if size.big_models else "clip_tiny (smoke size)"
@@ -42,7 +32,7 @@ def measure(size: Size, work_dir: Path) -> list[Row]:
         rows.append(Row(f"{label}, batch {batch_size}", "fp32 / bf16 time", ratio(times, "fp32", "bf16"), ">= 3",
                         details={"fp32_img_s": batch_size / float(np.median(times["fp32"])),
                                  "bf16_img_s": batch_size / float(np.median(times["bf16"])),
-                                 "max_reward_diff": diff, "cpu_bf16_flags": cpu_bf16_flags()}))
+                                 "max_reward_diff": diff, "cpu_bf16_flags": cpu_bf16_units()}))
     for m in models.values():
         m.close()
     return rows

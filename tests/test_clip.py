@@ -210,3 +210,14 @@ def test_short_cartpole_training_with_clip_tiny(tmp_path):
     # the frame cache composed with CLIP: its counters reach the metrics
     assert metrics["rm/cache_hits"] + metrics["rm/cache_misses"] >= saved["rm_calls"]
     assert 0.0 <= metrics["rm/cache_hit_rate"] <= 1.0
+
+
+@pytest.mark.parametrize("units, warned", [("none", True), ("amx_bf16", False)])
+def test_bf16_on_a_cpu_without_bf16_units_warns_that_fp32_is_faster(tmp_path, monkeypatch, caplog, units, warned):
+    from vlmrm_exp.rewards import clip
+
+    monkeypatch.setattr(clip, "cpu_bf16_units", lambda: units)
+    with caplog.at_level("WARNING", logger="vlmrm_exp"):
+        _, renderer = build(["rm.precision=bf16", "device=cpu"], tmp_path)
+    renderer.close()
+    assert any("rm.precision=fp32 is faster" in r.message for r in caplog.records) == warned

@@ -33,6 +33,16 @@ MODEL_CONFIG_DIR = Path(__file__).parent / "model_configs"
 PRECISIONS = ("fp32", "bf16")  # bf16 = autocast around the encoders; the weights stay fp32
 DEVICES = ("auto", "cpu", "cuda")  # cuda:N is accepted too
 RESIZE_MODES = ("shortest", "squash")  # open_clip preprocess modes this batched resize implements
+CPU_BF16_FLAGS = ("amx_bf16", "avx512_bf16")  # without either, bf16 matmuls are emulated (slower than fp32)
+
+
+def cpu_bf16_units() -> str:
+    """This CPU's bf16 matmul units as /proc/cpuinfo names them ("amx_bf16,avx512_bf16"), "none" or "unknown"."""
+    try:
+        flags = set(Path("/proc/cpuinfo").read_text().split())
+    except OSError:
+        return "unknown"
+    return ",".join(f for f in CPU_BF16_FLAGS if f in flags) or "none"
 
 
 def goal_baseline_matrix(goal, baseline, alpha: float):
@@ -141,6 +151,9 @@ class CLIPReward(RewardModel):
         if self.device.type == "cuda" and not torch.cuda.is_available():
             raise ConfigError(f"rm.device={device}: CUDA is not available here; allowed: auto, cpu")
         self.alpha, self.precision, self.batch_size = float(alpha), precision, batch_size
+        if precision == "bf16" and self.device.type == "cpu" and cpu_bf16_units() == "none":
+            log.warning("rm.precision=bf16 on a CPU without bf16 units (no amx_bf16/avx512_bf16): bf16 is emulated "
+                        "and about 4x slower than fp32 here (make bench, item 7); rm.precision=fp32 is faster")
         self.stats["image_forwards"] = 0  # encoder calls: one per step while batch_size >= n_envs
         if random_weights:
             log.warning("rm.model=%s with RANDOM weights (declared random_weights=true): for plumbing and tests only",
