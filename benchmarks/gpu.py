@@ -59,13 +59,15 @@ def egl_rendering(frames: int = 300) -> dict:
 
     out = {"MUJOCO_GL": os.environ.get("MUJOCO_GL")}
     for px in (224, 480):
-        env = make_env(compose(["env=fetch_reach", f"env.render_size=[{px},{px}]"]), need_frames=True)
+        # frames only from the explicit render_frame (need_frames=True would render in step too)
+        env = make_env(compose(["env=fetch_reach", f"env.render_size=[{px},{px}]"]), need_frames=False)
         env.reset(seed=0)
         env.render_frame()
         rng = np.random.default_rng(0)
         start = time.perf_counter()
         for _ in range(frames):
-            env.step(rng.uniform(-1, 1, 4))
+            if any(env.step(rng.uniform(-1, 1, 4))[2:4]):  # 50-step episodes: Monitor refuses a done env
+                env.reset()
             env.render_frame()
         out[f"step_render_fps_{px}"] = round(frames / (time.perf_counter() - start), 1)
         env.close()
@@ -73,8 +75,13 @@ def egl_rendering(frames: int = 300) -> dict:
 
 
 def pipeline_ratio_gpu() -> dict:
+    import torch
+
     from benchmarks.common import SIZES
     from benchmarks.reward_throughput import pipeline_ratio
+
+    if not torch.cuda.is_available():
+        return {"skipped": "torch sees no CUDA device"}
 
     rows = {}
     for n_envs in (8, 32):

@@ -29,7 +29,7 @@ def measure(size: Size, work_dir: Path) -> list[Row]:
     envs = {}
     for px in (224, 480):
         cfg = compose(["env=fetch_reach", f"env.render_size=[{px},{px}]"])
-        env = make_env(cfg, need_frames=True)
+        env = make_env(cfg, need_frames=False)  # frames only from the explicit render_frame below
         env.reset(seed=0)
         envs[px] = env
     own = gym.make("FetchReach-v4", render_mode="rgb_array")  # the env's own renderer, 480x480
