@@ -1,6 +1,8 @@
 """8. FetchReach frames rendered at the reward model's resolution (224x224, the pipeline's reused
 ``mujoco.Renderer``) vs 480x480: the same renderer path at 480, and gymnasium's own
 ``env.render()`` at its default 480x480 (what rendering the env and resizing would start from).
+Then 4 envs stepping and rendering at 224 in one process (DummyVecEnv) vs one process each
+(``env.vec_env=subproc``): how much parallel rendering gives on this machine's cores.
 """
 
 from __future__ import annotations
@@ -48,4 +50,27 @@ def measure(size: Size, work_dir: Path) -> list[Row]:
     return [Row("FetchReach step+render, pipeline renderer", "480 / 224 time", ratio(times, "480", "224"), None,
                 details=details),
             Row("FetchReach step+render, gym env.render() 480 vs pipeline 224", "gym480 / 224 time",
-                ratio(times, "gym480", "224"), None)]
+                ratio(times, "gym480", "224"), None),
+            _subproc_row(size)]
+
+
+def _subproc_row(size: Size) -> Row:
+    import os
+
+    from benchmarks.common import random_actions, roll
+    from vlmrm_exp.envs import make_vec_env
+
+    n_envs = 4
+    envs = {kind: make_vec_env(compose(["env=fetch_reach", f"n_envs={n_envs}", f"env.vec_env={kind}"]),
+                               need_frames=True) for kind in ("dummy", "subproc")}
+    for vec in envs.values():
+        vec.reset()
+    actions = random_actions(envs["dummy"], max(2, size.render_frames // 2))
+    times = side_by_side({kind: (lambda v=vec: roll(v, actions)) for kind, vec in envs.items()}, size.repeats)
+    for vec in envs.values():
+        vec.close()
+    steps_s = {kind: len(actions) / float(np.median(v)) for kind, v in times.items()}
+    return Row(f"FetchReach {n_envs} envs step+render 224, DummyVecEnv vs SubprocVecEnv", "dummy / subproc time",
+               ratio(times, "dummy", "subproc"), None,
+               details={"dummy_steps_s": steps_s["dummy"], "subproc_steps_s": steps_s["subproc"],
+                        "cpus": os.cpu_count()})

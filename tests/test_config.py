@@ -65,6 +65,7 @@ BAD = [
     (["env=cartpole", "algo=sac"], "algo=sac"),
     (["rm.every_k=0"], "rm.every_k=0"),
     (["rm.fill=sideways"], "rm.fill='sideways'"),
+    (["env.vec_env=threads"], "env.vec_env='threads'"),
     (["+rm.bogus=1"], "rm.bogus"),
 ]
 

@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from tests.conftest import SHRINK, compose
@@ -32,6 +33,27 @@ def test_cli_fetch_reach_writes_metrics_offsets_and_plots(tmp_path):
     for name in ("final_offsets.png", "offset_correlations.png", "config.yaml", "model.zip", "logs/progress.csv"):
         assert (tmp_path / name).is_file(), name
     assert "success_rate" in out.stdout  # the printed result table
+
+
+def test_subproc_envs_render_frames_in_their_own_processes_and_train(tmp_path):
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    from vlmrm_exp.envs import make_vec_env
+
+    cfg = compose(["env=fetch_reach", "env.vec_env=subproc", "rm=clip_tiny", "total_timesteps=200",
+                   "eval.n_episodes=2"])
+    vec = make_vec_env(cfg, need_frames=True)
+    try:
+        assert isinstance(vec, SubprocVecEnv)
+        vec.reset()
+        infos = vec.step(np.zeros((cfg.n_envs, 4), dtype=np.float32))[3]
+        # rendered in the workers, at the model's size, each from its own env's state
+        assert all(i["frame"].shape == (224, 224, 3) for i in infos)
+        assert infos[0]["rm_context"]["target"] != infos[1]["rm_context"]["target"]
+    finally:
+        vec.close()
+    metrics = run(cfg, tmp_path)
+    assert metrics["rm_calls"] >= 200 and metrics["n_episodes"] == 2
 
 
 @pytest.mark.parametrize("env", ["cartpole", "pendulum", "minigrid", "taxi"])

@@ -60,6 +60,8 @@ def _check_choices(cfg: DictConfig) -> None:
             ensemble_views(cfg)
         except ConfigError as e:
             raise ConfigError(f"rm.views: {e}") from None
+    if env.get("vec_env", "dummy") not in ("dummy", "subproc"):
+        raise ConfigError(f"env.vec_env={env.get('vec_env')!r}: allowed values are dummy, subproc")
     if rm.get("fill") not in ("hold", "extrapolate"):
         raise ConfigError(f"rm.fill={rm.get('fill')!r}: allowed values are hold, extrapolate")
 

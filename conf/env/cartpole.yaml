@@ -13,6 +13,7 @@ env:
   default_algo: a2c
   make_kwargs: {}
   n_envs: 8
+  vec_env: dummy  # or subproc: one process per env (pays off only where rendering dominates)
   total_timesteps: 100000
   render_size: [224, 224]
   normalize_obs: false

@@ -14,6 +14,9 @@ env:
   default_algo: sac
   make_kwargs: {}
   n_envs: 4
+  # dummy: all envs step in this process; subproc: one process each, so frames render in parallel
+  # (4 envs step+render 1.38x faster on 2 cores, benchmarks item 8; it pays off with spare cores)
+  vec_env: dummy
   total_timesteps: 20000
   max_episode_steps: 50
   # Frames for the reward model are rendered at this size, never larger and resized.
