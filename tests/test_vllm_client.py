@@ -10,6 +10,7 @@ import stat
 import sys
 import time
 
+import numpy as np
 import pytest
 
 from tests.conftest import compose
@@ -174,3 +175,80 @@ def test_serve_entry_sizes_images_for_few_shot_and_mode(tmp_path):
     )
     assert absolute[absolute.index("--port") + 1] == "8321"  # where the run's clients look
     assert absolute[absolute.index("--dtype") + 1] == "float32" and "--enforce-eager" in absolute
+
+
+class _ScriptedServer:
+    """An OpenAI-compatible chat server (aiohttp.web, in a thread) that answers from a script:
+    each POST takes the next (status, body) pair; it records the bodies it received."""
+
+    def __init__(self, script: list[tuple[int, dict]], model: str = "m"):
+        import asyncio
+        import threading
+
+        from aiohttp import web
+
+        self.script, self.received = list(script), []
+
+        async def health(_):
+            return web.Response(text="ok")
+
+        async def models(_):
+            return web.json_response({"data": [{"id": model}]})
+
+        async def chat(request):
+            self.received.append(await request.json())
+            status, body = self.script.pop(0) if self.script else (200, _reply("0"))
+            return web.json_response(body, status=status)
+
+        app = web.Application(client_max_size=64 * 2**20)
+        app.add_routes([web.get("/health", health), web.get("/v1/models", models),
+                        web.post("/v1/chat/completions", chat)])
+        self.port = free_port()
+        self.loop = asyncio.new_event_loop()
+        runner = web.AppRunner(app)
+        self.loop.run_until_complete(runner.setup())
+        self.loop.run_until_complete(web.TCPSite(runner, "127.0.0.1", self.port).start())
+        self.url = f"http://127.0.0.1:{self.port}/v1"
+        self.thread = threading.Thread(target=self.loop.run_forever, daemon=True)
+        self.thread.start()
+
+    def close(self):
+        self.loop.call_soon_threadsafe(self.loop.stop)
+        self.thread.join(timeout=5)
+
+
+def _reply(text: str, logprobs: list | None = None) -> dict:
+    choice = {"index": 0, "message": {"role": "assistant", "content": text}, "finish_reason": "stop"}
+    if logprobs is not None:
+        choice["logprobs"] = {"content": logprobs}
+    return {"id": "x", "object": "chat.completion", "choices": [choice]}
+
+
+def _ask(**kw):
+    from vlmrm_exp.rewards.vlm.backend import VLMRequest
+
+    content = [{"type": "image", "image": np.zeros((8, 8, 3), np.uint8)}, {"type": "text", "text": "score?"}]
+    return VLMRequest([{"role": "user", "content": content}], **kw)
+
+
+def test_client_retries_server_errors_not_bad_requests_and_reads_answers():
+    """The HTTP side of VLLMBackend without vLLM: 5xx is retried, 4xx is the answer's error, the
+    regex travels as structured_outputs, and logprob answers give the expected value."""
+    tokens = [{"token": "7", "logprob": -0.1, "top_logprobs": [{"token": "7", "logprob": -0.1},
+                                                              {"token": "3", "logprob": -2.4}]}]
+    server = _ScriptedServer([(200, _reply("0")),  # the start-up probe
+                              (503, {"error": {"message": "overloaded"}}), (200, _reply(" 7 ", tokens)),
+                              (400, {"error": {"message": "prompt too long"}})])
+    backend = VLLMBackend("m", endpoints=[server.url], retries=2, backoff_s=0.01)
+    try:
+        first = backend.generate([_ask(regex="[0-9]", logprobs=True)])[0]
+        second = backend.generate([_ask()])[0]
+    finally:
+        backend.close()
+        server.close()
+    assert first.error is None and first.text == "7"
+    assert 3 < first.expected <= 7  # mostly 7, a little 3
+    assert second.error == "HTTP 400: prompt too long"
+    assert backend.stats["retries"] == 1  # the 503 only; the 400 is not retried
+    assert server.received[1]["structured_outputs"] == {"regex": "[0-9]"}
+    assert server.received[1]["messages"][0]["content"][0]["image_url"]["url"].startswith("data:image/jpeg;base64,")
