@@ -135,6 +135,19 @@ def test_normalisation_folded_into_the_patch_conv_gives_the_same_embeddings(tmp_
         folded = model._folded_visual(model._pixels(frames))
     torch.testing.assert_close(folded, unfolded, rtol=1e-4, atol=1e-5)
     assert model.model.visual.conv1.bias is None  # the model itself is unchanged
+    assert model._fold_matches()
+
+
+def test_fold_is_not_used_where_encode_image_is_more_than_the_tower(tmp_path, monkeypatch):
+    import open_clip
+
+    # as in CoCa-like models: encode_image post-processes what the tower returns
+    monkeypatch.setattr(open_clip.CLIP, "encode_image", lambda self, x, normalize=False: 2 * self.visual(x))
+    model, renderer = build([], tmp_path)
+    renderer.close()
+    assert model._folded_visual is None
+    frames = np.zeros((2, 224, 224, 3), np.uint8)
+    assert np.isfinite(model.score(batch(frames))).all()  # scored the plain way
 
 
 def test_bf16_autocast_runs_and_tracks_fp32(tmp_path, tiny):

@@ -174,9 +174,11 @@ class CLIPReward(RewardModel):
                               f"supported; allowed: {', '.join(RESIZE_MODES)}")
         mean = torch.tensor(self.preprocess_cfg["mean"], device=self.device).view(1, 3, 1, 1)
         std = torch.tensor(self.preprocess_cfg["std"], device=self.device).view(1, 3, 1, 1)
-        # (x / 255 - mean) / std as one multiply-add on 0..255 pixels (see _normaliser)
+        # (x / 255 - mean) / std as one multiply-add on 0..255 pixels (see _normalise)
         self._scale, self._shift = 1 / (255 * std), -mean / std
         self._folded_visual = fold_normalisation(self.model.visual, self._scale, self._shift)
+        if self._folded_visual is not None and not self._fold_matches():
+            self._folded_visual = None  # a tower whose encode_image is more than visual(x): keep it as is
         self.tokenizer = open_clip.get_tokenizer(model)
         # Text embeddings once per run: the hot path only encodes frames.
         texts = [goal] + ([baseline] if baseline else [])
@@ -223,13 +225,29 @@ class CLIPReward(RewardModel):
             e = self.model.encode_text(self.tokenizer(texts).to(self.device)).float()
         return e / e.norm(dim=-1, keepdim=True)
 
+    def _fold_matches(self) -> bool:
+        """Whether the folded tower gives encode_image's embedding of a random image."""
+        import torch
+
+        size = self.preprocess_cfg["size"]
+        h, w = (size, size) if isinstance(size, int) else size
+        probe = torch.rand(1, 3, h, w, device=self.device) * 255
+        with torch.inference_mode():
+            try:
+                folded = self._folded_visual(probe.clone())
+                plain = self.model.encode_image(self._normalise(probe.clone()))
+            except Exception:  # noqa: BLE001 - any failure means: do not use the fold
+                return False
+        return (isinstance(folded, torch.Tensor) and folded.shape == plain.shape
+                and torch.allclose(folded, plain, rtol=1e-3, atol=1e-4))
+
     def _pixels(self, frames: np.ndarray):
         """uint8 (N, H, W, 3) -> float (N, 3, S, S) on 0..255, resized as open_clip's preprocess does.
 
         The result is channels-last in memory (an NCHW view of NHWC data): converting (and
         normalising, see _normalise) then run over contiguous memory, and the patch convolution
-        takes that layout as fast as NCHW. On a CPU this halves the preprocessing, which otherwise
-        costs a quarter of a small model's forward pass (benchmarks item 1)."""
+        takes that layout as fast as NCHW. On a CPU this cuts clip_tiny's preprocessing of 8 frames
+        from 1.2 to 0.75 ms, next to a 4 ms forward pass (benchmarks item 1)."""
         import torch
         import torch.nn.functional as F
 
