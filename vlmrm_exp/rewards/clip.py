@@ -174,8 +174,16 @@ class CLIPReward(RewardModel):
                               f"supported; allowed: {', '.join(RESIZE_MODES)}")
         mean = torch.tensor(self.preprocess_cfg["mean"], device=self.device).view(1, 3, 1, 1)
         std = torch.tensor(self.preprocess_cfg["std"], device=self.device).view(1, 3, 1, 1)
-        # (x / 255 - mean) / std as one multiply-add on 0..255 pixels (see _normalise)
+        size = self.preprocess_cfg["size"]
+        self.input_size = (size, size) if isinstance(size, int) else tuple(size)  # (H, W) the tower takes
+        # (x / 255 - mean) / std as one multiply-add on 0..255 pixels
         self._scale, self._shift = 1 / (255 * std), -mean / std
+        # The same factors once per pixel and channel, channels-last like _pixels' output:
+        # broadcasting a 3-vector over channels-last memory would make the innermost loop 3 long.
+        h, w = self.input_size
+        self._pixel_scale, self._pixel_shift = (
+            t.view(3, 1, 1).expand(3, h, w).permute(1, 2, 0).contiguous().permute(2, 0, 1)
+            for t in (self._scale, self._shift))
         self._folded_visual = fold_normalisation(self.model.visual, self._scale, self._shift)
         if self._folded_visual is not None and not self._fold_matches():
             self._folded_visual = None  # a tower whose encode_image is more than visual(x): keep it as is
@@ -229,9 +237,7 @@ class CLIPReward(RewardModel):
         """Whether the folded tower gives encode_image's embedding of a random image."""
         import torch
 
-        size = self.preprocess_cfg["size"]
-        h, w = (size, size) if isinstance(size, int) else size
-        probe = torch.rand(1, 3, h, w, device=self.device) * 255
+        probe = torch.rand(1, 3, *self.input_size, device=self.device) * 255
         with torch.inference_mode():
             try:
                 folded = self._folded_visual(probe.clone())
@@ -252,8 +258,7 @@ class CLIPReward(RewardModel):
         import torch.nn.functional as F
 
         x = torch.from_numpy(np.ascontiguousarray(frames)).to(self.device)  # (N, H, W, 3) uint8
-        size = self.preprocess_cfg["size"]
-        out_h, out_w = (size, size) if isinstance(size, int) else size
+        out_h, out_w = self.input_size
         h, w = x.shape[1:3]
         if self.preprocess_cfg.get("resize_mode", "shortest") == "squash":
             new_h, new_w = out_h, out_w
@@ -270,14 +275,8 @@ class CLIPReward(RewardModel):
         return x[..., top:top + out_h, left:left + out_w].permute(0, 2, 3, 1).contiguous().permute(0, 3, 1, 2)
 
     def _normalise(self, x):
-        """(x / 255 - mean) / std in place, as a multiply-add with one factor per pixel and channel:
-        broadcasting a 3-vector over channels-last memory would make the innermost loop 3 long."""
-        h, w = x.shape[-2:]
-        if getattr(self, "_norm_hw", None) != (h, w):
-            self._norm = tuple(t.view(3, 1, 1).expand(3, h, w).permute(1, 2, 0).contiguous().permute(2, 0, 1)
-                               for t in (self._scale, self._shift))
-            self._norm_hw = (h, w)
-        return x.mul_(self._norm[0]).add_(self._norm[1])
+        """(x / 255 - mean) / std in place, for _pixels' output (the tower's input size)."""
+        return x.mul_(self._pixel_scale).add_(self._pixel_shift)
 
     def embed_images(self, frames: np.ndarray):
         """Unit image embeddings (N, D), float32, in ``batch_size`` chunks, order kept."""
