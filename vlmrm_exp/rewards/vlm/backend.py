@@ -33,8 +33,8 @@ when the model cannot answer at all any more (server gone after all retries).
 
 Log-probabilities. With ``VLMRequest.logprobs`` the backend also fills ``VLMAnswer.expected``,
 a smoother reward than the sampled number: the probability-weighted answer. Backends compute
-it from per-position token distributions with the helpers below (``expected_number``,
-``expected_choice``), so every backend means the same thing by it.
+it from per-position token distributions with ``expected_value`` below (``expected_number``,
+or ``expected_choice`` for closed answer sets), so every backend means the same thing by it.
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ from dataclasses import dataclass, field
 from vlmrm_exp.rewards.base import RewardModelUnavailable
 
 __all__ = ["BACKENDS", "RewardModelUnavailable", "TokenStep", "VLMAnswer", "VLMBackend", "VLMRequest",
-           "expected_choice", "expected_number"]
+           "expected_choice", "expected_number", "expected_value"]
 
 # rm.backend -> the class implementing it ("module.Class", imported only when chosen).
 BACKENDS: dict[str, str] = {
@@ -170,3 +170,8 @@ def expected_number(steps: list[TokenStep]) -> float | None:
                 digit_index += 1
         offset += len(s.token)
     return sign * value
+
+
+def expected_value(steps: list[TokenStep], request: VLMRequest) -> float | None:
+    """``VLMAnswer.expected`` for ``request``: over its ``choices`` when it has them, else the number."""
+    return expected_choice(steps, request.choices) if request.choices else expected_number(steps)

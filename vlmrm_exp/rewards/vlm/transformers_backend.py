@@ -21,8 +21,7 @@ from vlmrm_exp.rewards.vlm.backend import (
     VLMAnswer,
     VLMBackend,
     VLMRequest,
-    expected_choice,
-    expected_number,
+    expected_value,
 )
 from vlmrm_exp.rewards.weights import check_hf_model, missing_weights
 
@@ -126,7 +125,7 @@ class TransformersBackend(VLMBackend):
             expected = None
             if req.logprobs and n:
                 steps = self._steps(ids[:n], [s[b] for s in out.scores[:n]])
-                expected = expected_choice(steps, req.choices) if req.choices else expected_number(steps)
+                expected = expected_value(steps, req)
             answers.append(VLMAnswer(text=text, expected=expected))
         return answers
 

@@ -42,8 +42,7 @@ from vlmrm_exp.rewards.vlm.backend import (
     VLMAnswer,
     VLMBackend,
     VLMRequest,
-    expected_choice,
-    expected_number,
+    expected_value,
 )
 
 log = logging.getLogger("vlmrm_exp")
@@ -345,7 +344,7 @@ class VLLMBackend(VLMBackend):
                         if resp.status == 200:
                             return await resp.json()
                         last = _HTTPError(resp.status, await resp.text())
-                    if resp.status in FATAL_STATUS:
+                    if last.status in FATAL_STATUS:
                         raise last
                 except (TimeoutError, aiohttp.ClientConnectionError) as e:  # refused, reset, timed out
                     endpoint.down_until = time.monotonic() + self.backoff_s * 2**attempt
@@ -374,7 +373,7 @@ class VLLMBackend(VLMBackend):
                     break
                 text += t["token"]
                 steps.append(TokenStep(t["token"], {a["token"]: a["logprob"] for a in t.get("top_logprobs") or []}))
-            expected = expected_choice(steps, req.choices) if req.choices else expected_number(steps)
+            expected = expected_value(steps, req)
         return VLMAnswer(text=raw.strip(), expected=expected)
 
     def _any_up(self) -> bool:
