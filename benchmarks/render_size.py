@@ -7,11 +7,12 @@ Then 4 envs stepping and rendering at 224 in one process (DummyVecEnv) vs one pr
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 
-from benchmarks.common import Row, Size, compose, ratio, side_by_side
+from benchmarks.common import Row, Size, compose, random_actions, ratio, roll, side_by_side
 
 TITLE = "FetchReach rendering: model resolution vs 480x480"
 
@@ -55,9 +56,6 @@ def measure(size: Size, work_dir: Path) -> list[Row]:
 
 
 def _subproc_row(size: Size) -> Row:
-    import os
-
-    from benchmarks.common import random_actions, roll
     from vlmrm_exp.envs import make_vec_env
 
     n_envs = 4

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.common import Row, Size, compose, random_actions, ratio, roll, side_by_side
+from benchmarks.common import Row, Size, compose, median, random_actions, ratio, roll, side_by_side
 from vlmrm_exp.rewards.base import RewardBatch, RewardModel
 
 TITLE = "Reward wrapper overhead (zero-cost model)"
@@ -54,7 +54,7 @@ def _case(env: str, n_envs: int, steps: int, repeats: int) -> dict:
     times = side_by_side({name: (lambda v=vec: roll(v, actions)) for name, vec in envs.items()}, repeats)
     for vec in envs.values():
         vec.close()
-    per_step = {k: sorted(v)[len(v) // 2] / steps * 1e6 for k, v in times.items()}
+    per_step = {k: median(v) / steps * 1e6 for k, v in times.items()}
     return {"overhead": ratio(times, "wrapped", "inputs") - 1, "framework": ratio(times, "wrapped", "bare") - 1,
             "bare_us_per_step": per_step["bare"], "inputs_us_per_step": per_step["inputs"],
             "wrapped_us_per_step": per_step["wrapped"],
