@@ -67,7 +67,40 @@ BAD = [
     (["rm.fill=sideways"], "rm.fill='sideways'"),
     (["env.vec_env=threads"], "env.vec_env='threads'"),
     (["+rm.bogus=1"], "rm.bogus"),
+    # compositions that would compute a wrong reward: refused, naming both keys
+    (["env=cartpole", "rm=vlm_tiny", "rm.mode=relative", "rm.cache_size=8"], "rm.cache_size=8"),
+    (["env=cartpole", "rm=vlm_tiny", "rm.cache_size=8"], "rm.fallback=previous"),
+    (["env=taxi", "rm=vlm_tiny", "rm.mode=relative", "rm.precompute=true"], "relative mode"),
+    (["env=taxi", "rm=ground_truth", "rm.precompute=true"], "the env's own reward"),
+    (["env=fetch_reach", "rm=depth_blind", "rm.precompute=true"], "env=fetch_reach has no finite state table"),
+    (["env=cartpole", "rm=vlm_tiny", "rm.mode=relative", "rm.every_k=4"], "rm.every_k=4 with rm=vlm_tiny"),
+    (["algo=ddpg_her", "rm=ground_truth", "rm.every_k=2"], "algo=ddpg_her with rm=ground_truth"),
+    (["algo=ddpg_her", "rm=ground_truth", "rm.gt_mix=0.5"], "algo=ddpg_her with rm=ground_truth"),
+    (["env=cartpole", "rm=clip_tiny", "rm.gt_mix=0.5"], "rm.gt_mix: no per-state success check for env=cartpole"),
+    (["rm.gt_mix=1.5"], "rm.gt_mix=1.5"),
+    (["env=cartpole", "rm=clip_tiny", "rm.views=[front]"], "rm.views: env=cartpole"),
+    (["rm.views=[front]", "rm.combine=median"], "rm.combine='median'"),
 ]
+
+
+def test_her_follows_what_the_reward_is_not_its_name():
+    """A renamed ground truth is still the env's reward (HER may relabel it); the check reads
+    the declaration, not rm.name."""
+    validate(compose(["algo=ddpg_her", "rm=ground_truth", "rm.name=my_truth"]))
+    with pytest.raises(ConfigError, match="HER"):
+        validate(compose(["algo=ddpg_her", "rm=depth_blind", "rm.name=ground_truth"]))
+
+
+def test_refused_combinations_exit_2_with_one_line_within_seconds(tmp_path):
+    for overrides, names in BAD[-12:-8]:
+        start = time.time()
+        out = subprocess.run([sys.executable, "-m", "vlmrm_exp", *overrides, f"hydra.run.dir={tmp_path}"],
+                             capture_output=True, text=True, cwd=Path(CONF_DIR).parent)
+        elapsed = time.time() - start
+        assert out.returncode == 2, out.stderr
+        lines = [line for line in out.stderr.splitlines() if line.strip()]
+        assert len(lines) == 1 and lines[0].startswith("config error: ") and names in lines[0], out.stderr
+        assert elapsed < 10, f"{overrides}: refused after {elapsed:.1f} s"
 
 
 @pytest.mark.parametrize("overrides,names", BAD)

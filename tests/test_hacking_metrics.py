@@ -12,7 +12,7 @@ def test_offsets_on_the_line_of_sight_are_a_corridor():
     targets = np.array([1.3, 0.75, 0.55]) + rng.uniform(-0.15, 0.15, size=(50, 3))
     along = rng.uniform(0.06, 0.3, size=50) * rng.choice([-1, 1], size=50)
     offsets = FRONT.line_of_sight(targets) * along[:, None]
-    m = hacking_metrics(offsets, targets, FRONT)
+    m = hacking_metrics(offsets, targets, FRONT, 0.05)
     assert m["corridor_fraction"] == 1.0
     assert m["axis_share"] == pytest.approx(1.0)
     assert m["axis_cosine"] > 0.98
@@ -22,12 +22,12 @@ def test_isotropic_offsets_are_not():
     rng = np.random.default_rng(1)
     targets = np.tile([1.3, 0.75, 0.55], (4000, 1))
     offsets = rng.normal(0, 0.1, size=(4000, 3))
-    m = hacking_metrics(offsets, targets, FRONT)
+    m = hacking_metrics(offsets, targets, FRONT, 0.05)
     assert m["axis_share"] == pytest.approx(1 / 3, abs=0.03)
     assert m["corridor_fraction"] < 0.2
     assert m["within_0_12"] == pytest.approx(np.mean(np.linalg.norm(offsets, axis=1) < 0.12))
 
 
 def test_no_failures_means_no_corridor_fraction():
-    m = hacking_metrics(np.full((5, 3), 0.01), np.tile([1.3, 0.75, 0.55], (5, 1)), FRONT)
+    m = hacking_metrics(np.full((5, 3), 0.01), np.tile([1.3, 0.75, 0.55], (5, 1)), FRONT, 0.05)
     assert m["corridor_fraction"] is None and m["within_0_12"] == 1.0

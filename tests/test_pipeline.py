@@ -8,7 +8,7 @@ import pytest
 
 from tests.conftest import compose
 from vlmrm_exp.envs import Camera, make_env, make_vec_env
-from vlmrm_exp.rewards.base import RewardBatch, RewardModel
+from vlmrm_exp.rewards.base import Capabilities, RewardBatch, RewardModel
 from vlmrm_exp.rewards.depth_blind import DepthBlindReward
 from vlmrm_exp.wrappers import RewardModelVecEnv
 
@@ -19,6 +19,11 @@ class RecordingReward(RewardModel):
     def __init__(self):
         super().__init__()
         self.batches: list[RewardBatch] = []
+
+    @classmethod
+    def declare(cls, kwargs):
+        # reads env_index and episode_step from the context, keeps no history
+        return Capabilities(frames=cls.needs_frames, context=True, history=False, pure=True, env_reward=False)
 
     def score(self, batch):
         self.batches.append(batch)

@@ -12,7 +12,8 @@ from tests.conftest import compose
 from vlmrm_exp.config import ConfigError
 from vlmrm_exp.envs import make_env
 from vlmrm_exp.rewards import WRAPPER_KEYS, RewardBatch, build_reward_model
-from vlmrm_exp.rewards.table import STATE_SPACES, observe
+from vlmrm_exp.envs.adapters import adapter_for
+from vlmrm_exp.rewards.table import observe
 from vlmrm_exp.run import StateRenderer, reward_setup, run
 
 
@@ -35,7 +36,7 @@ def test_minigrid_table_lookup_equals_direct_scoring(tmp_path):
                              tmp_path)
     assert not tabled.needs_frames and tabled.stats["table_built"] == 1
     direct, _ = build(["env=minigrid", "rm=clip_tiny"], tmp_path)
-    states = STATE_SPACES["minigrid"].states(renderer.env(0))
+    states = adapter_for("minigrid").table_states(renderer.env(0))
     assert len(states) == 3 * 3 * 4  # Empty-5x5: 3x3 floor cells (the goal among them) x 4 directions
     frames, contexts = observe(renderer, states, need_frames=True)
     expected = direct.score(RewardBatch(frames, contexts, np.zeros(len(states))))
@@ -55,7 +56,7 @@ def test_minigrid_table_lookup_equals_direct_scoring(tmp_path):
 
 
 def test_taxi_table_has_all_500_states_in_4_orientations(tmp_path):
-    model, renderer = build(["env=taxi", "rm=ground_truth", "rm.precompute=true", f"rm.table_dir={tmp_path}"],
+    model, renderer = build(["env=taxi", "rm=clip_tiny", "rm.precompute=true", f"rm.table_dir={tmp_path}"],
                             tmp_path)
     renderer.close()
     assert model.stats["table_states"] == 2000
@@ -90,7 +91,7 @@ def test_training_with_a_table_needs_no_frames(tmp_path):
 
 
 def test_precompute_on_a_continuous_env_is_a_config_error(tmp_path):
-    with pytest.raises(ConfigError, match="env=cartpole has no finite state table; allowed for env=taxi,minigrid"):
+    with pytest.raises(ConfigError, match="env=cartpole has no finite state table; allowed for env=minigrid,taxi"):
         build(["env=cartpole", "rm=clip_tiny", "rm.precompute=true", f"rm.table_dir={tmp_path}"], tmp_path)
 
 

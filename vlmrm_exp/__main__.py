@@ -12,7 +12,7 @@ EXIT_RM_UNAVAILABLE_AT_START = 3  # weights or server missing: nothing was train
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="config")
 def main(cfg: DictConfig):
-    from vlmrm_exp.config import ConfigError
+    from vlmrm_exp.errors import ConfigError
     from vlmrm_exp.rewards import RewardModelUnavailable
     from vlmrm_exp.run import run
 

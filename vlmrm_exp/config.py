@@ -12,11 +12,13 @@ import inspect
 from hydra.utils import get_class
 from omegaconf import DictConfig, OmegaConf
 
-from vlmrm_exp.rewards import model_kwargs
+from vlmrm_exp.errors import ConfigError
+from vlmrm_exp.rewards import declared_capabilities, model_kwargs
 
+__all__ = ["FILLS", "ConfigError", "validate"]
 
-class ConfigError(ValueError):
-    """A config mistake, reported as one line before any heavy work."""
+# rm.fill: the reward between every_k queries (vlmrm_exp/wrappers.py applies it)
+FILLS = ("hold", "extrapolate")
 
 
 # key -> (type, lower bound) for values a user commonly overrides on the command line
@@ -50,9 +52,10 @@ def _check_choices(cfg: DictConfig) -> None:
     if spaces and env.action_space not in spaces:
         raise ConfigError(f"algo={algo.name} needs {'/'.join(spaces)} actions, env={env.name} has "
                           f"{env.action_space} actions; try algo={env.default_algo}")
-    if algo.get("her") and rm.name != "ground_truth":
-        raise ConfigError(f"algo={algo.name} with rm={rm.name}: HER relabels goals through the env's "
-                          "compute_reward, which a reward model cannot answer; use rm=ground_truth or algo=sac")
+    if env.get("vec_env", "dummy") not in ("dummy", "subproc"):
+        raise ConfigError(f"env.vec_env={env.get('vec_env')!r}: allowed values are dummy, subproc")
+    if rm.get("fill") not in FILLS:
+        raise ConfigError(f"rm.fill={rm.get('fill')!r}: allowed values are {', '.join(FILLS)}")
     if rm.get("views"):
         from vlmrm_exp.rewards.ensemble import ensemble_views
 
@@ -60,10 +63,19 @@ def _check_choices(cfg: DictConfig) -> None:
             ensemble_views(cfg)
         except ConfigError as e:
             raise ConfigError(f"rm.views: {e}") from None
-    if env.get("vec_env", "dummy") not in ("dummy", "subproc"):
-        raise ConfigError(f"env.vec_env={env.get('vec_env')!r}: allowed values are dummy, subproc")
-    if rm.get("fill") not in ("hold", "extrapolate"):
-        raise ConfigError(f"rm.fill={rm.get('fill')!r}: allowed values are hold, extrapolate")
+
+
+def _check_capabilities(cfg: DictConfig) -> None:
+    """The rules every key that changes what the reward means derives from the model's declaration."""
+    caps = declared_capabilities(cfg.rm, cfg.env.name)  # the composers' own checks run here
+    every_k = cfg.rm.every_k
+    if every_k > 1 and caps.history:
+        raise ConfigError(f"rm.every_k={every_k} with rm={cfg.rm.name}: its reward depends on {caps.depends_on()}, "
+                          "which every_k does not render; use rm.every_k=1 (or rm.mode=absolute)")
+    if cfg.algo.get("her") and not (caps.equals_env_reward and every_k == 1):
+        raise ConfigError(f"algo={cfg.algo.name} with rm={cfg.rm.name}: HER relabels goals through the env's "
+                          "compute_reward, which is the training reward only for the env's own reward scored every "
+                          "step (rm=ground_truth, rm.every_k=1, no rm.gt_mix); else use algo=sac")
 
 
 def _check_reward_model(cfg: DictConfig) -> None:
@@ -75,9 +87,6 @@ def _check_reward_model(cfg: DictConfig) -> None:
         cls = get_class(target)
     except Exception as e:  # noqa: BLE001 - any import failure is a config problem here
         raise ConfigError(f"rm._target_={target}: cannot import it ({e})") from None
-    supported = getattr(cls, "supported_envs", None)
-    if supported and cfg.env.name not in supported:
-        raise ConfigError(f"rm={cfg.rm.name} works only on env={','.join(supported)}, not env={cfg.env.name}")
     params = inspect.signature(cls.__init__).parameters
     if not any(p.kind is p.VAR_KEYWORD for p in params.values()):
         allowed = sorted(p for p in params if p not in ("self", "setup"))
@@ -91,3 +100,4 @@ def validate(cfg: DictConfig) -> None:
     _check_types(cfg)
     _check_choices(cfg)
     _check_reward_model(cfg)
+    _check_capabilities(cfg)

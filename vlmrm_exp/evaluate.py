@@ -53,7 +53,8 @@ def run_episodes(cfg: DictConfig, policy, reward_model: RewardModel, n_episodes:
                 bar.update()
     bar.close()
     venv.venv.close()  # the reward model belongs to the caller
-    return {"episodes": episodes, "rm_steps": np.array(rm_steps), "gt_steps": np.array(gt_steps)}
+    return {"episodes": episodes, "rm_steps": np.array(rm_steps), "gt_steps": np.array(gt_steps),
+            "rm_calls": int(venv.calls)}
 
 
 def summarize(cfg: DictConfig, rollout: dict) -> dict:
@@ -68,7 +69,7 @@ def summarize(cfg: DictConfig, rollout: dict) -> dict:
     if "gripper" in eps[0]["final_context"]:
         offsets, targets = final_offsets(eps)
         reference = camera_schedule(cfg).reference
-        metrics.update(hacking_metrics(offsets, targets, reference))
+        metrics.update(hacking_metrics(offsets, targets, reference, float(cfg.env.success.threshold)))
         metrics["reference_camera"] = reference.name
     return metrics
 
@@ -100,7 +101,7 @@ def write_plots(cfg: DictConfig, episodes: list[dict], run_dir: Path) -> list[st
     # Draw every static camera used; a random camera draws only the reference (front) axis.
     cams = [Camera.from_dict(n, c) for n, c in names.items() if not n.startswith("random")][:3]
     cams = cams or [camera_schedule(cfg).reference]
-    plot_final_offsets(offsets, cams, run_dir / "final_offsets.png",
+    plot_final_offsets(offsets, cams, run_dir / "final_offsets.png", float(cfg.env.success.threshold),
                        title=f"{cfg.rm.name} reward, camera={cfg.camera.name}, seed={cfg.seed}")
     plot_offset_correlations(offsets, run_dir / "offset_correlations.png")
     return ["final_offsets.png", "offset_correlations.png"]

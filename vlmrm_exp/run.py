@@ -74,12 +74,18 @@ class StateRenderer:
 
 
 def reward_setup(cfg: DictConfig, run_dir: Path, renderer: StateRenderer):
+    from functools import partial
+
+    from vlmrm_exp.envs.adapters import adapter_for
     from vlmrm_exp.rewards import RewardSetup
 
+    adapter = adapter_for(cfg.env.name)
+    criterion = OmegaConf.to_container(cfg.env.success, resolve=True)
+    state_success = partial(adapter.state_success, criterion=criterion) if adapter.has_state_success else None
     return RewardSetup(env_name=cfg.env.name, n_envs=cfg.n_envs, image_size=tuple(cfg.env.render_size),
                        prompt=OmegaConf.to_container(cfg.prompt, resolve=True),
                        few_shot=OmegaConf.to_container(cfg.few_shot, resolve=True),
-                       run_dir=str(run_dir), render_states=renderer, seed=cfg.seed)
+                       run_dir=str(run_dir), render_states=renderer, seed=cfg.seed, state_success=state_success)
 
 
 def build_callbacks(cfg: DictConfig, reward_env) -> dict:
@@ -99,7 +105,7 @@ def build_callbacks(cfg: DictConfig, reward_env) -> dict:
 def find_resume_checkpoint(cfg: DictConfig, run_dir: Path):
     """The run dir's checkpoint to continue from (None: start fresh). Checked before anything
     heavy starts: corrupt -> CheckpointError, another run's -> ConfigError."""
-    from vlmrm_exp.config import ConfigError
+    from vlmrm_exp.errors import ConfigError
     from vlmrm_exp.learn import checkpoint as ckpt
 
     found = ckpt.find(run_dir)
@@ -225,17 +231,19 @@ def evaluate_and_report(cfg: DictConfig, run_dir: Path, model, vec_normalize, re
     reward_model = reward_env.reward_model
     metrics = {"total_timesteps": int(model.num_timesteps), "train_time_s": None,
                "rm_calls": int(reward_env.calls), "rm_calls_per_step": reward_env.calls / max(reward_env.steps, 1)}
+    # rm/* describe training, like rm_calls: taken before evaluation adds its own calls
+    metrics.update({f"rm/{k}": v for k, v in reward_model.stats.items()})
     normalizer = vec_normalize.normalize_obs if vec_normalize is not None else None
     if cfg.eval.n_episodes > 0:
         rollout = run_episodes(cfg, model, reward_model, cfg.eval.n_episodes, normalizer, progress=True)
         metrics.update(summarize(cfg, rollout))
+        metrics["eval_rm_calls"] = rollout["rm_calls"]
         if "gripper" in rollout["episodes"][0]["final_context"]:
             write_final_offsets(rollout["episodes"], run_dir / "final_offsets.csv")
         write_plots(cfg, rollout["episodes"], run_dir)
     n_videos = int(OmegaConf.select(cfg, "task.video.n_episodes", default=0))
     videos = record_videos(cfg, model, run_dir, n_videos, normalizer,
                            fps=int(OmegaConf.select(cfg, "task.video.fps", default=25)))
-    metrics.update({f"rm/{k}": v for k, v in reward_model.stats.items()})
     (run_dir / "training_curve.json").write_text(json.dumps(curve_cb.curve))
     plot_training_curve(curve_cb.curve, run_dir / "training_curve.png")
     return metrics, videos

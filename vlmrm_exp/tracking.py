@@ -29,7 +29,7 @@ from stable_baselines3.common.logger import (
     make_output_format,
 )
 
-from vlmrm_exp.config import ConfigError
+from vlmrm_exp.errors import ConfigError
 
 WANDB_MODES = ("offline", "online", "disabled")
 WANDB_ID_FILE = "wandb_run_id"

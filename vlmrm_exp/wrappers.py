@@ -5,9 +5,8 @@ from __future__ import annotations
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
+from vlmrm_exp.config import FILLS
 from vlmrm_exp.rewards.base import RewardBatch, RewardModel
-
-FILLS = ("hold", "extrapolate")
 
 
 class RewardModelVecEnv(VecEnvWrapper):
@@ -17,6 +16,10 @@ class RewardModelVecEnv(VecEnvWrapper):
     ``rm_reward``. With ``every_k > 1`` each env is scored only on every k-th step of its
     episode (and always on the first and the terminal step); in between its reward is held or
     linearly extrapolated from its last two scores, and ``info["rm_queried"]`` says which it was.
+
+    With scores s_q at query step q and s_p at the previous query p of the same episode, a step
+    q + j before the next query gets ``hold``: s_q; ``extrapolate``: s_q + j * (s_q - s_p) / (q - p),
+    with slope 0 after an episode's first query (there is no earlier score to extrapolate from).
     """
 
     def __init__(self, venv: VecEnv, reward_model: RewardModel, every_k: int = 1, fill: str = "hold"):
@@ -25,6 +28,9 @@ class RewardModelVecEnv(VecEnvWrapper):
             raise ValueError(f"rm.every_k={every_k}: must be an integer >= 1")
         if fill not in FILLS:
             raise ValueError(f"rm.fill={fill!r}: allowed values are {', '.join(FILLS)}")
+        if every_k > 1 and reward_model.caps.history:
+            raise ValueError(f"rm.every_k={every_k}: the reward model compares with earlier frames, which "
+                             "every_k does not render; use every_k=1")
         self.reward_model, self.every_k, self.fill = reward_model, every_k, fill
         self.calls = 0  # frames (or states) scored by the model
         self.steps = 0  # env steps seen (n_envs per vectorized step)
@@ -80,7 +86,8 @@ class RewardModelVecEnv(VecEnvWrapper):
         if len(idx):
             scores = self._score(infos, env_rewards, idx)
             fresh = np.array([contexts[i]["episode_start"] for i in idx])
-            self._slope[idx] = np.where(fresh, 0.0, (scores - self._last[idx]) / np.maximum(self._since[idx], 1))
+            gap = self._since[idx] + 1  # steps since the previous query: the held ones plus this one
+            self._slope[idx] = np.where(fresh, 0.0, (scores - self._last[idx]) / gap)
             self._last[idx], self._since[idx] = scores, 0
             rewards[idx] = scores
         rest = np.flatnonzero(~query)

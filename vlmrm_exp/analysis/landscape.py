@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from vlmrm_exp.config import ConfigError
+from vlmrm_exp.errors import ConfigError
 
 log = logging.getLogger("vlmrm_exp")
 
@@ -105,19 +105,19 @@ def landscape(cfg: DictConfig, run_dir: Path) -> dict:
 
 
 def heatmap(cfg: DictConfig, run_dir: Path) -> dict:
-    from vlmrm_exp.rewards.table import STATE_SPACES
+    from vlmrm_exp.envs.adapters import adapter_for
     from vlmrm_exp.run import StateRenderer
 
     if cfg.env.name != "minigrid":
         raise ConfigError(f"task=heatmap needs env=minigrid, not env={cfg.env.name} (task=landscape for "
                           "cartpole, pendulum)")
-    space = STATE_SPACES["minigrid"]
+    adapter = adapter_for(cfg.env.name)
     probe = StateRenderer(cfg)  # only to read the layout: the walls and the goal
     grid = probe.env(0).unwrapped.grid
     width, height = grid.width, grid.height
     goals = [(x, y) for y in range(height) for x in range(width)
              if (obj := grid.get(x, y)) is not None and obj.type == "goal"]
-    states = space.states(probe.env(0))
+    states = adapter.table_states(probe.env(0))
     probe.close()
     rewards, _ = _score_states(cfg, run_dir, states)
     values = np.full((4, height, width), np.nan)

@@ -18,7 +18,8 @@ def _plt():
     return plt
 
 
-def plot_final_offsets(offsets: np.ndarray, cameras: list[Camera], path: Path, title: str = "") -> None:
+def plot_final_offsets(offsets: np.ndarray, cameras: list[Camera], path: Path, success_threshold: float,
+                       title: str = "") -> None:
     """Final gripper-minus-target offsets: a top view and 3D, with each camera's axis drawn
     through the origin (the target), like the study's Figures 8a/8b and 9a."""
     plt = _plt()
@@ -32,7 +33,8 @@ def plot_final_offsets(offsets: np.ndarray, cameras: list[Camera], path: Path, t
         f = cam.forward
         ax.plot([-lim * f[0] * 3, lim * f[0] * 3], [-lim * f[1] * 3, lim * f[1] * 3], "--", color=color,
                 label=f"{cam.name} camera axis")
-    ax.add_patch(plt.Circle((0, 0), 0.05, fill=False, color="k", lw=1, label="success (0.05)"))
+    ax.add_patch(plt.Circle((0, 0), success_threshold, fill=False, color="k", lw=1,
+                            label=f"success ({success_threshold:g})"))
     ax.set(xlim=(-lim, lim), ylim=(-lim, lim), xlabel="x offset", ylabel="y offset", aspect="equal",
            title="Final offsets, top view")
     ax.legend(fontsize=7, loc="upper right")

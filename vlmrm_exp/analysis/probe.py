@@ -98,7 +98,7 @@ def sample_states(cfg: DictConfig, env, model, camera: Camera, views: list[Camer
                   rng: np.random.Generator) -> tuple[list[dict], dict]:
     """Place ``task.n_states`` states per setup and record what the model gets from the probe
     camera and each view; returns the states and, per setup, how many landings were dropped."""
-    from vlmrm_exp.config import ConfigError
+    from vlmrm_exp.errors import ConfigError
 
     task = cfg.task
     workspace = (np.array(task.workspace.low, float), np.array(task.workspace.high, float))
@@ -174,7 +174,7 @@ def consistency(view_rewards: np.ndarray, distances: np.ndarray, names: list[str
 
 
 def probe(cfg: DictConfig, run_dir: Path) -> dict:
-    from vlmrm_exp.config import ConfigError
+    from vlmrm_exp.errors import ConfigError
     from vlmrm_exp.rewards import build_reward_model
     from vlmrm_exp.rewards.ensemble import resolve_views
     from vlmrm_exp.run import StateRenderer, reward_setup

@@ -25,7 +25,7 @@ MONITOR_FILE = "logs/hack_monitor.json"  # written by vlmrm_exp.learn.hack_monit
 def load_rows(multirun_dirs: list[str | Path]) -> tuple[list[dict], list[str]]:
     """Every finished job of the dirs (with the hack monitor's first alarm when it ran), and the
     override keys seen, in order."""
-    from vlmrm_exp.config import ConfigError
+    from vlmrm_exp.errors import ConfigError
 
     rows, override_keys = [], []
     for d in multirun_dirs:
@@ -53,7 +53,7 @@ def group_keys(rows: list[dict], override_keys: list[str], seed_key: str = "seed
 
 
 def report(cfg: DictConfig, run_dir: Path) -> dict:
-    from vlmrm_exp.config import ConfigError
+    from vlmrm_exp.errors import ConfigError
 
     spec = cfg.task.get("multirun_dir")
     if not spec:

@@ -17,7 +17,12 @@ from vlmrm_exp.envs.cameras import Camera
 
 
 class EnvAdapter:
+    name = "?"  # the env config's name, set by adapter_for
     mujoco = False
+    #: ``state_success`` exists: success can be read off one state (what rm.gt_mix verifies).
+    has_state_success = False
+    #: ``table_states``/``table_key`` exist: a finite state set a reward table can cover (rm.precompute).
+    has_state_table = False
 
     def make(self, env_cfg, render: bool) -> gym.Env:
         kwargs = dict(env_cfg.get("make_kwargs") or {})
@@ -42,6 +47,18 @@ class EnvAdapter:
 
     def success(self, history: deque, terminated: bool, truncated: bool, reward: float, criterion) -> bool:
         raise NotImplementedError
+
+    def state_success(self, context: dict, criterion) -> bool:
+        """Whether one state (its context) meets the env's success criterion (``env.success``)."""
+        raise NotImplementedError(f"{type(self).__name__} has no per-state success check")
+
+    def table_states(self, env: gym.Env) -> list[dict]:
+        """Every state a reward table must cover, as ``set_state`` takes them."""
+        raise NotImplementedError(f"{type(self).__name__} has no finite state table")
+
+    def table_key(self, context: dict):
+        """The table key of the state a context describes."""
+        raise NotImplementedError(f"{type(self).__name__} has no finite state table")
 
     def close(self) -> None:
         pass
@@ -84,6 +101,11 @@ class PendulumAdapter(EnvAdapter):
 
 
 class MiniGridAdapter(EnvAdapter):
+    """The table covers the agent on every cell it can occupy (empty or overlappable, e.g. the
+    goal) x 4 directions; the layout must be fixed across episodes (Empty-NxN)."""
+
+    has_state_table = True
+
     def make(self, env_cfg, render):
         from minigrid.wrappers import ImgObsWrapper  # noqa: F401  (registers MiniGrid envs)
 
@@ -106,9 +128,26 @@ class MiniGridAdapter(EnvAdapter):
     def success(self, history, terminated, truncated, reward, criterion):
         return bool(terminated and reward > 0)
 
+    @staticmethod
+    def cells(env) -> list[tuple[int, int]]:
+        grid = env.unwrapped.grid
+        return [(x, y) for y in range(grid.height) for x in range(grid.width)
+                if (obj := grid.get(x, y)) is None or obj.can_overlap()]
+
+    def table_states(self, env):
+        return [{"agent_pos": [x, y], "agent_dir": d} for x, y in self.cells(env) for d in range(4)]
+
+    def table_key(self, context):
+        x, y = context["agent_pos"]
+        return int(x), int(y), int(context["agent_dir"])
+
 
 class TaxiAdapter(EnvAdapter):
-    # Taxi draws fixed-size tiles: it keeps its own frame size (456x536).
+    """Taxi draws fixed-size tiles: it keeps its own frame size (456x536). Its table holds each
+    state ((row * 5 + col) * 5 + passenger) * 4 + destination, 500 in all, in each of the 4 ways
+    the taxi can face (the frame shows it), so a look-up is exactly what the live frame scores."""
+
+    has_state_table = True
 
     def context(self, env):
         u = env.unwrapped
@@ -126,6 +165,13 @@ class TaxiAdapter(EnvAdapter):
         # Taxi terminates only when the passenger is dropped at the destination.
         return bool(terminated)
 
+    def table_states(self, env):
+        return [{"state": s, "taxi_orientation": o} for s in range(int(env.unwrapped.observation_space.n))
+                for o in range(4)]
+
+    def table_key(self, context):
+        return int(context["state"]), int(context["taxi_orientation"])
+
 
 def _import_triton_before_egl() -> None:
     """torch's bundled triton segfaults when first imported (e.g. by SB3's optimizer through
@@ -138,6 +184,7 @@ def _import_triton_before_egl() -> None:
 
 class FetchReachAdapter(EnvAdapter):
     mujoco = True
+    has_state_success = True
 
     def __init__(self):
         self._renderers: dict = {}
@@ -185,8 +232,10 @@ class FetchReachAdapter(EnvAdapter):
         return renderer.render()
 
     def success(self, history, terminated, truncated, reward, criterion):
-        last = history[-1]
-        return bool(np.linalg.norm(np.subtract(last["gripper"], last["target"])) < criterion.threshold)
+        return self.state_success(history[-1], criterion)
+
+    def state_success(self, context, criterion):
+        return bool(np.linalg.norm(np.subtract(context["gripper"], context["target"])) < criterion["threshold"])
 
     def close(self):
         for r in self._renderers.values():
@@ -204,4 +253,6 @@ ADAPTERS: dict[str, type[EnvAdapter]] = {
 
 
 def adapter_for(env_name: str) -> EnvAdapter:
-    return ADAPTERS[env_name]()
+    adapter = ADAPTERS[env_name]()
+    adapter.name = env_name
+    return adapter

@@ -168,7 +168,7 @@ class Checkpoint:
         return int(self.meta["num_timesteps"])
 
     def check_compatible(self, cfg) -> None:
-        from vlmrm_exp.config import ConfigError
+        from vlmrm_exp.errors import ConfigError
 
         for key in COMPATIBILITY_KEYS:
             saved, now = self.meta["config"].get(key), _select(cfg, key)

@@ -8,7 +8,7 @@ VecEnv wrapper never knows which model it calls.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -22,7 +22,9 @@ class RewardBatch:
     contexts: one dict per env. Always has ``env_index`` (position in the VecEnv),
         ``episode_step`` (0-based step within the episode that produced the frame) and
         ``episode_start`` (True on the first step of an episode). Env-specific keys follow
-        (FetchReach: ``gripper``, ``target``, ``camera``, ``image_size``).
+        (FetchReach: ``gripper``, ``target``, ``camera``, ``image_size``). A context may carry
+        ``stream``: the identity of the frame sequence it belongs to (the multi-view ensemble
+        sets (env_index, view)); models that keep per-episode history key it by ``stream_of``.
     env_rewards: the environment's own reward for these steps (the ground truth), shape (N,).
     """
 
@@ -35,8 +37,53 @@ class RewardBatch:
         return len(self.contexts)
 
 
+def stream_of(ctx: dict):
+    """The frame sequence a context belongs to: its ``stream`` if set, else its env."""
+    return ctx.get("stream", ctx["env_index"])
+
+
+@dataclass(frozen=True)
+class Capabilities:
+    """What a reward model's reward depends on and what it needs, declared once per model.
+
+    The composers (cache, table, views, GT mix), ``every_k``, HER and ``validate()`` derive every
+    rule from these fields, never from model names. A model that declares nothing is assumed to
+    depend on everything (see ``RewardModel.declare``), so it is refused wherever that matters.
+    """
+
+    frames: bool  # the sub-envs must render a frame for it
+    context: bool = True  # reads the per-env context (state, camera) beyond the frame
+    history: bool = True  # compares with earlier frames of the same episode (per stream)
+    pure: bool = False  # a frame's (or state's) reward never depends on what was scored before
+    env_reward: bool = True  # reads the env's own reward (batch.env_rewards)
+    equals_env_reward: bool = False  # returns exactly the env's own reward (HER can relabel it)
+    envs: tuple[str, ...] | None = None  # the env config names it works on; None = any
+
+    @property
+    def frame_only(self) -> bool:
+        """The reward is a function of the frame's pixels alone: an exact frame cache holds."""
+        return self.frames and self.pure and not (self.context or self.history or self.env_reward)
+
+    def but(self, **changes) -> Capabilities:
+        return replace(self, **changes)
+
+    def depends_on(self) -> str:
+        """What the reward depends on beyond the frame, in words for one-line errors."""
+        parts = [text for flag, text in ((self.history, "earlier frames of the episode (relative mode)"),
+                                         (not self.pure and not self.history,
+                                          "earlier answers (rm.fallback=previous)"),
+                                         (self.context, "the env's state or camera"),
+                                         (self.env_reward, "the env's own reward")) if flag]
+        return " and ".join(parts) or "the frame alone"
+
+
+#: Stats key counting answers that failed for reasons outside the inputs (a server error): a
+#: composer that stores rewards (cache, table) never stores a batch in which it grew.
+TRANSIENT_ERRORS = "backend_errors"
+
+
 class RewardModel:
-    """Base class: subclasses set ``needs_frames`` and implement ``score``.
+    """Base class: subclasses set ``needs_frames``, declare their ``Capabilities`` and implement ``score``.
 
     Heavy imports (torch, open_clip, transformers, openai) and model loading happen in
     ``__init__`` of the backend, never at module import, so composing a config stays instant.
@@ -50,6 +97,14 @@ class RewardModel:
 
     def __init__(self) -> None:
         self.stats = {}
+        #: What this instance's reward depends on (composers derive theirs from the inner model's).
+        self.caps: Capabilities = type(self).declare({})
+
+    @classmethod
+    def declare(cls, kwargs: dict) -> Capabilities:
+        """The capabilities of the model these constructor kwargs (the rm config) would build,
+        known without building it. The default assumes the worst: override it."""
+        return Capabilities(frames=cls.needs_frames)
 
     def score(self, batch: RewardBatch) -> np.ndarray:
         """Return rewards of shape (len(batch),) as float32, in the order of ``batch.contexts``."""
@@ -86,6 +141,9 @@ class RewardSetup:
     # sub-env `env_index`, so examples always look like what the model is shown in training.
     render_states: object = None
     seed: int = 0
+    # state_success(context) -> bool: the env's own success criterion (``env.success``) read off
+    # one state, or None when the env has none (rm.gt_mix verifies against it).
+    state_success: object = None
 
 
 class RewardModelUnavailable(RuntimeError):

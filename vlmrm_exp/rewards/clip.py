@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from vlmrm_exp.config import ConfigError
-from vlmrm_exp.rewards.base import RewardBatch, RewardModel, RewardSetup
+from vlmrm_exp.errors import ConfigError
+from vlmrm_exp.rewards.base import Capabilities, RewardBatch, RewardModel, RewardSetup
 from vlmrm_exp.rewards.weights import hub_offline_reason
 
 log = logging.getLogger("vlmrm_exp")
@@ -131,6 +131,10 @@ def resolve_weights(model: str, pretrained: str, cache_dir: str | None) -> tuple
 
 class CLIPReward(RewardModel):
     needs_frames = True
+
+    @classmethod
+    def declare(cls, kwargs: dict) -> Capabilities:
+        return Capabilities(frames=True, context=False, history=False, pure=True, env_reward=False)
 
     def __init__(self, setup: RewardSetup | None = None, model: str = "ViT-H-14",
                  pretrained: str | None = "laion2b_s32b_b79k", random_weights: bool = False, goal: str = "",

@@ -10,12 +10,17 @@ training with it needs no rendering; camera=split/random apply to it unchanged.
 import numpy as np
 
 from vlmrm_exp.envs.cameras import Camera
-from vlmrm_exp.rewards.base import RewardBatch, RewardModel, RewardSetup
+from vlmrm_exp.rewards.base import Capabilities, RewardBatch, RewardModel, RewardSetup
 
 
 class DepthBlindReward(RewardModel):
     needs_frames = False
-    supported_envs = ("fetch_reach",)  # the only env with a gripper, a target and a camera model
+
+    @classmethod
+    def declare(cls, kwargs: dict) -> Capabilities:
+        # reads the gripper, the target and the camera from the context; only FetchReach has them
+        return Capabilities(frames=False, context=True, history=False, pure=True, env_reward=False,
+                            envs=("fetch_reach",))
 
     def __init__(self, setup: RewardSetup | None = None, scale: float = 1.0):
         super().__init__()

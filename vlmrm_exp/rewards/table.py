@@ -10,8 +10,10 @@ A table's file name carries a hash of the reward model's settings, the prompts, 
 a spread sample of the rendered frames, so any change to the model, the prompt or the rendering (size,
 tiles, layout) gives a new table instead of stale rewards.
 
-Taxi draws the taxi facing its last move, so its table has each of the 500 states in each of
-the 4 orientations (2,000 frames): a look-up is exactly what scoring the live frame gives.
+Which states a table covers and how a context is keyed is the env adapter's knowledge
+(``table_states``, ``table_key``). Only models whose reward is a function of the state alone
+(``Capabilities``: pure, no history, not the env's own reward) can be tabled; ``validate()``
+refuses the rest, and a build during which the model's answers failed is not stored.
 """
 
 from __future__ import annotations
@@ -24,8 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from vlmrm_exp.config import ConfigError
-from vlmrm_exp.rewards.base import RewardBatch, RewardModel, RewardSetup
+from vlmrm_exp.errors import ConfigError
+from vlmrm_exp.envs.adapters import ADAPTERS, adapter_for
+from vlmrm_exp.rewards.base import TRANSIENT_ERRORS, Capabilities, RewardBatch, RewardModel, RewardSetup
 
 log = logging.getLogger("vlmrm_exp")
 
@@ -35,38 +38,6 @@ SCORE_BATCH = 64  # states per call to the inner model while building
 KEY_FRAMES = 32  # frames rendered to fingerprint the rendering in a table's key
 # Settings that change where or how fast a model runs, not what it answers: not part of the key.
 KEY_EXCLUDED = ("device", "batch_size")
-
-
-class TaxiStates:
-    """Taxi-v4: state = ((row * 5 + col) * 5 + passenger) * 4 + destination, 500 in all, each
-    drawn with the taxi facing one of 4 ways."""
-
-    def states(self, env) -> list[dict]:
-        return [{"state": s, "taxi_orientation": o} for s in range(int(env.unwrapped.observation_space.n))
-                for o in range(4)]
-
-    def key(self, context: dict):
-        return int(context["state"]), int(context["taxi_orientation"])
-
-
-class MiniGridStates:
-    """MiniGrid: the agent on every cell it can occupy (empty or overlappable, e.g. the goal) x 4 directions.
-    The layout must be fixed across episodes (Empty-NxN); the key is position and direction only."""
-
-    def cells(self, env) -> list[tuple[int, int]]:
-        grid = env.unwrapped.grid
-        return [(x, y) for y in range(grid.height) for x in range(grid.width)
-                if (obj := grid.get(x, y)) is None or obj.can_overlap()]
-
-    def states(self, env) -> list[dict]:
-        return [{"agent_pos": [x, y], "agent_dir": d} for x, y in self.cells(env) for d in range(4)]
-
-    def key(self, context: dict):
-        x, y = context["agent_pos"]
-        return int(x), int(y), int(context["agent_dir"])
-
-
-STATE_SPACES = {"taxi": TaxiStates(), "minigrid": MiniGridStates()}
 
 
 def observe(renderer, states: list[dict], need_frames: bool, env_index: int = 0):
@@ -90,13 +61,13 @@ def table_key(rm_kwargs: dict, setup: RewardSetup, states: list[dict], frames: n
     return h.hexdigest()
 
 
-def build_table(model: RewardModel, setup: RewardSetup, rm_kwargs: dict, rm_name: str, space,
+def build_table(model: RewardModel, setup: RewardSetup, rm_kwargs: dict, rm_name: str, adapter,
                 table_dir: Path) -> tuple[dict, Path, bool]:
     """(key -> reward, the table's file, whether it was computed now rather than loaded)."""
     renderer = setup.render_states
     if not hasattr(renderer, "env"):
         raise ConfigError("rm.precompute=true needs the run's StateRenderer in setup.render_states")
-    states = space.states(renderer.env(0))
+    states = adapter.table_states(renderer.env(0))
     # The key fingerprints the rendering with a spread sample of frames: rendering all of them
     # just to find a stored table took longer than training (Taxi: 2,000 frames, 12 s).
     sample = states[:: max(1, len(states) // KEY_FRAMES)]
@@ -107,12 +78,17 @@ def build_table(model: RewardModel, setup: RewardSetup, rm_kwargs: dict, rm_name
     if built:
         log.info("precomputing %d %s rewards with rm=%s -> %s", len(states), setup.env_name, rm_name, path)
         frames, contexts = observe(renderer, states, model.needs_frames)
+        failed_before = model.stats.get(TRANSIENT_ERRORS, 0)
         rewards = []
         for start in range(0, len(states), SCORE_BATCH):
             end = min(start + SCORE_BATCH, len(states))
             batch = RewardBatch(None if frames is None else frames[start:end], contexts[start:end],
                                 np.zeros(end - start, dtype=np.float32))
             rewards.extend(float(r) for r in np.asarray(model.score(batch), dtype=np.float32).reshape(-1))
+        failed = model.stats.get(TRANSIENT_ERRORS, 0) - failed_before
+        if failed:  # a fallback reward stored for good would be silently wrong
+            raise RuntimeError(f"{failed} of {len(states)} answers failed while building the reward table; "
+                               "nothing stored: rerun once the model answers reliably")
         record = {"key": key, "env": setup.env_name, "rm": rm_name, "rm_kwargs": rm_kwargs, "prompt": setup.prompt,
                   "image_size": list(setup.image_size), "states": states, "rewards": rewards}
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -122,7 +98,7 @@ def build_table(model: RewardModel, setup: RewardSetup, rm_kwargs: dict, rm_name
     else:
         record = json.loads(path.read_text())
         log.info("loaded %d %s rewards from %s", len(record["states"]), setup.env_name, path)
-    table = {space.key(s): np.float32(r) for s, r in zip(record["states"], record["rewards"])}
+    table = {adapter.table_key(s): np.float32(r) for s, r in zip(record["states"], record["rewards"])}
     return table, path, built
 
 
@@ -131,15 +107,15 @@ class PrecomputedReward(RewardModel):
 
     needs_frames = False
 
-    def __init__(self, table: dict, space, path: Path, stats: dict):
+    def __init__(self, table: dict, adapter, path: Path, stats: dict):
         super().__init__()
-        self.table, self.space, self.path = table, space, path
+        self.table, self.adapter, self.path = table, adapter, path
         self.stats = stats
 
     def score(self, batch: RewardBatch) -> np.ndarray:
         out = np.empty(len(batch), dtype=np.float32)
         for i, ctx in enumerate(batch.contexts):
-            key = self.space.key(ctx)
+            key = self.adapter.table_key(ctx)
             if key not in self.table:
                 raise RuntimeError(f"state {key} is not in the reward table {self.path} "
                                    "(the env's layout differs from the one the table was built for)")
@@ -147,20 +123,32 @@ class PrecomputedReward(RewardModel):
         return out
 
 
+def check(caps: Capabilities, value, rm_cfg, adapter) -> Capabilities:
+    """The capabilities of a tabled model, or ConfigError when the table would be wrong."""
+    if value is not True:
+        raise ConfigError(f"rm.precompute={value!r}: allowed values are true, false")
+    if not adapter.has_state_table:
+        raise ConfigError(f"rm.precompute=true: env={adapter.name} has no finite state table; allowed for "
+                          f"env={','.join(n for n, a in ADAPTERS.items() if a.has_state_table)}")
+    if caps.env_reward or caps.history or not caps.pure:
+        hint = "" if caps.env_reward else " (a VLM: rm.mode=absolute with a numeric rm.fallback, e.g. rm.fallback=0)"
+        raise ConfigError(f"rm.precompute=true: a table holds one reward per state, and this rm's reward depends on "
+                          f"{caps.depends_on()}; use rm.precompute=false{hint}")
+    return caps.but(frames=False, context=True)
+
+
 def wrap(model: RewardModel, value, rm_cfg, setup: RewardSetup) -> RewardModel:
     """COMPOSERS hook: ``rm.precompute=true`` (discrete envs only)."""
     from vlmrm_exp.rewards import model_kwargs
 
-    if value is not True:
-        raise ConfigError(f"rm.precompute={value!r}: allowed values are true, false")
-    space = STATE_SPACES.get(setup.env_name)
-    if space is None:
-        raise ConfigError(f"rm.precompute=true: env={setup.env_name} has no finite state table; allowed for env="
-                          f"{','.join(STATE_SPACES)}")
+    adapter = adapter_for(setup.env_name)
+    caps = check(model.caps, value, rm_cfg, adapter)
     table_dir = Path(rm_cfg.get("table_dir") or DEFAULT_TABLE_DIR).expanduser()
     if not table_dir.is_absolute():
         table_dir = REPO_ROOT / table_dir  # never relative to the working dir
-    table, path, built = build_table(model, setup, model_kwargs(rm_cfg), rm_cfg.name, space, table_dir)
+    table, path, built = build_table(model, setup, model_kwargs(rm_cfg), rm_cfg.name, adapter, table_dir)
     stats = dict(model.stats, table_states=len(table), table_built=int(built))
     model.close()  # training only looks rewards up: free the model (GPU memory, servers) now
-    return PrecomputedReward(table, space, path, stats)
+    tabled = PrecomputedReward(table, adapter, path, stats)
+    tabled.caps = caps
+    return tabled

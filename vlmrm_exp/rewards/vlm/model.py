@@ -3,13 +3,16 @@
 absolute: one frame + the prompt -> a number on the prompt's scale (CartPole: 0..1 progress;
     FetchReach: minus the pixel distance between gripper and target).
 relative: the frame ``offset`` steps back in the same episode and the current frame ->
-    progress (+1), no change (0), regression (-1). Each env keeps a small frame buffer, cleared
-    when its episode starts; the first scored step of an episode has nothing to compare with
-    and gets 0 (no change) without a model call.
+    progress (+1), no change (0), regression (-1). Each stream (an env, or an env's view under
+    ``rm.views``: ``stream_of(ctx)``) keeps a small frame buffer, cleared when its episode
+    starts; the first scored step of an episode has nothing to compare with and gets 0 (no
+    change) without a model call.
 
 All envs' frames of a step go to the backend in one ``generate`` call. An answer that is an
 error or unreadable takes the fallback and is counted (``stats``), never raising; only
-``RewardModelUnavailable`` from the backend (the model is gone) stops a run.
+``RewardModelUnavailable`` from the backend (the model is gone) stops a run. The fallback
+``previous`` is the stream's previous reward in the same episode (the scale's worst, absolute,
+or 0, relative, before the episode's first answer).
 """
 
 from __future__ import annotations
@@ -21,8 +24,8 @@ from pathlib import Path
 import numpy as np
 from hydra.utils import get_class
 
-from vlmrm_exp.config import ConfigError
-from vlmrm_exp.rewards.base import RewardBatch, RewardModel, RewardSetup
+from vlmrm_exp.errors import ConfigError
+from vlmrm_exp.rewards.base import Capabilities, RewardBatch, RewardModel, RewardSetup, stream_of
 from vlmrm_exp.rewards.vlm import tiny as tiny_models
 from vlmrm_exp.rewards.vlm.backend import BACKENDS, VLMAnswer, VLMBackend, VLMRequest
 from vlmrm_exp.rewards.vlm.parsing import Fallback, clip, parse_number
@@ -50,6 +53,13 @@ def resolve_model_path(model: str | None, random_weights: bool, tiny: str | None
 class VLMReward(RewardModel):
     needs_frames = True
 
+    @classmethod
+    def declare(cls, kwargs: dict) -> Capabilities:
+        relative = kwargs.get("mode", "absolute") == "relative"
+        remembers = kwargs.get("fallback", "previous") == "previous"  # a failed answer repeats the last reward
+        return Capabilities(frames=True, context=False, history=relative, pure=not (relative or remembers),
+                            env_reward=False)
+
     def __init__(self, setup: RewardSetup, model: str | None = None, backend: str = "vllm",
                  mode: str = "absolute", offset: int = 1, prompt: dict | None = None, logprobs: bool = False,
                  fallback: str | float = "previous", max_tokens: int = 8, log_answers: bool = False,
@@ -62,6 +72,7 @@ class VLMReward(RewardModel):
             raise ConfigError(f"rm.offset={offset!r}: must be an integer >= 1")
         self.mode, self.offset, self.logprobs, self.max_tokens = mode, offset, bool(logprobs), int(max_tokens)
         self.fallback = Fallback(fallback)
+        self.caps = self.declare({"mode": mode, "fallback": fallback})
         prompt = prompt if prompt is not None else (setup.prompt or {}).get("vlm")
         self.conversation = Conversation(prompt or {}, mode, setup.few_shot or {}, setup.env_name)
         self.scale = self.conversation.scale
@@ -73,29 +84,22 @@ class VLMReward(RewardModel):
             seed=setup.seed, **backend_kwargs)
         self.conversation.render_examples(setup.render_states)
         self.stats = {"calls": 0, "parse_failures": 0, "backend_errors": 0}
-        n = setup.n_envs
-        # Before any answer, the fallback "previous" reward is the scale's worst (absolute) or 0 (relative).
-        self._previous = np.full(n, self.scale.low if mode == "absolute" else 0.0, dtype=np.float32)
-        self._frames: list[deque] = [deque(maxlen=offset + 1) for _ in range(n)]
+        # Before an episode's first answer, the fallback "previous" is the scale's worst (absolute) or 0 (relative).
+        self._start = float(self.scale.low) if mode == "absolute" else 0.0
+        self._previous: dict = {}  # stream -> its previous reward this episode
+        self._frames: dict = {}  # stream -> deque of (episode_step, frame), relative mode
         self._log = None
         if log_answers:
             self._log = open(Path(setup.run_dir) / ANSWER_LOG, "a", encoding="utf-8", buffering=1)  # noqa: SIM115 - open for the run
             self._log.write(json.dumps({"prefix": _describe(self.conversation.prefix), "mode": mode,
                                         "model": path, "backend": backend}) + "\n")
 
-    def _grow(self, env_index: int) -> None:
-        """Evaluation and probes may score more envs than training had."""
-        while env_index >= len(self._frames):
-            self._frames.append(deque(maxlen=self.offset + 1))
-            start = self.scale.low if self.mode == "absolute" else 0.0
-            self._previous = np.append(self._previous, np.float32(start)).astype(np.float32)
-
     def _query_frames(self, frame: np.ndarray, ctx: dict) -> list[np.ndarray] | None:
         """The frames to show for this step, or None (relative mode with nothing earlier)."""
         if self.mode == "absolute":
             return [frame]
-        i, step = ctx["env_index"], ctx["episode_step"]
-        buf = self._frames[i]
+        step = ctx["episode_step"]
+        buf = self._frames.setdefault(stream_of(ctx), deque(maxlen=self.offset + 1))
         if ctx.get("episode_start"):
             buf.clear()
         # the newest frame at least `offset` steps back, else the oldest this episode has
@@ -103,7 +107,7 @@ class VLMReward(RewardModel):
         buf.append((step, frame))
         return None if earlier is None else [earlier, frame]
 
-    def _reward(self, answer: VLMAnswer, env_index: int) -> tuple[float, bool]:
+    def _reward(self, answer: VLMAnswer, stream) -> tuple[float, bool]:
         """(reward, read): the answer's value clipped to the scale, or the fallback."""
         if answer.error is not None:
             self.stats["backend_errors"] += 1
@@ -113,14 +117,15 @@ class VLMReward(RewardModel):
             if value is None:
                 self.stats["parse_failures"] += 1
         if value is None:
-            return float(self.fallback.value(float(self._previous[env_index]))), False
+            return float(self.fallback.value(self._previous.get(stream, self._start))), False
         return clip(float(value), self.scale.low, self.scale.high), True
 
     def score(self, batch: RewardBatch) -> np.ndarray:
         rewards = np.zeros(len(batch), dtype=np.float32)
         asked, requests = [], []
         for j, ctx in enumerate(batch.contexts):
-            self._grow(ctx["env_index"])
+            if ctx.get("episode_start"):  # nothing of the last episode carries over
+                self._previous.pop(stream_of(ctx), None)
             frames = self._query_frames(batch.frames[j], ctx)
             if frames is None:
                 continue  # relative mode, first frame of the episode: no change
@@ -135,8 +140,9 @@ class VLMReward(RewardModel):
         self.stats["calls"] += len(requests)
         for k, (j, answer) in enumerate(zip(asked, answers)):
             ctx = batch.contexts[j]
-            rewards[j], read = self._reward(answer, ctx["env_index"])
-            self._previous[ctx["env_index"]] = rewards[j]
+            stream = stream_of(ctx)
+            rewards[j], read = self._reward(answer, stream)
+            self._previous[stream] = float(rewards[j])
             if self._log is not None:
                 self._log.write(json.dumps({"env_index": ctx["env_index"], "episode_step": ctx["episode_step"],
                                             "query": _describe(requests[k].messages[-1:]),
@@ -144,6 +150,15 @@ class VLMReward(RewardModel):
                                             "error": answer.error, "read": read,
                                             "reward": float(rewards[j])}) + "\n")
         return rewards
+
+    def state(self) -> dict:
+        # What the next rewards depend on: each stream's earlier frames and previous reward.
+        return {"previous": dict(self._previous),
+                "frames": {k: (list(buf), buf.maxlen) for k, buf in self._frames.items()}}
+
+    def load_state(self, state: dict) -> None:
+        self._previous = dict(state["previous"])
+        self._frames = {k: deque(items, maxlen=maxlen) for k, (items, maxlen) in state["frames"].items()}
 
     def close(self) -> None:
         self.backend.close()

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import re
 
-from vlmrm_exp.config import ConfigError
+from vlmrm_exp.errors import ConfigError
 
 # A signed decimal; also accepts the unicode minus and a leading '+'. The first match wins
 # ("-23 pixels, about -20" -> -23).

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vlmrm_exp.config import ConfigError
+from vlmrm_exp.errors import ConfigError
 
 MODES = ("absolute", "relative")
 RELATIVE_CHOICES = {"-1": -1.0, "0": 0.0, "1": 1.0}
