@@ -11,8 +11,8 @@ import pytest
 from tests.conftest import compose
 from vlmrm_exp.config import ConfigError
 from vlmrm_exp.envs import make_env
-from vlmrm_exp.rewards import WRAPPER_KEYS, RewardBatch, build_reward_model
 from vlmrm_exp.envs.adapters import adapter_for
+from vlmrm_exp.rewards import WRAPPER_KEYS, RewardBatch, build_reward_model
 from vlmrm_exp.rewards.table import observe
 from vlmrm_exp.run import StateRenderer, reward_setup, run
 

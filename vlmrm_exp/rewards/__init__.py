@@ -61,8 +61,8 @@ def _composer(key: str, part: str):
 def declared_capabilities(rm_cfg: DictConfig, env_name: str) -> Capabilities:
     """What the configured reward model, composers included, depends on, known without building
     it; ConfigError naming the keys when a composer cannot be exact with this model or env."""
-    from vlmrm_exp.errors import ConfigError
     from vlmrm_exp.envs.adapters import adapter_for
+    from vlmrm_exp.errors import ConfigError
 
     kwargs = model_kwargs(rm_cfg)
     caps = get_class(kwargs.pop("_target_")).declare(kwargs)

@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from vlmrm_exp.errors import ConfigError
 from vlmrm_exp.envs.adapters import ADAPTERS
+from vlmrm_exp.errors import ConfigError
 from vlmrm_exp.rewards.base import Capabilities, RewardBatch, RewardModel, RewardSetup
 
 

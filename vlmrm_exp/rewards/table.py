@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from vlmrm_exp.errors import ConfigError
 from vlmrm_exp.envs.adapters import ADAPTERS, adapter_for
+from vlmrm_exp.errors import ConfigError
 from vlmrm_exp.rewards.base import TRANSIENT_ERRORS, Capabilities, RewardBatch, RewardModel, RewardSetup
 
 log = logging.getLogger("vlmrm_exp")
