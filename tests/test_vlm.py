@@ -21,7 +21,6 @@ from vlmrm_exp.rewards.vlm.backend import (
     TokenStep,
     VLMAnswer,
     VLMBackend,
-    expected_choice,
     expected_number,
 )
 from vlmrm_exp.rewards.vlm.parsing import Fallback, parse_number
@@ -204,10 +203,7 @@ def test_expected_value_helpers():
     steps = [TokenStep("-", {"-": 0.0}), TokenStep("2", {"2": lp(0.5), "3": lp(0.5), " ": lp(0.2)}), TokenStep("3")]
     assert expected_number(steps) == pytest.approx(-28.0)
     assert expected_number([TokenStep("ab")]) is None
-    choices = {"-1": -1.0, "0": 0.0, "1": 1.0}
-    assert expected_choice([TokenStep("0", {"0": lp(0.5), "1": lp(0.3), "-": lp(0.2), "x": lp(0.1)})],
-                           choices) == pytest.approx(0.1 / 1.0)
-    assert expected_choice([TokenStep("x", {"x": 0.0})], choices) is None
+    # the exact expectation over answer sets: tests/test_logprob_expectation.py
 
 
 # ---- configs, missing weights, a training run

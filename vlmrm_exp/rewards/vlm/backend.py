@@ -33,20 +33,23 @@ when the model cannot answer at all any more (server gone after all retries).
 
 Log-probabilities. With ``VLMRequest.logprobs`` the backend also fills ``VLMAnswer.expected``,
 a smoother reward than the sampled number: the probability-weighted answer. Backends compute
-it from per-position token distributions with ``expected_value`` below (``expected_number``,
-or ``expected_choice`` for closed answer sets), so every backend means the same thing by it.
+it with ``expected_value`` below, so every backend means the same thing by it: exact over a
+small closed answer set (``VLMRequest.choices``; ``exact_expectation`` walks the answers' trie
+with next-token distributions the backend supplies), else digit by digit along the generated
+answer (``expected_number``, an approximation).
 """
 
 from __future__ import annotations
 
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from vlmrm_exp.rewards.base import RewardModelUnavailable
 
-__all__ = ["BACKENDS", "RewardModelUnavailable", "TokenStep", "VLMAnswer", "VLMBackend", "VLMRequest",
-           "expected_choice", "expected_number", "expected_value"]
+__all__ = ["BACKENDS", "END", "RewardModelUnavailable", "TokenStep", "VLMAnswer", "VLMBackend", "VLMRequest",
+           "exact_expectation", "expected_number", "expected_value"]
 
 # rm.backend -> the class implementing it ("module.Class", imported only when chosen).
 BACKENDS: dict[str, str] = {
@@ -64,9 +67,9 @@ class VLMRequest:
         e.g. vLLM ``structured_outputs: {regex: ...}``). Bounded, so ``max_tokens`` cannot cut it.
     max_tokens: generation limit; greedy decoding (temperature 0) always.
     logprobs: also compute ``VLMAnswer.expected``.
-    choices: for answers from a small closed set (relative mode: {"-1": -1.0, "0": 0.0, "1": 1.0}),
-        the value of each answer string; ``expected`` is then taken over these answers. The
-        answers must differ in their first character (their first token decides them).
+    choices: the allowed answers when they are few (relative mode: {"-1": -1.0, "0": 0.0, "1": 1.0};
+        a small integer scale: {"0": 0.0, ..., "10": 10.0}), answer string -> value; ``expected`` is
+        then exact over them (``exact_expectation``). None: digit by digit (``expected_number``).
     """
 
     messages: list[dict]
@@ -117,35 +120,17 @@ def _softmax_over(top: dict[str, float], keep) -> dict[str, float]:
     return {t: p / total for t, p in picked.items()} if total > 0 else {}
 
 
-def expected_choice(steps: list[TokenStep], choices: dict[str, float]) -> float | None:
-    """Expected value over a closed set of answers, from the first answer token's distribution.
-
-    Each alternative at the first position counts for the answer it starts (its text is a prefix
-    of exactly one answer, or an answer is a prefix of it); alternatives starting no answer are
-    dropped and the rest renormalised. None if no alternative starts an answer.
-    """
-    first = next((s for s in steps if s.token.strip()), None)
-    if first is None:
-        return None
-
-    def answer_of(t: str) -> str | None:
-        hits = [a for a in choices if t and (a.startswith(t) or t.startswith(a))]
-        return hits[0] if len(hits) == 1 else None
-
-    probs = _softmax_over(first.top_logprobs or {first.token: 0.0}, lambda t: answer_of(t) is not None)
-    if not probs:
-        return None
-    return float(sum(p * choices[answer_of(t)] for t, p in probs.items()))
-
-
 def expected_number(steps: list[TokenStep]) -> float | None:
-    """Expected value of a generated number, digit by digit.
+    """Expected value of a generated number, digit by digit: an approximation, for answer sets too
+    large to enumerate (decimals, wide pixel scales).
 
     The sign, the decimal point and the number of digits come from the generated answer; each
     position that generated a single digit contributes the expectation of that digit over the
     digit alternatives at that position (renormalised), times its place value. So "0.8" with
     p("8") = 0.6, p("9") = 0.4 at the last position gives 0.84. Multi-digit tokens count at face
-    value. None if the answer holds no number.
+    value. What it misses: alternatives with another sign or length ("1" vs "10", "0.8" vs "1"),
+    and that a later digit's distribution depends on the earlier ones (it is read along the
+    generated path only). None if the answer holds no number.
     """
     text = "".join(s.token for s in steps)
     m = re.search(r"-?\d+(\.\d+)?", text)
@@ -172,6 +157,68 @@ def expected_number(steps: list[TokenStep]) -> float | None:
     return sign * value
 
 
-def expected_value(steps: list[TokenStep], request: VLMRequest) -> float | None:
-    """``VLMAnswer.expected`` for ``request``: over its ``choices`` when it has them, else the number."""
-    return expected_choice(steps, request.choices) if request.choices else expected_number(steps)
+# The end-of-answer entry of a next-token distribution (EOS, or the end of the forced regex): a
+# token that spells nothing, so ``prefix + END == prefix``.
+END = ""
+# Answer prefixes reached with at most this probability are not continued (cost stays small).
+MIN_PREFIX_PROB = 1e-4
+
+# prefixes -> one {token text: logprob} per prefix, END included where the model may stop there
+NextTokenLogprobs = Callable[[list[str]], list[dict[str, float]]]
+
+
+def exact_expectation(answers: dict[str, float], next_token_logprobs: NextTokenLogprobs,
+                      min_prob: float | None = None) -> float | None:
+    """The expected value over a small set of answer strings: sum_a p(a) v(a) / sum_a p(a).
+
+    p(a) is the probability that decoding forced to the answer set writes exactly ``a`` and stops:
+    the product, over a's tokens and then END, of the model's next-token probabilities
+    renormalised over what the answer set allows after the prefix (tokens that lead on to an
+    answer; END where the prefix is an answer). So an answer that nothing extends ends there for
+    sure (the forced regex ends it), while "1" on a 0..10 scale ends only as far as the model puts
+    END before "0".
+
+    The answers' trie is walked level by level from the empty prefix, one ``next_token_logprobs``
+    call per level (a backend batches it). It takes prefix texts, not token ids: tokens may spell
+    several characters ("10"), and paths that spell the same text are merged and continued from
+    one distribution, the one after that text's own tokens (what a server continuing a message
+    computes). Prefixes reached with probability <= ``min_prob`` are not continued; their mass, and
+    that of allowed tokens a backend did not report (a server's top-k), is missing from both sums,
+    so the expectation is renormalised over what was reached. None if no answer was reached.
+    """
+    min_prob = MIN_PREFIX_PROB if min_prob is None else min_prob
+    proper_prefixes = {a[:i] for a in answers for i in range(len(a))}
+    reached: dict[str, float] = {}
+    level = {"": 1.0}
+    while level:
+        texts = list(level)
+        next_level: dict[str, float] = {}
+        for text, dist in zip(texts, next_token_logprobs(texts)):
+            allowed: dict[str, float] = {}
+            for tok, lp in dist.items():
+                longer = text + tok
+                ok = text in answers if tok == END else (longer in answers or longer in proper_prefixes)
+                if ok and lp is not None and math.isfinite(lp):
+                    allowed[tok] = allowed.get(tok, 0.0) + math.exp(lp)
+            total = sum(allowed.values())
+            for tok, p in allowed.items():
+                longer, q = text + tok, level[text] * p / total
+                if tok != END and longer in proper_prefixes:  # an answer may go on: ask what comes next
+                    if q > min_prob:
+                        next_level[longer] = next_level.get(longer, 0.0) + q
+                else:  # END, or an answer nothing extends
+                    reached[longer] = reached.get(longer, 0.0) + q
+        level = next_level
+    total = sum(reached.values())
+    return sum(p * answers[a] for a, p in reached.items()) / total if total > 0 else None
+
+
+def expected_value(steps: list[TokenStep], request: VLMRequest,
+                   next_token_logprobs: NextTokenLogprobs | None = None) -> float | None:
+    """``VLMAnswer.expected`` for ``request``: exact over its ``choices`` when it has them and the
+    backend supplies next-token distributions, else digit by digit along the generated ``steps``."""
+    if request.choices and next_token_logprobs is not None:
+        value = exact_expectation(request.choices, next_token_logprobs)
+        if value is not None:
+            return value
+    return expected_number(steps)

@@ -31,6 +31,8 @@ Few-shot config (``conf/few_shot/<name>.yaml``)::
 
 from __future__ import annotations
 
+import math
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,6 +41,9 @@ from vlmrm_exp.config import ConfigError
 
 MODES = ("absolute", "relative")
 RELATIVE_CHOICES = {"-1": -1.0, "0": 0.0, "1": 1.0}
+# Integer scales with at most this many answers get the exact log-probability expectation
+# (VLMRequest.choices); wider ones (FetchReach's -320..0) and decimals the digit-by-digit one.
+MAX_EXACT_ANSWERS = 201
 
 
 @dataclass(frozen=True)
@@ -52,6 +57,17 @@ class Scale:
         if self.integer:
             return str(round(value))
         return f"{value:.2f}".rstrip("0").rstrip(".") or "0"
+
+
+def integer_answers(scale: Scale, regex: str | None) -> dict[str, float] | None:
+    """The answers of a small integer scale that the forcing regex accepts (answer -> value), or None."""
+    low, high = math.ceil(scale.low), math.floor(scale.high)
+    if not scale.integer or high - low + 1 > MAX_EXACT_ANSWERS:
+        return None
+    answers = {str(v): float(v) for v in range(low, high + 1)}
+    if regex:
+        answers = {a: v for a, v in answers.items() if re.fullmatch(regex, a)}
+    return answers or None
 
 
 def _text(text: str) -> dict:
@@ -84,7 +100,8 @@ class Conversation:
         self.absolute_scale = Scale(low, high, bool(absolute.get("integer", False)))
         if mode == "absolute":
             section = absolute
-            self.scale, self.regex, self.choices = self.absolute_scale, section.get("regex"), None
+            self.scale, self.regex = self.absolute_scale, section.get("regex")
+            self.choices = integer_answers(self.scale, self.regex)
             shots = list((few_shot or {}).get("examples") or [])
         else:
             section = _section(prompt, "relative", env_name)
