@@ -5,8 +5,10 @@ For single machines and tests (a vLLM server is much faster on GPUs). Loads
 when the weights are not there it raises ``RewardModelUnavailable`` at construction, naming the
 model and how to provide it. With ``constrain`` the generated tokens are limited to those that
 spell part of a number (digits, '-', '.') and EOS after the first one, so answers are numbers;
-the exact regex is then checked by the parser. Log-probabilities come from the (constrained)
-per-step scores, so the expected value is over the numbers the model can emit.
+the exact regex is then checked by the parser. Log-probabilities: over a closed answer set
+(``VLMRequest.choices``) the expectation is exact, from one extra forward pass per level of the
+answers' trie (all of a level's prefixes batched, the prompt recomputed each time: simple, not
+fast); otherwise digit by digit from the (constrained) per-step scores of the generated answer.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import numpy as np
 
 from vlmrm_exp.rewards.base import RewardModelUnavailable
 from vlmrm_exp.rewards.vlm.backend import (
+    END,
     TokenStep,
     VLMAnswer,
     VLMBackend,
@@ -79,6 +82,7 @@ class TransformersBackend(VLMBackend):
         self.eos_ids = [eos] if isinstance(eos, int) else list(eos or [self.tokenizer.eos_token_id])
         self.pad_id = self.tokenizer.pad_token_id if self.tokenizer.pad_token_id is not None else self.eos_ids[0]
         self._number_tokens = None  # built lazily: decoding a 150k vocab takes a moment
+        self._tokens_of_chars: dict[frozenset, tuple[list[int], list[str]]] = {}
 
     def generate(self, requests: list[VLMRequest]) -> list[VLMAnswer]:
         answers: list[VLMAnswer] = []
@@ -93,6 +97,12 @@ class TransformersBackend(VLMBackend):
                 answers += [VLMAnswer(error=f"{type(e).__name__}: {e}") for _ in chunk]
         return answers
 
+    def _inputs(self, convs: list[list[dict]]):
+        inputs = self.processor.apply_chat_template(convs, add_generation_prompt=True, tokenize=True,
+                                                    return_dict=True, return_tensors="pt",
+                                                    processor_kwargs={"padding": True})
+        return inputs.to(self.device)
+
     def _generate(self, chunk: list[VLMRequest]) -> list[VLMAnswer]:
         import torch
         from PIL import Image
@@ -100,10 +110,7 @@ class TransformersBackend(VLMBackend):
         convs = [[{"role": m["role"], "content": [
             {"type": "image", "image": Image.fromarray(p["image"]) if isinstance(p["image"], np.ndarray) else p["image"]}
             if p["type"] == "image" else p for p in m["content"]]} for m in r.messages] for r in chunk]
-        inputs = self.processor.apply_chat_template(convs, add_generation_prompt=True, tokenize=True,
-                                                    return_dict=True, return_tensors="pt",
-                                                    processor_kwargs={"padding": True})
-        inputs = inputs.to(self.device)
+        inputs = self._inputs(convs)
         prompt_len = inputs["input_ids"].shape[1]
         processors = []
         if self.constrain:
@@ -123,9 +130,9 @@ class TransformersBackend(VLMBackend):
             n = next((k for k, t in enumerate(ids) if t in self.eos_ids or t == self.pad_id), len(ids))
             text = self.tokenizer.decode(ids[:n], skip_special_tokens=True).strip()
             expected = None
-            if req.logprobs and n:
+            if req.logprobs:
                 steps = self._steps(ids[:n], [s[b] for s in out.scores[:n]])
-                expected = expected_value(steps, req)
+                expected = expected_value(steps, req, self._next_token_logprobs(convs[b], req.choices))
             answers.append(VLMAnswer(text=text, expected=expected))
         return answers
 
@@ -143,3 +150,48 @@ class TransformersBackend(VLMBackend):
                     alts[t] = max(v, alts.get(t, float("-inf")))
             steps.append(TokenStep(self.tokenizer.decode([tok]), alts))
         return steps
+
+    def _next_token_logprobs(self, conv: list[dict], answers: dict[str, float] | None):
+        """For ``exact_expectation``: prefixes -> the model's next-token log-probabilities after the
+        prompt and each prefix's own tokens, for the tokens that spell answer characters only (the
+        others cannot continue an answer), and END (EOS)."""
+        import torch
+
+        if not answers:
+            return None
+        ids, texts = self._tokens_made_of(set("".join(answers)))
+
+        def next_token_logprobs(prefixes: list[str]) -> list[dict[str, float]]:
+            prefix_ids = {p: self.tokenizer.encode(p, add_special_tokens=False) for p in prefixes}
+            dists = {}
+            for n in sorted({len(v) for v in prefix_ids.values()}):  # equal lengths: no padding needed
+                group = [p for p in prefixes if len(prefix_ids[p]) == n]
+                inputs = self._inputs([conv] * len(group))
+                prompt_ids = inputs["input_ids"]
+                extra = torch.tensor([prefix_ids[p] for p in group], dtype=prompt_ids.dtype,
+                                     device=self.device).reshape(len(group), n)
+                for key, value in inputs.items():  # the per-token tensors grow with the prefix
+                    if key != "input_ids" and value.shape == prompt_ids.shape:
+                        fill = torch.ones_like if key == "attention_mask" else torch.zeros_like
+                        inputs[key] = torch.cat([value, fill(extra)], dim=1)
+                inputs["input_ids"] = torch.cat([prompt_ids, extra], dim=1)
+                with torch.inference_mode():
+                    logits = self.model(**inputs, use_cache=False).logits[:, -1].float()
+                lp = torch.log_softmax(logits, dim=-1)
+                for p, row in zip(group, lp):
+                    dist: dict[str, float] = {END: torch.logsumexp(row[self.eos_ids], 0).item()}
+                    for t, v in zip(texts, row[ids].tolist()):
+                        dist[t] = v if t not in dist else float(np.logaddexp(dist[t], v))
+                    dists[p] = dist
+            return [dists[p] for p in prefixes]
+
+        return next_token_logprobs
+
+    def _tokens_made_of(self, chars: set[str]) -> tuple[list[int], list[str]]:
+        """The vocab ids (and texts) of the tokens made of ``chars`` only (cached per set)."""
+        key = frozenset(chars)
+        if key not in self._tokens_of_chars:
+            found = [(i, t) for i in range(len(self.tokenizer))
+                     if (t := self.tokenizer.decode([i])) and set(t) <= key]
+            self._tokens_of_chars[key] = ([i for i, _ in found], [t for _, t in found])
+        return self._tokens_of_chars[key]
