@@ -5,6 +5,7 @@ The happy paths against a real CPU vLLM server are in test_vllm_integration.py.
 
 from __future__ import annotations
 
+import math
 import socket
 import stat
 import sys
@@ -179,9 +180,11 @@ def test_serve_entry_sizes_images_for_few_shot_and_mode(tmp_path):
 
 class _ScriptedServer:
     """An OpenAI-compatible chat server (aiohttp.web, in a thread) that answers from a script:
-    each POST takes the next (status, body) pair; it records the bodies it received."""
+    each POST takes the next (status, body) pair; it records the bodies it received. A request
+    continuing an assistant message gets ``continuations[<the message so far>]`` as its one
+    token's logprob entry (they come concurrently, in no fixed order)."""
 
-    def __init__(self, script: list[tuple[int, dict]], model: str = "m"):
+    def __init__(self, script: list[tuple[int, dict]], model: str = "m", continuations: dict | None = None):
         import asyncio
         import threading
 
@@ -196,7 +199,9 @@ class _ScriptedServer:
             return web.json_response({"data": [{"id": model}]})
 
         async def chat(request):
-            self.received.append(await request.json())
+            self.received.append(body := await request.json())
+            if body.get("continue_final_message"):
+                return web.json_response(_reply("", [continuations[body["messages"][-1]["content"]]]))
             status, body = self.script.pop(0) if self.script else (200, _reply("0"))
             return web.json_response(body, status=status)
 
@@ -247,8 +252,52 @@ def test_client_retries_server_errors_not_bad_requests_and_reads_answers():
         backend.close()
         server.close()
     assert first.error is None and first.text == "7"
-    assert 3 < first.expected <= 7  # mostly 7, a little 3
+    # no answer set: digit by digit, over the digits seen at the one position
+    p7, p3 = math.exp(-0.1), math.exp(-2.4)
+    assert first.expected == pytest.approx((7 * p7 + 3 * p3) / (p7 + p3))
     assert second.error == "HTTP 400: prompt too long"
     assert backend.stats["retries"] == 1  # the 503 only; the 400 is not retried
     assert server.received[1]["structured_outputs"] == {"regex": "[0-9]"}
     assert server.received[1]["messages"][0]["content"][0]["image_url"]["url"].startswith("data:image/jpeg;base64,")
+
+
+def _entry(token: str, probs: dict[str, float]) -> dict:
+    """One position's logprob entry: the chosen token and its top alternatives."""
+    top = [{"token": t, "logprob": math.log(p)} for t, p in probs.items()]
+    return {"token": token, "logprob": math.log(probs[token]), "top_logprobs": top}
+
+
+def test_exact_expected_value_continues_the_answer_one_token_at_a_time():
+    """Over an answer set the prefixes off the generated path are asked for with requests that
+    continue the assistant message by one token; the path's own positions are not asked again."""
+    end = "<|im_end|>"
+    relative = [_entry("0", {"0": 0.5, "-": 0.3, "1": 0.2}), _entry(end, {end: 0.9, "0": 0.1})]
+    zero_to_ten = [_entry("2", {"2": 0.4, "1": 0.4, "7": 0.2}), _entry(end, {end: 1.0})]
+    continuations = {"-": _entry("1", {"1": 0.8, "2": 0.2}),  # "-2" is no answer: -1 for sure
+                     "1": _entry(end, {end: 0.6, "0": 0.3, "5": 0.1})}  # "1" or "10"; "15" is no answer
+    script = [(200, _reply("0")), (200, _reply("0", relative)), (200, _reply("2", zero_to_ten))]
+    server = _ScriptedServer(script, continuations=continuations)
+    backend = VLLMBackend("m", endpoints=[server.url], retries=0)
+    try:
+        choices = {"-1": -1.0, "0": 0.0, "1": 1.0}
+        first = backend.generate([_ask(regex="(-1|0|1)", logprobs=True, choices=choices)])[0]
+        asked_first = [b for b in server.received if b.get("continue_final_message")]
+        second = backend.generate([_ask(regex="(10|[0-9])", logprobs=True,
+                                        choices={str(v): float(v) for v in range(11)})])[0]
+    finally:
+        backend.close()
+        server.close()
+    assert first.text == "0" and first.expected == pytest.approx(0.3 * -1 + 0.2 * 1)
+    # p("1") = 0.4 * 0.6/0.9, p("10") = 0.4 * 0.3/0.9
+    assert second.text == "2"
+    assert second.expected == pytest.approx(0.4 * 2 + 0.4 * (2 / 3 * 1 + 1 / 3 * 10) + 0.2 * 7)
+    continued = [b for b in server.received if b.get("continue_final_message")]
+    assert [b["messages"][-1] for b in continued] == [{"role": "assistant", "content": "-"},
+                                                      {"role": "assistant", "content": "1"}]
+    assert len(asked_first) == 1
+    for body in continued:
+        assert body["add_generation_prompt"] is False and body["max_tokens"] == 1
+        assert body["logprobs"] is True and body["top_logprobs"] == backend.top_logprobs
+        assert "structured_outputs" not in body  # the walk keeps to the answers itself
+        assert body["messages"][:-1] == server.received[1]["messages"]  # the same conversation
+    assert server.received[1]["structured_outputs"] == {"regex": "(-1|0|1)"}

@@ -19,6 +19,11 @@ answer are plain dicts here.
 
 Numbers are forced with vLLM structured outputs (``structured_outputs: {regex: ...}``; the older
 ``guided_regex`` field is silently ignored by current vLLM, which would leave answers unforced).
+
+Log-probabilities over a closed answer set (``VLMRequest.choices``) are exact up to the server's
+top-k: the answer's own positions give the next-token distributions along its path, and each
+other answer prefix worth following is one more request that continues the assistant message
+by one token (``continue_final_message``); all of a step's requests walk their tries at once.
 """
 
 from __future__ import annotations
@@ -30,18 +35,22 @@ import io
 import json
 import logging
 import random
+import re
 import threading
 import time
 from collections import OrderedDict
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
 from vlmrm_exp.rewards.vlm.backend import (
+    END,
     RewardModelUnavailable,
     TokenStep,
     VLMAnswer,
     VLMBackend,
     VLMRequest,
+    exact_expectation,
     expected_value,
 )
 
@@ -97,6 +106,20 @@ class _Endpoint:
     def __init__(self, url: str, client):
         self.url, self.client = url, client
         self.in_flight, self.sent, self.down_until = 0, 0, 0.0
+
+
+# How servers spell special tokens in logprobs (<|im_end|>, <end_of_turn>, </s>): the end of the answer.
+SPECIAL_TOKEN = re.compile(r"</?[^<>\s]+>")
+
+
+def next_token_dist(entries: list[dict]) -> dict[str, float]:
+    """{token: logprob} from OpenAI-style logprob entries, special tokens (and tokens that spell
+    nothing) merged into END."""
+    dist: dict[str, float] = {}
+    for tok, lp in {e["token"]: e["logprob"] for e in entries if e.get("logprob") is not None}.items():
+        key = END if SPECIAL_TOKEN.fullmatch(tok) else tok
+        dist[key] = lp if key not in dist else float(np.logaddexp(dist[key], lp))
+    return dist
 
 
 # Not retried: the request itself is wrong (too long, too many images); other requests may be fine.
@@ -290,6 +313,14 @@ class VLLMBackend(VLMBackend):
                 answers.append(VLMAnswer(error=f"{type(res).__name__}: {res}".splitlines()[0][:300]))
             else:
                 answers.append(self._answer(req, res))
+        exact = [k for k, (req, a) in enumerate(zip(requests, answers))
+                 if req.logprobs and req.choices and a.error is None]
+        if exact:  # each walk waits on its own continuation requests: threads let them all overlap
+            with ThreadPoolExecutor(max_workers=min(len(exact), self.concurrency)) as pool:
+                values = list(pool.map(lambda k: self._exact_expected(requests[k], results[k]), exact))
+            for k, value in zip(exact, values):
+                if value is not None:
+                    answers[k].expected = value
         self.stats["requests"] += len(requests)
         self.stats["errors"] += sum(a.error is not None for a in answers)
         if gone and not self._any_up():
@@ -375,6 +406,43 @@ class VLLMBackend(VLMBackend):
                 steps.append(TokenStep(t["token"], {a["token"]: a["logprob"] for a in t.get("top_logprobs") or []}))
             expected = expected_value(steps, req)
         return VLMAnswer(text=raw.strip(), expected=expected)
+
+    def _exact_expected(self, req: VLMRequest, response: dict) -> float | None:
+        """``exact_expectation`` over ``req.choices``, or None (then ``expected`` stays the digit-by-digit
+        value) when the answer has no logprobs or a continuation request fails.
+
+        Only the server's top-k alternatives are seen at each prefix: tokens missing from it count
+        as probability ~0, and the expectation is renormalised over what was observed."""
+        known, prefix = {}, ""
+        for t in (response["choices"][0].get("logprobs") or {}).get("content") or []:
+            known[prefix] = next_token_dist([t, *(t.get("top_logprobs") or [])])
+            prefix += t["token"]
+        if "" not in known:
+            return None
+
+        def next_token_logprobs(prefixes: list[str]) -> list[dict[str, float]]:
+            missing = [p for p in prefixes if p not in known]
+            replies = self._run(self._gather([self._continuation_body(req, p) for p in missing])) if missing else []
+            for p, reply in zip(missing, replies):
+                if isinstance(reply, Exception):
+                    raise reply
+                entries = (reply["choices"][0].get("logprobs") or {}).get("content") or [{}]
+                known[p] = next_token_dist([entries[0], *(entries[0].get("top_logprobs") or [])])
+            return [known[p] for p in prefixes]
+
+        try:
+            return exact_expectation(req.choices, next_token_logprobs)
+        except Exception as e:  # noqa: BLE001 - the digit-by-digit value stands in
+            log.warning("vLLM backend: exact expected value failed (%s: %s)", type(e).__name__, str(e)[:200])
+            return None
+
+    def _continuation_body(self, req: VLMRequest, prefix: str) -> dict:
+        """One token after the partial answer ``prefix``, with its top-k alternatives. No regex: the
+        walk itself keeps to the answers (the server's logprobs are the model's own either way)."""
+        body = self._body(VLMRequest(req.messages, max_tokens=1, logprobs=True))
+        body["messages"].append({"role": "assistant", "content": prefix})
+        body.update(continue_final_message=True, add_generation_prompt=False)
+        return body
 
     def _any_up(self) -> bool:
         import httpx
