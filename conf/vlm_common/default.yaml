@@ -12,7 +12,12 @@ offset: 1
 # few_shot group (conf/few_shot/<name>.yaml; few_shot=none is zero-shot).
 prompt: ${prompt.vlm}
 # Reward = the expected value from the answer's token log-probabilities instead of the
-# generated number (smoother; same scale).
+# generated number (smoother; same scale). Exact where the answers are few (relative mode's
+# -1/0/1, integer scales of at most 201 values): sum over the allowed answers of p(answer) x
+# value, p from the model's next-token distributions at every answer prefix worth following
+# (extra forward passes / requests; on vLLM up to top_logprobs alternatives per prefix).
+# Elsewhere (0..1 decimals, FetchReach's -320..0 pixels) an approximation: digit by digit along
+# the generated answer, its sign and length taken as generated ("1" vs "10" is not weighed).
 logprobs: false
 # Answer that cannot be read as a number: `previous` (this env's previous reward) or a number.
 fallback: previous
