@@ -4,10 +4,12 @@
 records what a reward model may see: the frame (only if the model needs pixels), rendered at
 the model's size from this episode's camera, and a context dict of state. A terminal step's
 frame therefore shows the episode that ended. At episode end it adds the ground-truth success.
+Its ``state()`` / ``load_state()`` gather its whole sub-env stack, for an exact resume.
 """
 
 from __future__ import annotations
 
+import copy
 from collections import deque
 
 import gymnasium as gym
@@ -17,6 +19,37 @@ from vlmrm_exp.envs.adapters import EnvAdapter
 from vlmrm_exp.envs.cameras import Camera, CameraSchedule
 
 SUCCESS_HISTORY = 64  # steps of context kept for success criteria that look back (Pendulum: 20)
+
+# The counters of the wrappers our stacks hold (gymnasium 1.4, SB3 2.9) that later steps read;
+# ImgObsWrapper (MiniGrid) keeps none. Monitor's start time is left out: wall time only.
+WRAPPER_COUNTERS = {
+    "TimeLimit": ("_elapsed_steps",),
+    "OrderEnforcing": ("_has_reset",),
+    "PassiveEnvChecker": ("checked_reset", "checked_step", "checked_render", "checked_data_reuse",
+                          "_previous_data"),
+    "Monitor": ("rewards", "needs_reset", "episode_returns", "episode_lengths", "episode_times", "total_steps",
+                "current_reset_info"),
+}
+
+
+def _wrappers(env: gym.Env) -> list[gym.Wrapper]:
+    """The wrappers from ``env`` inwards, outermost first."""
+    chain = []
+    while isinstance(env, gym.Wrapper):
+        chain.append(env)
+        env = env.env
+    return chain
+
+
+def wrapper_counters(env: gym.Env) -> list[dict]:
+    return [{f: copy.deepcopy(getattr(w, f)) for f in WRAPPER_COUNTERS.get(type(w).__name__, ())}
+            for w in _wrappers(env)]
+
+
+def load_wrapper_counters(env: gym.Env, counters: list[dict]) -> None:
+    for w, fields in zip(_wrappers(env), counters, strict=True):
+        for name, value in fields.items():
+            setattr(w, name, copy.deepcopy(value))
 
 
 class RewardInputs(gym.Wrapper):
@@ -60,6 +93,22 @@ class RewardInputs(gym.Wrapper):
 
     def set_state(self, state: dict) -> None:
         self.adapter.set_state(self.env, state)
+
+    def state(self) -> dict:
+        """This sub-env mid-episode: simulator, its RNG, the wrappers' counters and our own
+        bookkeeping, as copies (checkpointed by vlmrm_exp/learn/run_state.py)."""
+        return {"sim": self.adapter.get_sim_state(self.env),
+                "np_random": self.base_env.np_random.bit_generator.state,
+                "wrappers": wrapper_counters(self.env),
+                "episode_step": self.episode_step, "history": list(self.history), "camera": self.camera}
+
+    def load_state(self, state: dict) -> None:
+        self.adapter.set_sim_state(self.env, state["sim"])
+        self.base_env.np_random.bit_generator.state = state["np_random"]
+        load_wrapper_counters(self.env, state["wrappers"])
+        self.episode_step, self.camera = state["episode_step"], state["camera"]
+        self.history.clear()
+        self.history.extend(state["history"])
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)

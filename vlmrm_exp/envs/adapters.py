@@ -1,6 +1,8 @@
 """What differs between envs, one small adapter per env: how to make it, what state a reward
 model may read (context), how to set a state (few-shot examples, landscapes, probes), how to
-render at the reward model's size, and the ground-truth success criterion.
+render at the reward model's size, the ground-truth success criterion, and the simulator's
+whole state mid-episode (``get_sim_state`` / ``set_sim_state``, for exact resume; the env's
+``np_random`` and the wrappers' counters are saved by ``RewardInputs``).
 
 The registry maps the env config's ``name`` to its adapter; the pipeline never branches on
 env names itself.
@@ -8,6 +10,7 @@ env names itself.
 
 from __future__ import annotations
 
+import pickle
 from collections import deque
 
 import gymnasium as gym
@@ -37,6 +40,14 @@ class EnvAdapter:
     def set_state(self, env: gym.Env, state: dict) -> None:
         raise NotImplementedError(f"{type(self).__name__} cannot set states")
 
+    def get_sim_state(self, env: gym.Env) -> dict:
+        """Everything the env's next steps depend on besides ``np_random``, as picklable copies."""
+        raise NotImplementedError(f"{type(self).__name__} cannot save its simulator state")
+
+    def set_sim_state(self, env: gym.Env, state: dict) -> None:
+        """Put back what ``get_sim_state`` returned, mid-episode."""
+        raise NotImplementedError(f"{type(self).__name__} cannot restore its simulator state")
+
     def render(self, env: gym.Env, camera: Camera | None, size: tuple[int, int]) -> np.ndarray:
         return env.render()
 
@@ -61,6 +72,14 @@ class CartPoleAdapter(EnvAdapter):
                             state.get("pole_angle", 0.0), state.get("pole_velocity", 0.0)])
         u.steps_beyond_terminated = None
 
+    def get_sim_state(self, env):
+        u = env.unwrapped
+        return {"state": np.copy(u.state), "steps_beyond_terminated": u.steps_beyond_terminated}
+
+    def set_sim_state(self, env, state):
+        u = env.unwrapped
+        u.state, u.steps_beyond_terminated = np.copy(state["state"]), state["steps_beyond_terminated"]
+
     def success(self, history, terminated, truncated, reward, criterion):
         # Survived to the time limit without the pole falling or the cart leaving the track.
         return bool(truncated and not terminated)
@@ -77,6 +96,13 @@ class PendulumAdapter(EnvAdapter):
     def set_state(self, env, state):
         env.unwrapped.state = np.array([state.get("angle", 0.0), state.get("angular_velocity", 0.0)])
         env.unwrapped.last_u = None
+
+    def get_sim_state(self, env):
+        u = env.unwrapped
+        return {"state": np.copy(u.state), "last_u": u.last_u}
+
+    def set_sim_state(self, env, state):
+        env.unwrapped.state, env.unwrapped.last_u = np.copy(state["state"]), state["last_u"]
 
     def success(self, history, terminated, truncated, reward, criterion):
         tail = list(history)[-criterion.window:]
@@ -103,6 +129,19 @@ class MiniGridAdapter(EnvAdapter):
         u.agent_pos = tuple(int(v) for v in state["agent_pos"])
         u.agent_dir = int(state.get("agent_dir", 0))
 
+    def get_sim_state(self, env):
+        u = env.unwrapped
+        # The grid and the carried object are pickled together: a carried object may be
+        # dropped back into the grid, and the objects must stay the same ones.
+        return {"agent_pos": tuple(u.agent_pos), "agent_dir": u.agent_dir, "step_count": u.step_count,
+                "mission": u.mission, "world": pickle.dumps((u.grid, u.carrying))}
+
+    def set_sim_state(self, env, state):
+        u = env.unwrapped
+        u.agent_pos, u.agent_dir, u.step_count = state["agent_pos"], state["agent_dir"], state["step_count"]
+        u.mission = state["mission"]
+        u.grid, u.carrying = pickle.loads(state["world"])
+
     def success(self, history, terminated, truncated, reward, criterion):
         return bool(terminated and reward > 0)
 
@@ -121,6 +160,16 @@ class TaxiAdapter(EnvAdapter):
         u.s = int(state["state"])
         if "taxi_orientation" in state:
             u.lastaction, u.taxi_orientation = None, int(state["taxi_orientation"])
+
+    def get_sim_state(self, env):
+        u = env.unwrapped
+        return {"s": u.s, "lastaction": u.lastaction, "taxi_orientation": u.taxi_orientation,
+                "fickle_step": u.fickle_step}
+
+    def set_sim_state(self, env, state):
+        u = env.unwrapped
+        u.s, u.lastaction, u.taxi_orientation = state["s"], state["lastaction"], state["taxi_orientation"]
+        u.fickle_step = state["fickle_step"]
 
     def success(self, history, terminated, truncated, reward, criterion):
         # Taxi terminates only when the passenger is dropped at the destination.
@@ -170,6 +219,26 @@ class FetchReachAdapter(EnvAdapter):
             for _ in range(10):
                 u._mujoco.mj_step(u.model, u.data, nstep=u.n_substeps)
         u._mujoco.mj_forward(u.model, u.data)
+
+    def get_sim_state(self, env):
+        import mujoco
+
+        u = env.unwrapped
+        # INTEGRATION: time, qpos, qvel, act, ctrl, applied forces, mocap, userdata, warmstart.
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        buf = np.empty(mujoco.mj_stateSize(u.model, spec))
+        mujoco.mj_getState(u.model, u.data, buf, spec)
+        return {"integration": buf, "goal": np.copy(u.goal)}
+
+    def set_sim_state(self, env, state):
+        import mujoco
+
+        u = env.unwrapped
+        mujoco.mj_setState(u.model, u.data, state["integration"], mujoco.mjtState.mjSTATE_INTEGRATION)
+        # The derived quantities (body poses the next action's mocap update starts from): FetchReach
+        # ends each step with mj_forward (its blocked gripper), so this reproduces them exactly.
+        mujoco.mj_forward(u.model, u.data)
+        u.goal = np.copy(state["goal"])
 
     def render(self, env, camera, size):
         import mujoco
