@@ -32,6 +32,16 @@ class RewardModelVecEnv(VecEnvWrapper):
         self._slope = np.zeros(self.num_envs, dtype=np.float32)
         self._since = np.zeros(self.num_envs, dtype=np.int64)
 
+    def state(self) -> dict:
+        """The counters and each env's held score, as copies (checkpointed by learn/run_state.py);
+        the sub-envs and the reward model checkpoint themselves."""
+        return {"calls": self.calls, "steps": self.steps, "last": self._last.copy(), "slope": self._slope.copy(),
+                "since": self._since.copy()}
+
+    def load_state(self, state: dict) -> None:
+        self.calls, self.steps = state["calls"], state["steps"]
+        self._last, self._slope, self._since = state["last"].copy(), state["slope"].copy(), state["since"].copy()
+
     def reset(self):
         return self.venv.reset()
 
