@@ -21,18 +21,23 @@ class RewardMetrics(BaseCallback):
         self._next_curve = curve_every
 
     def state(self) -> dict:
-        """Checkpointed (vlmrm_exp/learn/checkpoint.py) so a resumed run's curve continues."""
+        """Checkpointed (vlmrm_exp/learn/run_state.py) so a resumed run's curve continues, and the
+        episodes in flight keep their partial returns."""
         return {"success": list(self.success), "rm_returns": list(self.rm_returns),
-                "gt_returns": list(self.gt_returns), "curve": list(self.curve), "next_curve": self._next_curve}
+                "gt_returns": list(self.gt_returns), "curve": [dict(p) for p in self.curve],
+                "next_curve": self._next_curve, "rm_ret": _copy(self._rm_ret), "gt_ret": _copy(self._gt_ret)}
 
     def load_state(self, state: dict) -> None:
         for name in ("success", "rm_returns", "gt_returns"):
+            getattr(self, name).clear()
             getattr(self, name).extend(state[name])
-        self.curve, self._next_curve = list(state["curve"]), state["next_curve"]
+        self.curve, self._next_curve = [dict(p) for p in state["curve"]], state["next_curve"]
+        self._rm_ret, self._gt_ret = _copy(state["rm_ret"]), _copy(state["gt_ret"])
 
     def _on_training_start(self):
-        n = self.training_env.num_envs
-        self._rm_ret, self._gt_ret = np.zeros(n), np.zeros(n)
+        if self._rm_ret is None:  # a resumed run keeps the partial returns load_state put back
+            n = self.training_env.num_envs
+            self._rm_ret, self._gt_ret = np.zeros(n), np.zeros(n)
 
     def _on_step(self) -> bool:
         infos, dones = self.locals["infos"], self.locals["dones"]
@@ -60,3 +65,7 @@ class RewardMetrics(BaseCallback):
                                "gt_episode_return": float(np.mean(self.gt_returns)),
                                "rm_episode_return": float(np.mean(self.rm_returns))})
         return True
+
+
+def _copy(a: np.ndarray | None) -> np.ndarray | None:
+    return None if a is None else a.copy()

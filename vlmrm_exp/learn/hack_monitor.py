@@ -11,7 +11,8 @@ the infos:
   ``max_success``). The first alarm prints one warning line.
 
 The monitor only observes: any error inside it is logged once and the monitor switches off,
-training goes on. At the end it writes ``hack_monitor.json`` beside the SB3 logs.
+training goes on. At the end it writes ``hack_monitor.json`` beside the SB3 logs. Both classes
+checkpoint themselves (``state()`` / ``load_state()``), so a resumed run's checks are the same.
 """
 
 from __future__ import annotations
@@ -39,6 +40,16 @@ class HackDetector:
         self.points: deque = deque(maxlen=patience + 1)  # (rm return mean, success rate) per check
         self.min_rm_rise, self.max_success_gain, self.max_success = min_rm_rise, max_success_gain, max_success
         self.min_episodes = max(1, episode_window // 2)
+
+    DEQUES = ("rm", "gt", "rm_returns", "successes", "points")
+
+    def state(self) -> dict:
+        return {name: list(getattr(self, name)) for name in self.DEQUES}
+
+    def load_state(self, state: dict) -> None:
+        for name in self.DEQUES:
+            getattr(self, name).clear()
+            getattr(self, name).extend(state[name])
 
     def observe_steps(self, rm_rewards, gt_rewards) -> None:
         self.rm.extend(np.asarray(rm_rewards, float).ravel())
@@ -90,6 +101,21 @@ class HackMonitor(BaseCallback):
         kwargs = OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else dict(node)
         kwargs.pop("enabled", None)
         return cls(**kwargs)
+
+    def state(self) -> dict:
+        """Checkpointed (vlmrm_exp/learn/run_state.py): the detector's windows, the checks so far,
+        the episodes' partial returns and the next check's step."""
+        return {"detector": self.detector.state(), "history": [dict(h) for h in self.history],
+                "alarm_at": self.alarm_at, "latest": dict(self._latest),
+                "returns": None if self._returns is None else self._returns.copy(),
+                "next_check": self._next_check, "broken": self._broken}
+
+    def load_state(self, state: dict) -> None:
+        self.detector.load_state(state["detector"])
+        self.history, self.alarm_at = [dict(h) for h in state["history"]], state["alarm_at"]
+        self._latest = dict(state["latest"])
+        self._returns = None if state["returns"] is None else state["returns"].copy()
+        self._next_check, self._broken = state["next_check"], state["broken"]
 
     def _on_step(self) -> bool:
         if self._broken:
