@@ -42,14 +42,15 @@ def _wrappers(env: gym.Env) -> list[gym.Wrapper]:
 
 
 def wrapper_counters(env: gym.Env) -> list[dict]:
-    return [{f: copy.deepcopy(getattr(w, f)) for f in WRAPPER_COUNTERS.get(type(w).__name__, ())}
+    # Shallow copies suffice: the lists and dicts hold numbers and objects nobody changes later.
+    return [{f: copy.copy(getattr(w, f)) for f in WRAPPER_COUNTERS.get(type(w).__name__, ())}
             for w in _wrappers(env)]
 
 
 def load_wrapper_counters(env: gym.Env, counters: list[dict]) -> None:
     for w, fields in zip(_wrappers(env), counters, strict=True):
         for name, value in fields.items():
-            setattr(w, name, copy.deepcopy(value))
+            setattr(w, name, copy.copy(value))
 
 
 class RewardInputs(gym.Wrapper):
