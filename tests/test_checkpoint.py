@@ -1,5 +1,7 @@
-"""Checkpoints and exact resume: SIGTERM mid-run then the same command again, a lost reward
-model, a corrupt checkpoint, and a failed write that must not replace a good checkpoint."""
+"""Checkpoints and exact resume: a signal at a chosen step, then the same config in the same run
+dir, ends bitwise equal to the uninterrupted run (policy tensors, metrics, curves, hack monitor);
+SIGTERM from outside through the CLI; a lost reward model; corrupt and old checkpoints; a
+failed write that must not replace a good checkpoint."""
 
 from __future__ import annotations
 
@@ -15,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from stable_baselines3.common.callbacks import BaseCallback
 
 from tests.conftest import compose
 from vlmrm_exp.rewards.base import RewardModelUnavailable
@@ -129,6 +132,8 @@ def test_reward_model_lost_checkpoints_and_resumes(tmp_path, capsys):
     assert stop.value.code == 3
     assert "reward model unavailable" in capsys.readouterr().err.strip().splitlines()[-1]
     assert _meta(tmp_path)["num_timesteps"] == 60 * N_ENVS  # every scored step kept
+    # Off-policy, the lost call cut a step the envs had already taken: they restart fresh episodes.
+    assert not _meta(tmp_path)["envs_saved"] and _saved_state(tmp_path)["envs"] is None
 
     metrics = run(compose(FAST), tmp_path)  # the server is back: same rm name, resumes
     assert metrics["total_timesteps"] == TOTAL and _meta(tmp_path)["replay_buffer_transitions"] == TOTAL
@@ -161,7 +166,7 @@ def test_checkpoint_of_another_config_is_refused(tmp_path):
 
 def test_failed_write_keeps_the_good_checkpoint(tmp_path):
     from vlmrm_exp.envs import make_vec_env
-    from vlmrm_exp.learn import build_model
+    from vlmrm_exp.learn import build_model, run_state
     from vlmrm_exp.learn.checkpoint import find, write
     from vlmrm_exp.rewards import build_reward_model
     from vlmrm_exp.run import reward_setup
@@ -173,7 +178,7 @@ def test_failed_write_keeps_the_good_checkpoint(tmp_path):
     )
     model = build_model(cfg, reward_env, "cpu")
     path = tmp_path / "checkpoint.zip"
-    write(path, model, None, reward_env, {}, cfg, 0)
+    write(path, model, run_state.take(model, None, reward_env, {}), cfg)
     good = path.read_bytes()
 
     class Unpicklable:
@@ -181,47 +186,218 @@ def test_failed_write_keeps_the_good_checkpoint(tmp_path):
             return {"handle": lambda: None}
 
     with pytest.raises(Exception):  # noqa: B017 - whatever pickle raises
-        write(path, model, None, reward_env, {"bad": Unpicklable()}, cfg, 10)
+        model.num_timesteps = 10
+        write(path, model, run_state.take(model, None, reward_env, {"bad": Unpicklable()}), cfg)
     assert path.read_bytes() == good and not (tmp_path / "checkpoint.zip.tmp").exists()
     assert find(tmp_path).num_timesteps == 0
     reward_env.close()
     assert np.isfinite(model.replay_buffer.size())
 
 
-@pytest.mark.slow
-def test_on_policy_stop_drops_the_unfinished_rollout(tmp_path):
-    """PPO: a signal inside a rollout saves the state at the rollout's start (the policy never
-    trained on the cut rollout), so the resumed run redoes it and the totals still match."""
-    run_dir, total, n_steps = tmp_path / "run", 1920, 32
-    cli = [
-        sys.executable,
-        "-m",
-        "vlmrm_exp",
-        "env=cartpole",
-        "algo=ppo",
-        f"+algo.kwargs.n_steps={n_steps}",
-        "+algo.kwargs.batch_size=32",
-        "+algo.kwargs.n_epochs=2",
-        f"total_timesteps={total}",
-        f"n_envs={N_ENVS}",
-        "eval.n_episodes=2",
-        "task.progress_bar=false",
-        "task.video.n_episodes=0",
-        "verbose=false",
-        "task.checkpoint.every=64",
-        f"hydra.run.dir={run_dir}",
-    ]
-    proc = subprocess.Popen(cli, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while not (run_dir / "checkpoint.zip").exists() and proc.poll() is None and time.time() < deadline:
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 128 + signal.SIGTERM, err[-2000:]
-    stopped = _meta(run_dir)["num_timesteps"]
-    assert 0 < stopped < total and stopped % (n_steps * N_ENVS) == 0
-    done = subprocess.run(cli, cwd=REPO, capture_output=True, text=True, timeout=180, check=False)
-    assert done.returncode == 0, done.stderr[-2000:]
-    final = _meta(run_dir)
-    assert final["num_timesteps"] == total and final["replay_buffer_transitions"] is None
-    assert final["n_updates"] == total // (n_steps * N_ENVS) * 2  # n_epochs per rollout, each rollout once
+
+def _same(a, b) -> bool:
+    """Equal down to the last bit: arrays, dicts, lists and plain values."""
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return np.array_equal(a, b)
+    return a == b
+
+
+# Steps before the save, and after it: past at least one episode end (resets draw from np_random).
+SUB_ENV_STEPS = {"cartpole": (10, 40), "pendulum": (150, 70), "minigrid": (60, 110), "taxi": (150, 70),
+                 "fetch_reach": (30, 40)}
+
+
+@pytest.mark.parametrize("env_name", list(SUB_ENV_STEPS))
+def test_a_sub_env_goes_on_bitwise_from_its_saved_state(env_name):
+    """RewardInputs.state() mid-episode, put into a fresh env (through pickle, as from a worker
+    process): the next steps, frames, contexts, success and resets are the same as the original's."""
+    import pickle
+
+    from vlmrm_exp.envs import make_env
+
+    cfg = compose([f"env={env_name}"])
+    original, copy = make_env(cfg, 0, need_frames=True), make_env(cfg, 0, need_frames=True)
+    original.reset(seed=3)
+    copy.reset(seed=4)  # another episode: everything it shows must come from the saved state
+    original.action_space.seed(0)
+    before, after = SUB_ENV_STEPS[env_name]
+    for _ in range(before):
+        if any(original.step(original.action_space.sample())[2:4]):
+            original.reset()
+    assert original.episode_step > 0
+    copy.load_state(pickle.loads(pickle.dumps(original.state())))
+    episode_ends = 0
+    for _ in range(after):
+        action = original.action_space.sample()
+        step, copied = original.step(action), copy.step(action)
+        for info in (step[4], copied[4]):
+            info.get("episode", {}).pop("t", None)  # Monitor's wall time
+        assert _same(step, copied)
+        if any(step[2:4]):
+            episode_ends += 1
+            assert _same(original.reset(), copy.reset())
+    assert episode_ends, "the test must cross an episode end"
+    original.close()
+    copy.close()
+
+
+# --- Exact resume: interrupted + resumed == uninterrupted, bit for bit ---------------------------
+
+TIMING_KEYS = ("train_time_s", "wall_time_s")  # wall time: the only outputs allowed to differ
+# Hack monitor with small windows, so that its checks, points and alarm logic all run.
+MONITOR = ["task.hack_monitor.check_every=50", "task.hack_monitor.episode_window=4", "task.hack_monitor.patience=2"]
+SAC_RESUME = [*FAST, *MONITOR, "total_timesteps=400", "env.algo_kwargs.sac.learning_starts=200", "task.curve_every=50",
+              "task.checkpoint.every=0"]
+# A2C's rollout is 5 steps of every env (20 timesteps with 4 envs); CartPole episodes last ~10-60 steps.
+CARTPOLE = ["env=cartpole", "n_envs=4", "eval.n_episodes=4", "task.curve_every=100", "task.checkpoint.every=0",
+            *MONITOR, "task.progress_bar=false", "task.video.n_episodes=0", "verbose=false"]
+
+
+class SignalAt(BaseCallback):
+    """Sends this process ``signum`` once, at the first step the run reaches ``at`` timesteps:
+    the same handler path as a signal from outside, at a step the test chooses."""
+
+    def __init__(self, at: int, signum: int):
+        super().__init__()
+        self.at, self.signum, self.sent = at, signum, False
+
+    def _on_step(self) -> bool:
+        if not self.sent and self.num_timesteps >= self.at:
+            self.sent = True
+            os.kill(os.getpid(), self.signum)
+        return True
+
+
+def _run(overrides: list[str], run_dir: Path, monkeypatch=None, stop_at: int | None = None, signum=signal.SIGTERM):
+    """``run`` in this process; with ``stop_at``, a signal at that step must stop it (exit 128 + signal)."""
+    import vlmrm_exp.run as pipeline
+    from vlmrm_exp.learn.checkpoint import RunInterrupted
+
+    if stop_at is None:
+        return pipeline.run(compose(overrides), run_dir)
+    build = pipeline.build_callbacks
+    monkeypatch.setattr(pipeline, "build_callbacks", lambda cfg, env: {**build(cfg, env), "signal": SignalAt(stop_at,
+                                                                                                          signum)})
+    with pytest.raises(RunInterrupted) as stop:
+        pipeline.run(compose(overrides), run_dir)
+    monkeypatch.undo()
+    assert stop.value.code == 128 + signum
+    return None
+
+
+def _saved_state(run_dir: Path) -> dict:
+    import pickle
+
+    with zipfile.ZipFile(run_dir / "checkpoint.zip") as zf:
+        return pickle.loads(zf.read("state.pkl"))
+
+
+def _outcome(run_dir: Path, algo: str) -> dict:
+    """Everything a run leaves that must not depend on an interruption."""
+    import stable_baselines3
+
+    model = getattr(stable_baselines3, algo).load(run_dir / "model.zip", device="cpu")
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    return {
+        "policy": model.policy.state_dict(),
+        "metrics": {k: v for k, v in metrics.items() if k not in TIMING_KEYS},
+        "curve": (run_dir / "training_curve.json").read_text(),
+        "hack_monitor": (run_dir / "logs" / "hack_monitor.json").read_text(),
+        "meta": {k: v for k, v in _meta(run_dir).items() if k not in ("written", "train_time_s")},
+    }
+
+
+def _assert_same(resumed: dict, straight: dict) -> None:
+    import torch
+
+    assert resumed["policy"].keys() == straight["policy"].keys()
+    differ = [k for k in straight["policy"] if not torch.equal(resumed["policy"][k], straight["policy"][k])]
+    assert not differ, f"tensors differ after resume: {differ}"
+    assert resumed["metrics"] == straight["metrics"]
+    assert resumed["curve"] == straight["curve"] and json.loads(straight["curve"])
+    assert resumed["hack_monitor"] == straight["hack_monitor"]
+    assert json.loads(straight["hack_monitor"])["checks"]
+    assert resumed["meta"] == straight["meta"]
+
+
+def _interrupted_then_resumed(overrides, run_dir, monkeypatch, stop_at, signum=signal.SIGTERM) -> dict:
+    _run(overrides, run_dir, monkeypatch, stop_at, signum)
+    stopped = _saved_state(run_dir)
+    assert not (run_dir / "metrics.json").exists()
+    _run(overrides, run_dir)
+    return stopped
+
+
+def _mid_episode(state: dict) -> bool:
+    return any(env["episode_step"] > 0 for env in state["envs"])
+
+
+def test_sac_fetch_reach_resumed_mid_episode_is_bitwise_the_uninterrupted_run(tmp_path, monkeypatch):
+    _run(SAC_RESUME, tmp_path / "straight")
+    # Step 290 of 400: SAC has trained since step 200; every episode is at step 45 of 50.
+    stopped = _interrupted_then_resumed(SAC_RESUME, tmp_path / "resumed", monkeypatch, stop_at=290)
+    assert _mid_episode(stopped) and stopped["callbacks"]["metrics"]["curve"]
+    straight, resumed = _outcome(tmp_path / "straight", "SAC"), _outcome(tmp_path / "resumed", "SAC")
+    assert {"actor.latent_pi.0.weight", "critic.qf0.0.weight", "critic_target.qf0.0.weight"} <= straight["policy"].keys()
+    _assert_same(resumed, straight)
+    import stable_baselines3
+
+    ent = [stable_baselines3.SAC.load(tmp_path / d / "model.zip", device="cpu").log_ent_coef for d in ("straight",
+                                                                                                       "resumed")]
+    assert ent[0].item() != 0.0 and ent[0].equal(ent[1])  # the entropy coefficient trained, identically
+
+
+@pytest.mark.parametrize(("algo", "signum"), [("a2c", signal.SIGUSR1), ("ppo", signal.SIGTERM)])
+def test_on_policy_cartpole_resumed_mid_rollout_is_bitwise_the_uninterrupted_run(tmp_path, monkeypatch, algo,
+                                                                                   signum):
+    # PPO: 16-step rollouts (64 timesteps) and minibatches drawn from numpy's RNG.
+    algo_args = ["+algo.kwargs.n_steps=16", "+algo.kwargs.batch_size=32", "+algo.kwargs.n_epochs=2"] \
+        if algo == "ppo" else []
+    overrides = [*CARTPOLE, f"algo={algo}", *algo_args, "rm=ground_truth", "total_timesteps=1200"]
+    rollout = 16 * 4 if algo == "ppo" else 5 * 4
+    _run(overrides, tmp_path / "straight")
+    stop_at = 612  # inside a rollout for both
+    assert stop_at % rollout
+    stopped = _interrupted_then_resumed(overrides, tmp_path / "resumed", monkeypatch, stop_at, signum)
+    meta = _meta(tmp_path / "resumed")
+    # The checkpoint went back to the cut rollout's start, with every env mid-episode there.
+    assert stop_at - rollout < stopped["reward_env"]["steps"] < stop_at and _mid_episode(stopped)
+    straight, resumed = _outcome(tmp_path / "straight", algo.upper()), _outcome(tmp_path / "resumed", algo.upper())
+    _assert_same(resumed, straight)
+    assert meta["num_timesteps"] >= 1200 and meta["envs_saved"]
+
+
+def test_clip_tiny_cartpole_resumes_exactly(tmp_path, monkeypatch):
+    """Rendered frames scored by a (random-weight) CLIP: the frames after resume are the same."""
+    overrides = [*CARTPOLE, "algo=a2c", "rm=clip_tiny", "n_envs=2", "total_timesteps=400", "eval.n_episodes=2",
+                 "task.curve_every=50"]
+    _run(overrides, tmp_path / "straight")
+    stopped = _interrupted_then_resumed(overrides, tmp_path / "resumed", monkeypatch, stop_at=216)
+    assert _mid_episode(stopped) and stopped["reward_model"]["stats"]["image_forwards"] > 0
+    _assert_same(_outcome(tmp_path / "resumed", "A2C"), _outcome(tmp_path / "straight", "A2C"))
+
+
+def test_subproc_vec_env_resumes_exactly(tmp_path, monkeypatch):
+    """env.vec_env=subproc: the sub-envs live in worker processes and answer state() from there."""
+    overrides = [*CARTPOLE, "algo=a2c", "rm=ground_truth", "n_envs=2", "env.vec_env=subproc", "total_timesteps=400",
+                 "eval.n_episodes=2", "task.curve_every=50"]
+    _run(overrides, tmp_path / "straight")
+    stopped = _interrupted_then_resumed(overrides, tmp_path / "resumed", monkeypatch, stop_at=216, signum=signal.SIGUSR1)
+    assert _mid_episode(stopped)
+    _assert_same(_outcome(tmp_path / "resumed", "A2C"), _outcome(tmp_path / "straight", "A2C"))
+
+
+def test_checkpoint_of_the_old_format_is_refused_in_one_line(tmp_path, capsys):
+    from vlmrm_exp.learn.checkpoint import FORMAT_VERSION, CheckpointError
+
+    with zipfile.ZipFile(tmp_path / "checkpoint.zip", "w") as zf:
+        zf.writestr("meta.json", json.dumps({"version": FORMAT_VERSION - 1, "num_timesteps": 100}))
+    with pytest.raises(CheckpointError) as refused:
+        _run(FAST, tmp_path)
+    assert refused.value.code == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and f"format version {FORMAT_VERSION - 1}, this code reads version {FORMAT_VERSION}" in lines[0]

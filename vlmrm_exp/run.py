@@ -189,7 +189,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
             message = ckpt.stop_message(p.signum, checkpointer.saved_at, target, run_dir)
             stop(ckpt.RunInterrupted(128 + p.signum, message), signals)
         except RewardModelUnavailable as e:
-            steps = checkpointer.save()
+            steps = checkpointer.save(inside_step=True)
             stop(ckpt.RunInterrupted(ckpt.EXIT_RM_UNAVAILABLE,
                                      f"reward model unavailable ({e}): checkpoint at step {steps}/{target} "
                                      f"saved; rerun with hydra.run.dir={run_dir} once it is back"))

@@ -1,27 +1,30 @@
 """Checkpoints and exact resume: one atomic ``checkpoint.zip`` in the run dir.
 
-What a checkpoint holds: the SB3 model (policy, optimisers, step and update counters), the
-replay buffer (off-policy), the VecNormalize statistics, the RNG states (python, numpy, torch,
-CUDA, the action space), the reward wrapper's counters, the reward model's ``stats`` and its
-optional ``state()``, and the ``state()`` of every callback that has one.
+What a checkpoint holds: the SB3 model (policy, optimisers, step and update counters, and its
+collection state: last observations, episode starts, episode-info buffers), the replay buffer
+(off-policy), and a ``run_state.Snapshot`` of the rest: VecNormalize, the RNG states, every
+sub-env mid-episode (simulator, goal, RNG, wrapper counters), the reward wrapper's and the
+reward model's ``state()``, and every callback's ``state()`` (see vlmrm_exp/learn/run_state.py).
 
 When it is written: every ``task.checkpoint.every`` timesteps, at the end of training, on
 SIGTERM / SIGUSR1 / submitit's preemption signal (SIGUSR2 unless ``SUBMITIT_PREEMPT_SIGNAL``
-says otherwise), and when the reward model becomes unavailable. Snapshots are taken at a
-point where the run is consistent: off-policy, between two env steps (every transition
-counted is in the buffer); on-policy, at a rollout's start (a rollout cut by a signal is
-dropped and its steps are not counted, since the policy never trained on them).
+says otherwise), and when the reward model becomes unavailable. It describes a point where
+the run is consistent: off-policy, between two env steps (every transition counted is in the
+buffer); on-policy, a rollout's start: a snapshot taken there is kept in memory and written if
+a signal arrives mid-rollout (the cut rollout's steps are not counted, the policy never trained
+on them, and the envs go back to where that rollout started).
 
 Resume: running again with the same run dir loads it; ``learn`` continues with the remaining
-steps, so the total equals the uninterrupted run's and nothing is trained twice. Episodes in
-flight at the checkpoint are not resumed: the envs restart at fresh episodes, seeded from the
-run seed and the step count. The file is written to a temp file, verified, then
-``os.replace``d over the old one, so a crash mid-write never leaves a broken checkpoint.
+steps from exactly that point, episodes in flight included, so the resumed run ends bitwise
+equal to an uninterrupted one (``torch_threads: 1``). One exception: off-policy, a reward model
+lost inside a step leaves the sub-envs one step past the last transition; that checkpoint leaves
+them out and they restart at fresh episodes, seeded from the run seed and the step count.
+The file is written to a temp file, verified, then ``os.replace``d over the old one, so a crash
+mid-write never leaves a broken checkpoint.
 
 Exit codes: a signal -> 128 + signal number (SIGTERM 143, SIGUSR1 138), after submitit's own
 handler had its chance to requeue; reward model unavailable -> 3; corrupt checkpoint -> 2.
 """
-
 from __future__ import annotations
 
 import contextlib
@@ -30,7 +33,6 @@ import json
 import logging
 import os
 import pickle
-import random
 import signal
 import sys
 import threading
@@ -39,13 +41,14 @@ import zipfile
 from pathlib import Path
 from typing import Self
 
-import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
+
+from vlmrm_exp.learn import run_state
 
 log = logging.getLogger("vlmrm_exp")
 
 CHECKPOINT_NAME = "checkpoint.zip"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: sub-envs, SB3 collection state and callbacks saved mid-episode
 # The config keys a checkpoint must agree with to be resumed (anything else may change).
 COMPATIBILITY_KEYS = ("env.id", "algo.name", "rm.name", "camera.name", "n_envs", "seed", "env.normalize_obs")
 EXIT_RM_UNAVAILABLE = 3
@@ -117,23 +120,6 @@ class SignalCatcher:
             handler(self.received, None)
 
 
-def _torch_rng() -> dict:
-    import torch
-
-    state = {"cpu": torch.get_rng_state()}
-    if torch.cuda.is_available() and torch.cuda.is_initialized():
-        state["cuda"] = torch.cuda.get_rng_state_all()
-    return state
-
-
-def _set_torch_rng(state: dict) -> None:
-    import torch
-
-    torch.set_rng_state(state["cpu"])
-    if "cuda" in state and torch.cuda.is_available() and torch.cuda.device_count() == len(state["cuda"]):
-        torch.cuda.set_rng_state_all(state["cuda"])
-
-
 def _select(cfg, key: str):
     from omegaconf import OmegaConf
 
@@ -192,32 +178,16 @@ class Checkpoint:
         return norm
 
     def load_model(self, algo_cls, env, device: str):
-        model = algo_cls.load(io.BytesIO(self.read("model.zip")), env=env, device=device)
+        """The SB3 model with its collection state (force_reset=False: the envs are not reset, their
+        episodes go on) and its replay buffer, the unfinished episodes' transitions included."""
+        model = algo_cls.load(io.BytesIO(self.read("model.zip")), env=env, device=device, force_reset=False)
         if "replay_buffer.pkl" in self.members:
-            model.load_replay_buffer(io.BytesIO(self.read("replay_buffer.pkl")))
-        # The envs restart at fresh episodes: SB3 must reset them instead of reusing the old obs.
-        model._last_obs = None
+            model.load_replay_buffer(io.BytesIO(self.read("replay_buffer.pkl")), truncate_last_traj=False)
         return model
 
     def restore(self, model, reward_env, callbacks: dict) -> None:
         """Restore what SB3's own files do not hold. Call after ``load_model`` (its setup reseeds)."""
-        state = pickle.loads(self.read("state.pkl"))
-        random.setstate(state["rng"]["python"])
-        np.random.set_state(state["rng"]["numpy"])
-        _set_torch_rng(state["rng"]["torch"])
-        model.action_space.np_random.bit_generator.state = state["rng"]["action_space"]
-        reward_env.calls, reward_env.steps = state["reward_env"]["calls"], state["reward_env"]["steps"]
-        rm = reward_env.reward_model
-        rm.stats.update(state["reward_model"]["stats"])
-        if state["reward_model"]["state"] is not None:
-            rm.load_state(state["reward_model"]["state"])
-        for name, cb_state in state["callbacks"].items():
-            if name in callbacks and hasattr(callbacks[name], "load_state"):
-                callbacks[name].load_state(cb_state)
-        # Fresh, deterministic episodes, different from the ones the run started with.
-        reward_env.seed(
-            int(np.random.SeedSequence([int(model.seed or 0), self.num_timesteps]).generate_state(1)[0])
-        )
+        run_state.restore(model, reward_env, callbacks, pickle.loads(self.read("state.pkl")))
 
 
 def find(run_dir: Path) -> Checkpoint | None:
@@ -229,48 +199,31 @@ def find(run_dir: Path) -> Checkpoint | None:
 def write(
     path: Path,
     model,
-    vec_normalize,
-    reward_env,
-    callbacks: dict,
+    snapshot: run_state.Snapshot,
     cfg,
-    num_timesteps: int,
     final: bool = False,
     train_time_s: float = 0.0,
 ) -> None:
-    """Write the checkpoint atomically: temp file, verify, fsync, ``os.replace``."""
-    rm = reward_env.reward_model
-    state = {
-        "rng": {
-            "python": random.getstate(),
-            "numpy": np.random.get_state(),
-            "torch": _torch_rng(),
-            "action_space": model.action_space.np_random.bit_generator.state,
-        },
-        "reward_env": {"calls": reward_env.calls, "steps": reward_env.steps},
-        "reward_model": {"stats": dict(rm.stats), "state": rm.state()},
-        "callbacks": {name: cb.state() for name, cb in callbacks.items() if hasattr(cb, "state")},
-    }
+    """Write ``snapshot`` and the model (networks now, collection state the snapshot's) atomically:
+    temp file, verify, fsync, ``os.replace``."""
     meta = {
         "version": FORMAT_VERSION,
-        "num_timesteps": int(num_timesteps),
+        "num_timesteps": snapshot.num_timesteps,
         "final": final,
         "target_timesteps": int(cfg.total_timesteps),
         "n_updates": int(getattr(model, "_n_updates", 0)),
+        "envs_saved": snapshot.envs_saved,
         "written": time.strftime("%Y-%m-%dT%H:%M:%S"),
         "train_time_s": float(train_time_s),
         "config": {k: _select(cfg, k) for k in COMPATIBILITY_KEYS},
         "replay_buffer_transitions": None,
     }
     model_bytes = io.BytesIO()
-    saved_steps = model.num_timesteps
-    model.num_timesteps = int(num_timesteps)  # on-policy: the step count at the rollout's start
-    try:
+    with run_state.model_at(model, snapshot):
         model.save(model_bytes)
-    finally:
-        model.num_timesteps = saved_steps
     tmp = path.with_name(path.name + ".tmp")
     try:
-        _write_zip(tmp, model_bytes.getvalue(), model, vec_normalize, state, meta)
+        _write_zip(tmp, model_bytes.getvalue(), model, snapshot, meta)
         Checkpoint(tmp)  # verify before it may replace a good one
     except BaseException:
         tmp.unlink(missing_ok=True)
@@ -282,7 +235,7 @@ def write(
         os.close(dir_fd)
 
 
-def _write_zip(tmp: Path, model_zip: bytes, model, vec_normalize, state: dict, meta: dict) -> None:
+def _write_zip(tmp: Path, model_zip: bytes, model, snapshot: run_state.Snapshot, meta: dict) -> None:
     from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
     with open(tmp, "wb") as f:
@@ -293,9 +246,9 @@ def _write_zip(tmp: Path, model_zip: bytes, model, vec_normalize, state: dict, m
                 meta["replay_buffer_transitions"] = int(buf.size() * buf.n_envs)
                 with zf.open("replay_buffer.pkl", "w", force_zip64=True) as member:
                     pickle.dump(buf, member, protocol=pickle.HIGHEST_PROTOCOL)
-            if vec_normalize is not None:
-                zf.writestr("vecnormalize.pkl", pickle.dumps(vec_normalize))
-            zf.writestr("state.pkl", pickle.dumps(state))
+            if snapshot.vecnormalize is not None:
+                zf.writestr("vecnormalize.pkl", snapshot.vecnormalize)
+            zf.writestr("state.pkl", pickle.dumps(snapshot.state, protocol=pickle.HIGHEST_PROTOCOL))
             zf.writestr("meta.json", json.dumps(meta, indent=2))
         f.flush()
         os.fsync(f.fileno())
@@ -324,13 +277,12 @@ class Checkpointer(BaseCallback):
         self.path, self.cfg, self.vec_normalize, self.reward_env = Path(path), cfg, vec_normalize, reward_env
         self.callbacks, self.every, self.signals = callbacks, int(every or 0), signals
         self._next = None
-        self._rollout_start = 0
+        self._rollout_snapshot: run_state.Snapshot | None = None  # on-policy: this rollout's start
         self.saved_at: int | None = None
 
     def _on_training_start(self) -> None:
         steps = self.model.num_timesteps
         self._next = (steps // self.every + 1) * self.every if self.every > 0 else None
-        self._rollout_start = steps
 
     @property
     def _off_policy(self) -> bool:
@@ -338,28 +290,27 @@ class Checkpointer(BaseCallback):
 
         return isinstance(self.model, OffPolicyAlgorithm)
 
-    def consistent_timesteps(self) -> int:
-        """The step count a checkpoint taken now may claim (see the module docstring)."""
-        return int(self.model.num_timesteps if self._off_policy else self._rollout_start)
+    def snapshot(self, envs: bool = True) -> run_state.Snapshot:
+        return run_state.take(self.model, self.vec_normalize, self.reward_env, self.callbacks, envs)
 
-    def save(self, final: bool = False) -> int:
-        """Checkpoint now; ``final`` after ``learn`` returned (everything collected is trained on)."""
-        steps = int(self.model.num_timesteps) if final else self.consistent_timesteps()
+    def _consistent_snapshot(self, final: bool, inside_step: bool) -> run_state.Snapshot:
+        """The latest consistent point (see the module docstring)."""
+        if final:
+            return self.snapshot()
+        if not self._off_policy:
+            return self._rollout_snapshot or self.snapshot()
+        # Off-policy, a step cut by an exception: the envs stepped, the model recorded nothing.
+        return self.snapshot(envs=not inside_step)
+
+    def save(self, final: bool = False, inside_step: bool = False) -> int:
+        """Checkpoint now; ``final`` after ``learn`` returned (everything collected is trained on);
+        ``inside_step`` when an exception cut an env step (the reward model lost)."""
         t0 = time.time()
-        write(
-            self.path,
-            self.model,
-            self.vec_normalize,
-            self.reward_env,
-            self.callbacks,
-            self.cfg,
-            steps,
-            final,
-            self.train_time(),
-        )
-        self.saved_at = steps
-        log.info("checkpoint at step %d written to %s (%.1f s)", steps, self.path, time.time() - t0)
-        return steps
+        snapshot = self._consistent_snapshot(final, inside_step)
+        write(self.path, self.model, snapshot, self.cfg, final, self.train_time())
+        self.saved_at = snapshot.num_timesteps
+        log.info("checkpoint at step %d written to %s (%.1f s)", self.saved_at, self.path, time.time() - t0)
+        return self.saved_at
 
     def train_time(self) -> float:
         """Seconds spent training, over every segment of a resumed run."""
@@ -369,7 +320,8 @@ class Checkpointer(BaseCallback):
         return self.signals is not None and self.signals.received is not None
 
     def _on_rollout_start(self) -> None:
-        self._rollout_start = self.model.num_timesteps
+        if not self._off_policy:  # what a stop inside this rollout will write
+            self._rollout_snapshot = self.snapshot()
         if self._stop_requested():
             self.save()
             raise Preempted(self.signals.received)
@@ -378,7 +330,7 @@ class Checkpointer(BaseCallback):
             self._next = (self.model.num_timesteps // self.every + 1) * self.every
 
     def _on_step(self) -> bool:
-        # On-policy rollouts can be long (VLM rewards): stop inside one, dropping its steps.
+        # On-policy rollouts can be long (VLM rewards): stop inside one, back to its start.
         if self._stop_requested() and not self._off_policy:
             self.save()
             raise Preempted(self.signals.received)
