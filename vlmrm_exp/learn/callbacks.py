@@ -34,13 +34,14 @@ class RewardMetrics(BaseCallback):
         self.curve, self._next_curve = [dict(p) for p in state["curve"]], state["next_curve"]
         self._rm_ret, self._gt_ret = _copy(state["rm_ret"]), _copy(state["gt_ret"])
 
+    def restart_episodes(self) -> None:
+        """The episodes in flight were dropped (a resume whose envs restart fresh episodes)."""
+        self._rm_ret = self._gt_ret = None
+
     def _on_training_start(self):
         if self._rm_ret is None:  # else load_state put back a resumed run's partial returns
             n = self.training_env.num_envs
             self._rm_ret, self._gt_ret = np.zeros(n), np.zeros(n)
-        # Envs about to start an episode have none (a resume whose envs restart fresh episodes).
-        starting = np.asarray(self.model._last_episode_starts, dtype=bool)
-        self._rm_ret[starting] = self._gt_ret[starting] = 0.0
 
     def _on_step(self) -> bool:
         infos, dones = self.locals["infos"], self.locals["dones"]

@@ -117,9 +117,9 @@ class HackMonitor(BaseCallback):
         self._returns = None if state["returns"] is None else state["returns"].copy()
         self._next_check, self._broken = state["next_check"], state["broken"]
 
-    def _on_training_start(self) -> None:
-        if self._returns is not None:  # envs about to start an episode have no partial return
-            self._returns[np.asarray(self.model._last_episode_starts, dtype=bool)] = 0.0
+    def restart_episodes(self) -> None:
+        """The episodes in flight were dropped (a resume whose envs restart fresh episodes)."""
+        self._returns = None
 
     def _on_step(self) -> bool:
         if self._broken:

@@ -132,4 +132,8 @@ def restore(model, reward_env, callbacks: dict, state: dict) -> None:
     for name, cb_state in state["callbacks"].items():
         if name in callbacks and hasattr(callbacks[name], "load_state"):
             callbacks[name].load_state(cb_state)
+    if state["envs"] is None:
+        for cb in callbacks.values():
+            if hasattr(cb, "restart_episodes"):
+                cb.restart_episodes()
     set_rng_state(model, state["rng"])
