@@ -11,12 +11,22 @@ from vlmrm_exp.envs.cameras import Camera
 from vlmrm_exp.rewards import build_reward_model
 from vlmrm_exp.rewards.base import RewardBatch, RewardSetup
 from vlmrm_exp.rewards.depth_blind import DepthBlindReward
-from vlmrm_exp.rewards.ensemble import GroundTruthMix, MultiViewEnsemble, ensemble_views, resolve_views
+from vlmrm_exp.envs.adapters import adapter_for
+from vlmrm_exp.rewards.ensemble import MultiViewEnsemble, ensemble_views, resolve_views
+from vlmrm_exp.rewards.gt_mix import GroundTruthMix, check
 from vlmrm_exp.run import run
 
 DEFAULT_CAMERA = {"azimuth": 132.0, "elevation": -14.0, "distance": 2.5, "lookat": [1.3, 0.75, 0.55]}
 FRONT, SIDE = resolve_views(["front", "side"], DEFAULT_CAMERA)
-SETUP = RewardSetup("fetch_reach", 2, (224, 224), {}, {}, "/nonexistent")
+FETCH = adapter_for("fetch_reach")
+THRESHOLD = 0.05
+
+
+def _reached(ctx):
+    return FETCH.state_success(ctx, {"threshold": THRESHOLD})
+
+
+SETUP = RewardSetup("fetch_reach", 2, (224, 224), {}, {}, "/nonexistent", state_success=_reached)
 TARGET = np.array([1.30, 0.75, 0.55])
 # Gripper 0.15 from the target along the front camera's line of sight, then along the side
 # camera's, then 0.01 away (a success).
@@ -78,21 +88,33 @@ def test_ground_truth_mix_is_the_weighted_combination():
     contexts = _contexts(FRONT)
     model = _score(blind, contexts)
     passed = np.array([0.0, 0.0, 1.0])  # only the last gripper is within 0.05 of its target
-    mix = GroundTruthMix(DepthBlindReward(SETUP), weight=0.25, env_name="fetch_reach", gt_scale=40.0)
+    mix = GroundTruthMix(DepthBlindReward(SETUP), weight=0.25, state_success=_reached, gt_scale=40.0)
     np.testing.assert_allclose(_score(mix, contexts), 0.75 * model + 0.25 * 40.0 * (passed - 1), rtol=1e-5)
     assert mix.stats["gt_check_rate"] == pytest.approx(1 / 3)
-    sparse = GroundTruthMix(DepthBlindReward(SETUP), weight=1.0, env_name="fetch_reach")
+    sparse = GroundTruthMix(DepthBlindReward(SETUP), weight=1.0, state_success=_reached)
     np.testing.assert_allclose(_score(sparse, contexts), passed - 1)  # the env's own sparse reward
     with pytest.raises(ConfigError, match="gt_mix"):
-        GroundTruthMix(blind, weight=1.5, env_name="fetch_reach")
+        check(blind.caps, 1.5, {}, FETCH)
     with pytest.raises(ConfigError, match="no per-state success check"):
-        GroundTruthMix(blind, weight=0.5, env_name="cartpole")
+        check(blind.caps, 0.5, {}, adapter_for("cartpole"))
+
+
+def test_ground_truth_mix_reads_the_threshold_from_the_env_config(tmp_path):
+    """env.success.threshold alone decides the mix's check: a gripper 0.08 from its target
+    passes at threshold 0.1 and fails at the default 0.05."""
+    from vlmrm_exp.run import reward_setup
+
+    ctx = {**_contexts(FRONT)[0], "gripper": (TARGET + [0.08, 0.0, 0.0]).tolist()}
+    for threshold, passed in ((0.1, 1.0), (0.05, 0.0)):
+        cfg = compose(["rm.gt_mix=1.0", f"env.success.threshold={threshold}"])
+        model = build_reward_model(cfg.rm, reward_setup(cfg, tmp_path, None))
+        assert _score(model, [ctx]).tolist() == [passed - 1.0]
 
 
 def test_composers_build_from_the_rm_config():
     cfg = compose(["rm.views=[front,side]", "rm.combine=min", "rm.gt_mix=0.5", "rm.gt_scale=20"])
     model = build_reward_model(cfg.rm, SETUP)
-    assert isinstance(model, GroundTruthMix) and model.gt_scale == 20.0
+    assert isinstance(model, GroundTruthMix) and model.gt_scale == 20.0 and model.check is _reached
     assert isinstance(model.model, MultiViewEnsemble) and model.model.combine == "min"
     assert [c.name for c in ensemble_views(cfg)] == ["front", "side"]
     plain = compose([])

@@ -31,3 +31,22 @@ def test_isotropic_offsets_are_not():
 def test_no_failures_means_no_corridor_fraction():
     m = hacking_metrics(np.full((5, 3), 0.01), np.tile([1.3, 0.75, 0.55], (5, 1)), FRONT, 0.05)
     assert m["corridor_fraction"] is None and m["within_0_12"] == 1.0
+
+
+def test_evaluation_reads_the_success_threshold_from_the_env_config():
+    """summarize() takes the failures (and so corridor_fraction) at env.success.threshold: one
+    gripper 0.1 along the front camera's line of sight, one 0.1 across it."""
+    from tests.conftest import compose
+    from vlmrm_exp.evaluate import summarize
+
+    target = np.array([1.3, 0.75, 0.55])
+    along = FRONT.line_of_sight(target)
+    across = np.cross(along, [0.0, 0.0, 1.0])
+    across /= np.linalg.norm(across)
+    episodes = [{"env_index": 0, "success": False, "gt_return": -50.0, "rm_return": -1.0,
+                 "final_context": {"gripper": (target + 0.1 * d).tolist(), "target": target.tolist()}}
+                for d in (along, across)]
+    rollout = {"episodes": episodes, "rm_steps": np.array([0.0, 1.0]), "gt_steps": np.array([0.0, 1.0])}
+    assert summarize(compose(["camera=front"]), rollout)["corridor_fraction"] == 0.5  # both fail at 0.05
+    wide = summarize(compose(["camera=front", "env.success.threshold=0.2"]), rollout)
+    assert wide["corridor_fraction"] is None  # no failure at 0.2
