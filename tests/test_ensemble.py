@@ -7,11 +7,11 @@ import pytest
 
 from tests.conftest import compose
 from vlmrm_exp.config import ConfigError
+from vlmrm_exp.envs.adapters import adapter_for
 from vlmrm_exp.envs.cameras import Camera
 from vlmrm_exp.rewards import build_reward_model
 from vlmrm_exp.rewards.base import RewardBatch, RewardSetup
 from vlmrm_exp.rewards.depth_blind import DepthBlindReward
-from vlmrm_exp.envs.adapters import adapter_for
 from vlmrm_exp.rewards.ensemble import MultiViewEnsemble, ensemble_views, resolve_views
 from vlmrm_exp.rewards.gt_mix import GroundTruthMix, check
 from vlmrm_exp.run import run
