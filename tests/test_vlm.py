@@ -51,6 +51,33 @@ def _batch(frames: np.ndarray, step: int, start: bool | None = None) -> RewardBa
     return RewardBatch(frames, ctxs, np.zeros(len(frames)))
 
 
+def _record(model) -> list[tuple]:
+    """Wraps the model's backend: every generate call's (requests, answers) is kept, the real
+    backend still answers."""
+    calls, generate = [], model.backend.generate
+
+    def recording(requests):
+        answers = generate(requests)
+        calls.append((list(requests), list(answers)))
+        return answers
+
+    model.backend.generate = recording
+    return calls
+
+
+def _images(request) -> list[np.ndarray]:
+    """The images of a request's query (its last message), in order."""
+    return [p["image"] for p in request.messages[-1]["content"] if p["type"] == "image"]
+
+
+def _read(answer, low: float, high: float, previous: float, logprobs: bool = False) -> float:
+    """What the docs say an answer scores: its number (the expected value with logprobs)
+    clipped to [low, high], else the fallback `previous`."""
+    value = None if answer.error else (answer.expected if logprobs and answer.expected is not None
+                                       else parse_number(answer.text))
+    return previous if value is None else min(max(float(value), low), high)
+
+
 # ---- the tiny models
 
 @pytest.mark.parametrize("family", FAMILIES)
@@ -79,12 +106,29 @@ def test_absolute_few_shot_scores_a_batch_on_the_scale(tiny_root, tmp_path, fami
         assert sum(p["type"] == "image" for m in prefix for p in m["content"]) == n_shots
         assert prefix[2]["content"][0]["text"] == model.conversation.scale.format(cfg.few_shot.examples[0].reward)
         frames = renderer([{"pole_angle": 0.0}, {"pole_angle": 0.15}, {"cart_position": 1.0}])
+        calls = _record(model)
         rewards = model.score(_batch(frames, 3))
         assert rewards.shape == (3,) and rewards.dtype == np.float32
-        assert np.all((rewards >= 0.0) & (rewards <= 1.0))
+        # one generate call for all envs; each request is the shared prefix (the very same
+        # message objects) and the env's own frame
+        ((requests, answers),) = calls
+        assert len(requests) == 3
+        for request, frame in zip(requests, frames):
+            assert len(request.messages) == len(prefix) + 1
+            assert all(a is b for a, b in zip(request.messages, prefix))
+            (shown,) = _images(request)
+            assert np.array_equal(shown, frame)
+            assert request.messages[-1]["content"][-1]["text"] == cfg.prompt.vlm.absolute.query
+            assert request.regex == cfg.prompt.vlm.absolute.regex and not request.logprobs
+        # each env's reward is its own answer's number clipped to [0, 1] (fallback: the scale's low)
+        want = [_read(a, 0.0, 1.0, previous=0.0) for a in answers]
+        np.testing.assert_array_equal(rewards, np.float32(want))
         assert model.stats["calls"] == 3 and model.stats["backend_errors"] == 0
+        assert model.stats["parse_failures"] == sum(parse_number(a.text) is None for a in answers)
         lines = [json.loads(x) for x in (tmp_path / "vlm_answers.jsonl").read_text().splitlines()]
         assert len(lines) == 4 and len(lines[0]["prefix"]) == len(prefix)
+        assert [x["answer"] for x in lines[1:]] == [a.text for a in answers]
+        assert [x["reward"] for x in lines[1:]] == [float(r) for r in rewards]
         # constrained decoding: answers spell numbers only
         assert all(set(x["answer"]) <= set("0123456789-.") for x in lines[1:])
     finally:
@@ -94,21 +138,55 @@ def test_absolute_few_shot_scores_a_batch_on_the_scale(tiny_root, tmp_path, fami
 
 def test_relative_mode_compares_with_the_frame_offset_steps_back(tiny_root, tmp_path):
     cfg, renderer, model = _model(["env=cartpole", "rm=vlm_tiny", f"rm.tiny_dir={tiny_root}", "few_shot=cartpole",
-                                   "rm.mode=relative", "rm.offset=2", "rm.logprobs=true"], tmp_path)
+                                   "rm.mode=relative", "rm.offset=3", "rm.logprobs=true"], tmp_path)
     try:
         assert len(model.conversation.prefix) == 1 + 2 * len(cfg.few_shot.pairs)
-        f = renderer([{"pole_angle": a} for a in (0.0, 0.05, 0.1, 0.15)])
-        first = model.score(_batch(f[:2], 0))
-        assert np.all(first == 0.0) and model.stats["calls"] == 0  # nothing earlier in the episode yet
-        for step in (1, 2, 3):
-            rewards = model.score(_batch(f[step - 1:step + 1] if step < 3 else f[2:4], step))
-            assert np.all((rewards >= -1.0) & (rewards <= 1.0))
-        assert model.stats["calls"] == 6
-        # step 3 with offset 2 shows the frame of step 1 first
-        buf = model._frames[0]
-        assert [s for s, _ in buf] == [1, 2, 3]
-        model.score(_batch(f[:2], 0))  # a new episode empties the buffer
-        assert [s for s, _ in model._frames[0]] == [0]
+        # a distinct frame for every env and step: env 0 plays steps 0-2 (a), then a new episode's
+        # steps 0-2 (c); env 1 plays steps 0-5 of one episode (b)
+        shots = renderer([{"cart_position": -1.1 + 0.2 * k, "pole_angle": 0.01 * k} for k in range(12)])
+        assert len({x.tobytes() for x in shots}) == 12
+        a, b, c = shots[0:3], shots[3:9], shots[9:12]
+        calls = _record(model)
+        previous = [0.0, 0.0]
+
+        def step(items):
+            """items: per env (frame, episode_step); returns the frames each env was shown."""
+            ctxs = [{"env_index": i, "episode_step": t, "episode_start": t == 0} for i, (_, t) in enumerate(items)]
+            before = len(calls)
+            rewards = model.score(RewardBatch(np.stack([x for x, _ in items]), ctxs, np.zeros(len(items))))
+            requests, answers = calls[-1] if len(calls) > before else ([], [])
+            shown, k = [], 0
+            for i, (_, t) in enumerate(items):
+                if t == 0:  # nothing earlier in the episode: no change, no model call
+                    assert rewards[i] == 0.0
+                    previous[i] = 0.0
+                    shown.append(None)
+                    continue
+                # the answer's expected value (or number), clipped to [-1, 1]; the fallback: the previous reward
+                assert rewards[i] == np.float32(_read(answers[k], -1.0, 1.0, previous[i], logprobs=True))
+                previous[i] = float(rewards[i])
+                assert requests[k].choices == {"-1": -1.0, "0": 0.0, "1": 1.0} and requests[k].logprobs
+                shown.append(_images(requests[k]))
+                k += 1
+            assert k == len(requests)
+            return shown
+
+        def same(shown, *frames):
+            return len(shown) == len(frames) and all(np.array_equal(x, y) for x, y in zip(shown, frames))
+
+        assert step([(a[0], 0), (b[0], 0)]) == [None, None] and model.stats["calls"] == 0
+        # offset 3: the newest frame at least 3 steps back, else the episode's oldest; earlier frame first
+        shown = step([(a[1], 1), (b[1], 1)])
+        assert same(shown[0], a[0], a[1]) and same(shown[1], b[0], b[1])
+        shown = step([(a[2], 2), (b[2], 2)])
+        assert same(shown[0], a[0], a[2]) and same(shown[1], b[0], b[2])  # the oldest, not step 1's
+        shown = step([(c[0], 0), (b[3], 3)])  # env 0 starts a new episode, env 1 goes on
+        assert shown[0] is None and same(shown[1], b[0], b[3])
+        shown = step([(c[1], 1), (b[4], 4)])
+        assert same(shown[0], c[0], c[1]) and same(shown[1], b[1], b[4])  # step 4 shows step 1's frame
+        shown = step([(c[2], 2), (b[5], 5)])
+        assert same(shown[0], c[0], c[2]) and same(shown[1], b[2], b[5])  # env 0: its new episode's frames only
+        assert model.stats["calls"] == 9
     finally:
         model.close()
         renderer.close()
@@ -170,10 +248,12 @@ class ScriptedBackend(VLMBackend):
 
     def __init__(self, model, max_images, run_dir, seed, **kwargs):
         self.answers = iter(self.script)
+        self.requests: list = []  # every request, in order
 
     def generate(self, requests):
         out = []
-        for _ in requests:
+        for request in requests:
+            self.requests.append(request)
             text = next(self.answers)
             out.append(VLMAnswer(error="HTTP 500") if text is None else VLMAnswer(text=text))
         return out
@@ -190,8 +270,44 @@ def test_bad_answers_take_the_fallback_are_counted_and_clipped(tiny_root, tmp_pa
         got = [float(model.score(_batch(frame, s))[0]) for s in range(6)]
         # 0.4; garbage -> fallback; 5 -> clipped to 1; HTTP error -> fallback; -0.5 -> 0; 0.25
         fb_after_1 = 1.0 if fallback == "previous" else expected_fallback
-        assert got == pytest.approx([0.4, expected_fallback, 1.0, fb_after_1, 0.0, 0.25])
+        np.testing.assert_array_equal(got, np.float32([0.4, expected_fallback, 1.0, fb_after_1, 0.0, 0.25]))
         assert model.stats == {"calls": 6, "parse_failures": 1, "backend_errors": 1}
+        assert len(model.backend.requests) == 6
+        assert all(np.array_equal(_images(r)[0], frame[0]) for r in model.backend.requests)
+    finally:
+        model.close()
+        renderer.close()
+
+
+@pytest.mark.parametrize("mode, script, want", [
+    # absolute FetchReach, scale [-320, 0]: env 0's first answer is unreadable and takes the scale's
+    # worst (it has no previous reward yet); afterwards each env falls back to its OWN previous reward
+    ("absolute", [("garbage", "-50"), ("-7", None), ("x", "-400"), ("5", "y")],
+     [(-320, -50), (-7, -50), (-7, -320), (0, -320)]),
+    # relative: step 0 is never asked (0, no change); before any answer the fallback is 0, not -1
+    ("relative", [None, ("garbage", "1"), ("-1", "x"), (None, "0")],
+     [(0, 0), (0, 1), (-1, 1), (-1, 0)]),
+])
+def test_fallback_previous_is_each_envs_own_reward(tiny_root, tmp_path, monkeypatch, mode, script, want):
+    monkeypatch.setitem(BACKENDS, "scripted", f"{__name__}.ScriptedBackend")
+    monkeypatch.setattr(ScriptedBackend, "script", [t for answers in script if answers for t in answers])
+    _, renderer, model = _model(["env=fetch_reach", "rm=vlm_tiny", f"rm.tiny_dir={tiny_root}", "rm.backend=scripted",
+                                   "few_shot=none", f"rm.mode={mode}", "rm.fallback=previous"], tmp_path)
+    try:
+        rng = np.random.default_rng(0)
+        frames = rng.integers(0, 256, size=(4, 2, 8, 8, 3), dtype=np.uint8)  # (step, env): all distinct
+        got = [model.score(_batch(frames[t], t)).tolist() for t in range(4)]
+        np.testing.assert_array_equal(got, np.float32(want))
+        answers = [t for a in script if a for t in a]
+        assert model.stats == {"calls": len(answers), "backend_errors": answers.count(None),
+                               "parse_failures": sum(a is not None and parse_number(a) is None for a in answers)}
+        # each request shows its own env's frame of that step (relative: after the previous one)
+        asked = [(t, e) for t in range(4) for e in range(2) if script[t]]
+        for request, (t, e) in zip(model.backend.requests, asked, strict=True):
+            shown = _images(request)
+            assert np.array_equal(shown[-1], frames[t, e])
+            if mode == "relative":
+                assert len(shown) == 2 and np.array_equal(shown[0], frames[t - 1, e])
     finally:
         model.close()
         renderer.close()
