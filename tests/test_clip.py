@@ -34,21 +34,51 @@ def batch(frames):
     return RewardBatch(frames, [{"env_index": i} for i in range(len(frames))], np.zeros(len(frames)))
 
 
+def by_hand(model, frames, texts):
+    """Unit embeddings of frames and texts the way open_clip's README does it: its own eval
+    transforms on PIL images, its tokenizer, encode_image / encode_text of the same model;
+    normalised with numpy (float64)."""
+    import open_clip
+    import torch
+    from PIL import Image
+
+    _, _, preprocess = open_clip.create_model_and_transforms("vlmrm-tiny")
+    with torch.no_grad():
+        images = model.model.encode_image(torch.stack([preprocess(Image.fromarray(f)) for f in frames]))
+        words = model.model.encode_text(open_clip.get_tokenizer("vlmrm-tiny")(texts))
+    images, words = images.double().numpy(), words.double().numpy()
+    return (images / np.linalg.norm(images, axis=1, keepdims=True),
+            words / np.linalg.norm(words, axis=1, keepdims=True))
+
+
+def paper_reward(s, g, b, alpha):
+    """R(s) = 1 - 1/2 ||(alpha P + (1 - alpha) I)(s - g)||^2, P the projection onto the line
+    spanned by b -> g (Rocamonde et al. 2024, eq. 3), in numpy."""
+    d = (g - b) / np.linalg.norm(g - b)
+    m = alpha * np.outer(d, d) + (1 - alpha) * np.eye(len(g))
+    return 1 - 0.5 * np.sum(((s - g) @ m.T) ** 2, axis=1)
+
+
 def test_prompts_come_from_the_env_prompt_file():
     cfg = compose(["env=cartpole", "rm=clip_tiny"])
     assert cfg.rm.goal == "vertical pole" and cfg.rm.baseline == "a cart with a pole on it"
     assert compose(["env=minigrid", "rm=clip"]).rm.goal == "grid with red triangle on top of green square"
 
 
-def test_alpha_zero_is_cosine_similarity(tmp_path, tiny):
+@pytest.mark.parametrize("alpha", [0.0, 0.25, 1.0])
+def test_reward_is_the_papers_formula_on_open_clips_embeddings(tmp_path, tiny, alpha):
     model, frames = tiny
-    cosine_model, renderer = build(["rm.alpha=0"], tmp_path)
+    cfg = compose(["env=cartpole", "rm=clip_tiny"])
+    s, (g, b) = by_hand(model, frames, [cfg.rm.goal, cfg.rm.baseline])
+    regularised, renderer = build([f"rm.alpha={alpha}"], tmp_path)
     renderer.close()
-    states = cosine_model.embed_images(frames)
-    cosine = (states @ cosine_model.goal_embedding).numpy()
-    np.testing.assert_allclose(cosine_model.score(batch(frames)), cosine, atol=1e-5)
-    # and the regularised model (alpha=0.5) does not: the test can tell the two apart
-    assert not np.allclose(model.score(batch(frames)), cosine, atol=1e-5)
+    got = regularised.score(batch(frames))
+    np.testing.assert_allclose(got, paper_reward(s, g, b, alpha), atol=5e-6)
+    if alpha == 0:  # exactly the cosine similarity of frame and goal prompt
+        np.testing.assert_allclose(got, s @ g, atol=5e-6)
+    # the frames score apart by far more than the tolerance, and alpha changes the rewards
+    assert np.ptp(got) > 5e-4
+    assert np.abs(paper_reward(s, g, b, alpha) - paper_reward(s, g, b, 0.5)).max() > 1e-3
 
 
 @pytest.mark.parametrize("alpha", [0.0, 0.25, 0.5, 1.0])
@@ -138,16 +168,21 @@ def test_normalisation_folded_into_the_patch_conv_gives_the_same_embeddings(tmp_
     assert model._fold_matches()
 
 
-def test_fold_is_not_used_where_encode_image_is_more_than_the_tower(tmp_path, monkeypatch):
+def test_fold_is_not_used_where_encode_image_is_more_than_the_tower(tmp_path, tiny, monkeypatch):
     import open_clip
 
-    # as in CoCa-like models: encode_image post-processes what the tower returns
-    monkeypatch.setattr(open_clip.CLIP, "encode_image", lambda self, x, normalize=False: 2 * self.visual(x))
-    model, renderer = build([], tmp_path)
+    model, frames = tiny
+    # as in CoCa-like models: encode_image post-processes what the tower returns (here in a way
+    # the embedding's normalisation does not undo)
+    monkeypatch.setattr(open_clip.CLIP, "encode_image", lambda self, x, normalize=False: self.visual(x).flip(-1))
+    plain, renderer = build([], tmp_path)
     renderer.close()
-    assert model._folded_visual is None
-    frames = np.zeros((2, 224, 224, 3), np.uint8)
-    assert np.isfinite(model.score(batch(frames))).all()  # scored the plain way
+    assert plain._folded_visual is None
+    cfg = compose(["env=cartpole", "rm=clip_tiny"])
+    s, (g, b) = by_hand(plain, frames, [cfg.rm.goal, cfg.rm.baseline])  # through the patched encode_image
+    got = plain.score(batch(frames))
+    np.testing.assert_allclose(got, paper_reward(s, g, b, cfg.rm.alpha), atol=5e-6)  # scored the plain way
+    assert np.abs(got - model.score(batch(frames))).max() > 1e-3  # which the tower alone would not give
 
 
 def test_bf16_autocast_runs_and_tracks_fp32(tmp_path, tiny):
@@ -214,15 +249,27 @@ def test_bad_settings_are_one_line_config_errors(tmp_path, overrides, match):
         build(overrides, tmp_path)
 
 
-def test_short_cartpole_training_with_clip_tiny(tmp_path):
+def test_short_cartpole_training_with_clip_tiny(tmp_path, monkeypatch):
+    import vlmrm_exp.evaluate as evaluate
+
+    evals = []  # the evaluation's reward wrapper: how many frames it had scored
+
+    class Counting(evaluate.RewardModelVecEnv):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            evals.append(self)
+
+    monkeypatch.setattr(evaluate, "RewardModelVecEnv", Counting)
     cfg = compose(["env=cartpole", "rm=clip_tiny", "eval.n_episodes=2", "rm.cache_size=256"])
     metrics = run(cfg, tmp_path)
     saved = json.loads((tmp_path / "metrics.json").read_text())
-    assert saved["total_timesteps"] >= 300 and saved["rm_calls"] >= 300
-    assert saved["rm_calls_per_step"] == pytest.approx(1.0)
-    # the frame cache composed with CLIP: its counters reach the metrics
-    assert metrics["rm/cache_hits"] + metrics["rm/cache_misses"] >= saved["rm_calls"]
-    assert 0.0 <= metrics["rm/cache_hit_rate"] <= 1.0
+    # A2C: rollouts of 5 steps x 2 envs reach 300 exactly; every step's frame scored
+    assert saved["total_timesteps"] == 300 and saved["rm_calls"] == 300 and saved["rm_calls_per_step"] == 1.0
+    # the frame cache composed with CLIP: it saw every frame of training and evaluation
+    (evaluation,) = evals
+    hits, misses = metrics["rm/cache_hits"], metrics["rm/cache_misses"]
+    assert evaluation.calls > 0 and hits + misses == saved["rm_calls"] + evaluation.calls
+    assert metrics["rm/cache_hit_rate"] == hits / (hits + misses)
 
 
 @pytest.mark.parametrize("units, warned", [("none", True), ("amx_bf16", False)])
