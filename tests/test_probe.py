@@ -16,6 +16,7 @@ from vlmrm_exp.run import run
 FOVY, SIZE = 45.0, (224, 224)
 FRONT = Camera("front", 180.0, -20.0, 1.6, (1.3, 0.75, 0.55))
 SIDE = Camera("side", 90.0, -20.0, 1.6, (1.3, 0.75, 0.55))
+FIXED = Camera("fixed", 132.0, -14.0, 2.5, (1.3, 0.75, 0.55))  # FetchReach's default camera
 
 
 class FrameMeanReward(RewardModel):
@@ -32,6 +33,42 @@ class FrameMeanReward(RewardModel):
 
 def _depth(cam, p):
     return (np.asarray(p) - cam.position) @ cam.forward
+
+
+def _pixel_distance(cam, g, t):
+    """What depth_blind answers: minus the gripper-target distance in cam's 224x224 image."""
+    return -float(np.linalg.norm(cam.project(g, SIZE, FOVY) - cam.project(t, SIZE, FOVY)))
+
+
+def _check_correlations(got: dict, rewards, distances):
+    """correlations() recomputed with scipy from the probe's own recorded rewards and distances."""
+    from scipy.stats import pearsonr, spearmanr
+
+    rewards, distances = np.asarray(rewards, float), np.asarray(distances, float)
+    assert got["n"] == len(rewards)
+    if rewards.std() == 0 or distances.std() == 0:
+        assert got["pearson"] is None and got["spearman"] is None
+    else:
+        assert got["pearson"] == pytest.approx(pearsonr(rewards, -distances)[0], abs=1e-4)
+        assert got["spearman"] == pytest.approx(spearmanr(rewards, -distances)[0], abs=1e-4)
+
+
+def _check_consistency(got: dict, rows: list[dict], names: list[str]):
+    """The camera-consistency block recomputed with numpy from the csv's per-view rewards."""
+    from scipy.stats import pearsonr
+
+    views = np.array([[float(r[f"reward_{n}"]) for r in rows] for n in names])  # (views, states)
+    distances = [float(r["distance"]) for r in rows]
+    assert got["views"] == names
+    assert got["mean_view_std"] == pytest.approx(np.mean(np.std(views, axis=0)), abs=1e-4)
+    assert got["relative_view_std"] == pytest.approx(np.mean(np.std(views, axis=0)) / np.std(views), abs=1e-4)
+    for j, n in enumerate(names):
+        assert got["per_view"][n]["mean_reward"] == pytest.approx(views[j].mean(), abs=1e-4)
+        _check_correlations(got["per_view"][n], views[j], distances)
+    pairs = {f"{names[a]}/{names[b]}": (a, b) for a in range(len(names)) for b in range(a + 1, len(names))}
+    assert set(got["view_pair_pearson"]) == set(pairs)
+    for key, (a, b) in pairs.items():
+        assert got["view_pair_pearson"][key] == pytest.approx(pearsonr(views[a], views[b])[0], abs=1e-4)
 
 
 @pytest.mark.parametrize("cam", [FRONT, SIDE])
@@ -57,27 +94,40 @@ def test_correlations_need_variation():
 def test_probe_depth_blind_sees_lateral_not_depth(tmp_path):
     cfg = compose(["task=probe", "task.n_states=25"])
     result = run(cfg, tmp_path)
-    lateral, depth = result["setups"]["lateral"], result["setups"]["depth"]
-    assert lateral["n"] == depth["n"] == result["setups"]["random"]["n"] == 25
-    assert lateral["pearson"] > 0.95 and lateral["spearman"] > 0.95
-    assert depth["pearson"] is None or abs(depth["pearson"]) < 0.5
-    assert max(lateral["max_landing_error"], depth["max_landing_error"]) <= cfg.task.max_landing_error
-    assert json.loads((tmp_path / "probe.json").read_text())["setups"]["lateral"]["n"] == 25
+    assert json.loads((tmp_path / "probe.json").read_text()) == json.loads(json.dumps(result))
     assert (tmp_path / "probe.png").is_file() and (tmp_path / "probe_views.png").is_file()
-    # The ACTUAL placements keep the geometry: lateral at the target's depth, depth on its pixel.
     rows = list(csv.DictReader((tmp_path / "probe_states.csv").read_text().splitlines()))
+    by_setup = {name: [r for r in rows if r["setup"] == name] for name in ("lateral", "depth", "random")}
+    assert [r["setup"] for r in rows] == ["lateral"] * 25 + ["depth"] * 25 + ["random"] * 25
     for row in rows:
         g = np.array([float(row[f"gripper_{a}"]) for a in "xyz"])
         t = np.array([float(row[f"target_{a}"]) for a in "xyz"])
+        assert float(row["distance"]) == pytest.approx(np.linalg.norm(g - t), abs=3e-5)
+        # each reward is depth_blind's answer for the ACTUAL placement, from each camera
+        # (the probe camera is the run's front camera)
+        for column, cam in (("reward", FRONT), ("reward_front", FRONT), ("reward_side", SIDE), ("reward_fixed", FIXED)):
+            assert float(row[column]) == pytest.approx(_pixel_distance(cam, g, t), abs=5e-3), column
+        # The ACTUAL placements keep the geometry: lateral at the target's depth, depth on its pixel.
         if row["setup"] == "lateral":
             assert abs(_depth(FRONT, g) - _depth(FRONT, t)) < 0.005
         if row["setup"] == "depth":
             assert np.linalg.norm(FRONT.project(g, SIZE, FOVY) - FRONT.project(t, SIZE, FOVY)) < 1.0
             assert -1.0 < float(row["reward"]) <= 0.0  # under a pixel away, whatever the 3D distance
+    for name, setup_rows in by_setup.items():
+        got = result["setups"][name]
+        distances = [float(r["distance"]) for r in setup_rows]
+        _check_correlations(got, [float(r["reward"]) for r in setup_rows], distances)
+        assert got["distance_range"] == pytest.approx([min(distances), max(distances)], abs=1e-5)
+        assert got["max_landing_error"] == pytest.approx(max(float(r["landing_error"]) for r in setup_rows),
+                                                         abs=1e-5)
+        assert got["max_landing_error"] <= cfg.task.max_landing_error
+    # the verdict: depth_blind ranks lateral offsets right and cannot see depth offsets
+    lateral, depth = result["setups"]["lateral"], result["setups"]["depth"]
+    assert lateral["pearson"] > 0.95 and lateral["spearman"] > 0.95
+    assert depth["pearson"] is None or abs(depth["pearson"]) < 0.5
     # The depth setup spans real distances, so a model blind to them is what the probe exposes.
     assert depth["distance_range"][1] > 0.1
-    views = result["consistency"]
-    assert views["views"] == ["front", "side", "fixed"] and views["mean_view_std"] > 0
+    _check_consistency(result["consistency"], rows, ["front", "side", "fixed"])
 
 
 def test_probe_renders_frames_for_pixel_models(tmp_path):
@@ -86,8 +136,13 @@ def test_probe_renders_frames_for_pixel_models(tmp_path):
     result = run(cfg, tmp_path)
     rows = list(csv.DictReader((tmp_path / "probe_states.csv").read_text().splitlines()))
     assert len(rows) == 3 and result["setups"]["lateral"]["n"] == 3
+    # The probe camera is the front camera: the same frame as the front view, the same reward.
+    assert all(r["reward"] == r["reward_front"] for r in rows)
     # Different cameras render different frames of the same state.
     assert all(float(r["reward_front"]) != float(r["reward_side"]) for r in rows)
+    _check_correlations(result["setups"]["lateral"], [float(r["reward"]) for r in rows],
+                        [float(r["distance"]) for r in rows])
+    _check_consistency(result["consistency"], rows, ["front", "side"])
 
 
 def test_probe_rejects_envs_without_a_gripper(tmp_path):
