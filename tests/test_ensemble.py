@@ -99,10 +99,32 @@ def test_composers_build_from_the_rm_config():
     assert isinstance(build_reward_model(plain.rm, SETUP), DepthBlindReward) and ensemble_views(plain) is None
 
 
-def test_training_with_a_pixel_model_scores_every_view(tmp_path):
+def test_training_with_a_pixel_model_scores_every_view(tmp_path, monkeypatch):
     """The sub-envs render the ensemble's views; the wrapper hands them to the ensemble."""
+    calls = []  # (batch, rewards) of every ensemble call
+    score = MultiViewEnsemble.score
+
+    def recording(self, batch):
+        rewards = score(self, batch)
+        calls.append((batch, np.array(rewards)))
+        return rewards
+
+    monkeypatch.setattr(MultiViewEnsemble, "score", recording)
     cfg = compose(["rm._target_=tests.test_probe.FrameMeanReward", "~rm.scale", "rm.views=[front,side]",
-                   "total_timesteps=100", "eval.n_episodes=0", "env.render_size=[64,64]"])
+                   "rm.combine=min", "total_timesteps=100", "eval.n_episodes=0", "env.render_size=[64,64]"])
     metrics = run(cfg, tmp_path)
-    assert metrics["rm/view_std_mean"] > 0  # two cameras, two different frames of each state
-    assert json.loads((tmp_path / "metrics.json").read_text())["rm_calls"] >= 100
+    assert json.loads((tmp_path / "metrics.json").read_text())["rm_calls"] == 100
+    assert len(calls) == 50 and all(len(b) == 2 for b, _ in calls)  # one call per step for both envs
+    stds = []
+    for batch, rewards in calls:
+        views = batch.extras["view_frames"]  # (envs, views, H, W, 3)
+        assert views.shape == (2, 2, 64, 64, 3)
+        assert all([v["name"] for v in c["views"]] == ["front", "side"] for c in batch.contexts)
+        # the run's camera is the front camera: its frame is the front view's, the side view another
+        assert np.array_equal(batch.frames, views[:, 0]) and not np.array_equal(views[:, 0], views[:, 1])
+        # the inner model's score of each view's frame (its mean brightness), combined over views
+        per_view = views.reshape(2, 2, -1).mean(axis=2)
+        np.testing.assert_allclose(rewards, per_view.min(axis=1), rtol=1e-6)
+        stds.append(np.std(per_view, axis=1))
+    assert metrics["rm/view_std_mean"] == pytest.approx(np.mean(stds), rel=1e-6)
+    assert metrics["rm/view_std"] == pytest.approx(np.mean(stds[-1]), rel=1e-6)  # the last batch
