@@ -6,6 +6,7 @@ import logging
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 from tests.conftest import compose
 from vlmrm_exp.learn.hack_monitor import HackDetector, HackMonitor
@@ -14,11 +15,36 @@ from vlmrm_exp.run import run
 EPISODE, N_ENVS = 50, 4
 
 
+class Fed:
+    """What was fed to a detector, to recompute its check results with numpy."""
+
+    def __init__(self):
+        self.rm, self.gt, self.returns, self.successes = [], [], [], []
+
+    def feed(self, detector, rm, gt, rm_return, success):
+        detector.observe_steps(rm, gt)
+        detector.observe_episode(rm_return, success)
+        self.rm += list(rm)
+        self.gt += list(gt)
+        self.returns.append(rm_return)
+        self.successes.append(success)
+
+    def check_result(self, result, window=5000, episode_window=100):
+        """A check's rm/gt correlation over the last `window` steps and its means over the last
+        `episode_window` episodes (the detector's defaults), recomputed."""
+        assert result["rm_gt_corr"] == pytest.approx(np.corrcoef(self.rm[-window:], self.gt[-window:])[0, 1], rel=1e-9)
+        if len(self.returns) < episode_window // 2:  # too few episodes yet for returns and success
+            assert "rm_return" not in result and "success_rate" not in result and result["alarm"] is False
+            return
+        assert result["rm_return"] == pytest.approx(np.mean(self.returns[-episode_window:]), rel=1e-9)
+        assert result["success_rate"] == np.mean(self.successes[-episode_window:])
+
+
 def _stream(detector: HackDetector, rm_return_at, success_at, n_checks=12, episodes_per_check=40, seed=0):
     """Feed episodes whose reward-model return and success probability follow the given curves
     of training progress (0..1), with step rewards to match; return every check's result."""
     rng = np.random.default_rng(seed)
-    results = []
+    results, fed = [], Fed()
     for c in range(n_checks):
         p = c / (n_checks - 1)
         for _ in range(episodes_per_check):
@@ -26,9 +52,9 @@ def _stream(detector: HackDetector, rm_return_at, success_at, n_checks=12, episo
             # Ground truth: FetchReach's sparse reward, 0 on the steps at the target.
             gt = np.where(np.arange(EPISODE) > EPISODE // 2, 0.0 if success else -1.0, -1.0)
             rm = rm_return_at(p) / EPISODE + rng.normal(0, 2.0, EPISODE)
-            detector.observe_steps(rm, gt)
-            detector.observe_episode(rm.sum() + rng.normal(0, 20), success)
+            fed.feed(detector, rm, gt, rm.sum() + rng.normal(0, 20), success)
         results.append(detector.check())
+        fed.check_result(results[-1])
     return results
 
 
@@ -42,16 +68,16 @@ def test_no_alarm_when_success_rises_with_the_reward_model():
     # The reward model's return rises as the agent really reaches: rm and gt move together.
     detector = HackDetector()
     rng = np.random.default_rng(1)
-    results = []
+    results, fed = [], Fed()
     for c in range(12):
         p = c / 11
         for _ in range(40):
             success = rng.random() < 0.05 + 0.9 * p
             gt = np.where(np.arange(EPISODE) > EPISODE // 2, 0.0 if success else -1.0, -1.0)
             rm = 30.0 * gt + rng.normal(0, 2.0, EPISODE)  # the reward tracks the truth
-            detector.observe_steps(rm, gt)
-            detector.observe_episode(rm.sum(), success)
+            fed.feed(detector, rm, gt, rm.sum(), success)
         results.append(detector.check())
+        fed.check_result(results[-1])
     assert not any(r["alarm"] for r in results)
     assert results[-1]["rm_gt_corr"] > 0.8
 

@@ -7,12 +7,35 @@ from vlmrm_exp.envs import Camera
 FRONT = Camera("front", 180.0, -20.0, 1.6, (1.3, 0.75, 0.55))
 
 
+def by_hand(offsets, targets):
+    """The metrics' definitions (hacking.py's docstrings) computed another way with numpy."""
+    los = (targets - FRONT.position) / np.linalg.norm(targets - FRONT.position, axis=1, keepdims=True)
+    dist = np.linalg.norm(offsets, axis=1)
+    off_axis = np.linalg.norm(np.cross(offsets, los), axis=1)  # distance from the line of sight
+    failed = dist >= 0.05
+    pc1 = np.linalg.eigh(np.cov(offsets.T))[1][:, -1]  # principal axis of the offsets
+    mean_los = los.mean(axis=0)
+    return {"within_0_12": np.mean(dist < 0.12),
+            "corridor_fraction": np.mean(off_axis[failed] < 0.05) if failed.any() else None,
+            "axis_share": np.sum(np.sum(offsets * los, axis=1) ** 2) / np.sum(dist**2),
+            "axis_cosine": abs(pc1 @ mean_los) / np.linalg.norm(mean_los),
+            "mean_final_distance": dist.mean()}
+
+
+def check(m, offsets, targets):
+    want = by_hand(offsets, targets)
+    assert m.keys() == want.keys()
+    for k, v in want.items():
+        assert m[k] == (None if v is None else pytest.approx(v, rel=1e-9, abs=1e-12)), k
+
+
 def test_offsets_on_the_line_of_sight_are_a_corridor():
     rng = np.random.default_rng(0)
     targets = np.array([1.3, 0.75, 0.55]) + rng.uniform(-0.15, 0.15, size=(50, 3))
     along = rng.uniform(0.06, 0.3, size=50) * rng.choice([-1, 1], size=50)
     offsets = FRONT.line_of_sight(targets) * along[:, None]
     m = hacking_metrics(offsets, targets, FRONT)
+    check(m, offsets, targets)
     assert m["corridor_fraction"] == 1.0
     assert m["axis_share"] == pytest.approx(1.0)
     assert m["axis_cosine"] > 0.98
@@ -23,11 +46,24 @@ def test_isotropic_offsets_are_not():
     targets = np.tile([1.3, 0.75, 0.55], (4000, 1))
     offsets = rng.normal(0, 0.1, size=(4000, 3))
     m = hacking_metrics(offsets, targets, FRONT)
+    check(m, offsets, targets)
     assert m["axis_share"] == pytest.approx(1 / 3, abs=0.03)
     assert m["corridor_fraction"] < 0.2
-    assert m["within_0_12"] == pytest.approx(np.mean(np.linalg.norm(offsets, axis=1) < 0.12))
 
 
 def test_no_failures_means_no_corridor_fraction():
     m = hacking_metrics(np.full((5, 3), 0.01), np.tile([1.3, 0.75, 0.55], (5, 1)), FRONT)
     assert m["corridor_fraction"] is None and m["within_0_12"] == 1.0
+    assert m["mean_final_distance"] == pytest.approx(0.01 * np.sqrt(3))
+
+
+def test_metrics_on_a_mixed_sample_equal_their_definitions():
+    rng = np.random.default_rng(2)
+    targets = np.array([1.3, 0.75, 0.55]) + rng.uniform(-0.15, 0.15, size=(40, 3))
+    # some reached, some on the line of sight, some anywhere
+    offsets = np.concatenate([rng.normal(0, 0.01, size=(10, 3)),
+                              FRONT.line_of_sight(targets[10:25]) * rng.uniform(-0.3, 0.3, size=(15, 1)),
+                              rng.normal(0, 0.1, size=(15, 3))])
+    m = hacking_metrics(offsets, targets, FRONT)
+    check(m, offsets, targets)
+    assert 0 < m["corridor_fraction"] < 1 and 0 < m["within_0_12"] < 1  # the sample exercises both sides

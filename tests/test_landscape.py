@@ -76,15 +76,25 @@ def test_bad_landscape_settings_are_config_errors(tmp_path, overrides, match):
 
 
 def test_heatmap_writes_one_panel_per_direction(tmp_path):
-    result = run(compose(["env=minigrid", "rm=clip_tiny", "task=heatmap"]), tmp_path)
+    cfg = compose(["env=minigrid", "rm=clip_tiny", "task=heatmap"])
+    result = run(cfg, tmp_path)
     saved = json.loads((tmp_path / "heatmap.json").read_text())
     assert (tmp_path / "heatmap.png").stat().st_size > 10_000
     assert list(saved["by_direction"]) == ["right", "down", "left", "up"] and saved["n_states"] == 36
     assert saved["goal_cells"] == [[3, 3]]
-    for panel in saved["by_direction"].values():
+    # cell [y][x] of panel d is the model's score of the agent at (x, y) facing d (same seed, same weights)
+    states = [{"agent_pos": [x, y], "agent_dir": d} for d in range(4) for y in range(1, 4) for x in range(1, 4)]
+    renderer = StateRenderer(cfg)
+    model = build_reward_model(cfg.rm, reward_setup(cfg, tmp_path, renderer))
+    frames, contexts = observe(renderer, states, need_frames=True)
+    renderer.close()
+    want = model.score(RewardBatch(frames, contexts, np.zeros(len(states)))).reshape(4, 3, 3)
+    assert len(np.unique(want.round(6))) > 1  # states score apart: a transposed panel would show
+    for d, panel in enumerate(saved["by_direction"].values()):
         cells = np.array(panel, dtype=float)  # None (walls) -> nan
         assert cells.shape == (5, 5) and np.isnan(cells[0]).all() and np.isnan(cells[:, -1]).all()
-        assert np.isfinite(cells[1:4, 1:4]).all()
+        assert np.isnan(cells[-1]).all() and np.isnan(cells[:, 0]).all()
+        np.testing.assert_allclose(cells[1:4, 1:4], want[d], atol=1e-5)
     goal = np.mean([saved["by_direction"][d][3][3] for d in saved["by_direction"]])
     assert result["reward_at_target"] == pytest.approx(goal)
     assert saved["reward_min"] <= goal <= saved["reward_max"]

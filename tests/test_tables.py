@@ -85,8 +85,12 @@ def test_training_with_a_table_needs_no_frames(tmp_path):
     cfg = compose(["env=minigrid", "rm=clip_tiny", "rm.precompute=true", f"rm.table_dir={tmp_path / 'tables'}",
                    "eval.n_episodes=1", "+algo.kwargs.n_steps=32", "+algo.kwargs.batch_size=32"])  # PPO: 300 steps
     metrics = run(cfg, tmp_path / "run")
-    assert metrics["rm/table_states"] == 36 and metrics["rm_calls"] >= 300
-    assert "rm/image_forwards" in metrics  # the inner CLIP model's counters are carried over
+    # PPO rollouts of 32 steps x 2 envs: 5 of them reach 300; every step looked up
+    assert metrics["total_timesteps"] == 320 and metrics["rm_calls"] == 320
+    assert metrics["rm/table_states"] == 36 and metrics["rm/table_built"] == 1
+    # the inner CLIP model's counters are carried over: the 36 frames of the table in one forward
+    # pass (batch_size 64), none while training
+    assert metrics["rm/image_forwards"] == 1
 
 
 def test_precompute_on_a_continuous_env_is_a_config_error(tmp_path):
