@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import time
 
@@ -34,6 +35,13 @@ def batch(frames):
     return RewardBatch(frames, [{"env_index": i} for i in range(len(frames))], np.zeros(len(frames)))
 
 
+@functools.cache
+def open_clip_preprocess():
+    import open_clip
+
+    return open_clip.create_model_and_transforms("vlmrm-tiny")[2]
+
+
 def by_hand(model, frames, texts):
     """Unit embeddings of frames and texts the way open_clip's README does it: its own eval
     transforms on PIL images, its tokenizer, encode_image / encode_text of the same model;
@@ -42,7 +50,7 @@ def by_hand(model, frames, texts):
     import torch
     from PIL import Image
 
-    _, _, preprocess = open_clip.create_model_and_transforms("vlmrm-tiny")
+    preprocess = open_clip_preprocess()
     with torch.no_grad():
         images = model.model.encode_image(torch.stack([preprocess(Image.fromarray(f)) for f in frames]))
         words = model.model.encode_text(open_clip.get_tokenizer("vlmrm-tiny")(texts))
@@ -65,11 +73,19 @@ def test_prompts_come_from_the_env_prompt_file():
     assert compose(["env=minigrid", "rm=clip"]).rm.goal == "grid with red triangle on top of green square"
 
 
-@pytest.mark.parametrize("alpha", [0.0, 0.25, 1.0])
-def test_reward_is_the_papers_formula_on_open_clips_embeddings(tmp_path, tiny, alpha):
+@pytest.fixture(scope="module")
+def embedded(tiny):
+    """The fixture's frames and the prompts embedded by hand: (s, g, b)."""
     model, frames = tiny
     cfg = compose(["env=cartpole", "rm=clip_tiny"])
     s, (g, b) = by_hand(model, frames, [cfg.rm.goal, cfg.rm.baseline])
+    return s, g, b
+
+
+@pytest.mark.parametrize("alpha", [0.0, 0.25, 1.0])
+def test_reward_is_the_papers_formula_on_open_clips_embeddings(tmp_path, tiny, embedded, alpha):
+    _, frames = tiny
+    s, g, b = embedded
     regularised, renderer = build([f"rm.alpha={alpha}"], tmp_path)
     renderer.close()
     got = regularised.score(batch(frames))
