@@ -124,8 +124,9 @@ def vitb32_overrides() -> list[str]:
 def build_rm(cfg, run_dir: Path):
     """The run's reward model and renderer, built as vlmrm_exp.run.train builds them."""
     from vlmrm_exp.config import validate
+    from vlmrm_exp.render import StateRenderer
     from vlmrm_exp.rewards import build_reward_model
-    from vlmrm_exp.run import StateRenderer, reward_setup
+    from vlmrm_exp.rewards.setup import reward_setup
 
     validate(cfg)
     renderer = StateRenderer(cfg)

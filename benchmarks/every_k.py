@@ -14,7 +14,7 @@ TITLE = "rm.every_k=4 vs every_k=1"
 
 
 def _pipeline(k: int, overrides: list[str], work_dir: Path):
-    from vlmrm_exp.envs import make_vec_env
+    from vlmrm_exp.render import make_vec_env
     from vlmrm_exp.wrappers import RewardModelVecEnv
 
     cfg = compose(["env=fetch_reach", "n_envs=4", "device=cpu", f"rm.every_k={k}", *overrides])

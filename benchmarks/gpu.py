@@ -55,7 +55,7 @@ def egl_rendering(frames: int = 300) -> dict:
     import numpy as np
 
     from benchmarks.common import compose
-    from vlmrm_exp.envs import make_env
+    from vlmrm_exp.render import make_env
 
     out = {"MUJOCO_GL": os.environ.get("MUJOCO_GL")}
     for px in (224, 480):

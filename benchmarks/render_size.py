@@ -27,7 +27,7 @@ def _renders(env, actions, render) -> None:
 def measure(size: Size, work_dir: Path) -> list[Row]:
     import gymnasium as gym
 
-    from vlmrm_exp.envs import make_env
+    from vlmrm_exp.render import make_env
 
     envs = {}
     for px in (224, 480):
@@ -56,7 +56,7 @@ def measure(size: Size, work_dir: Path) -> list[Row]:
 
 
 def _subproc_row(size: Size) -> Row:
-    from vlmrm_exp.envs import make_vec_env
+    from vlmrm_exp.render import make_vec_env
 
     n_envs = 4
     envs = {kind: make_vec_env(compose(["env=fetch_reach", f"n_envs={n_envs}", f"env.vec_env={kind}"]),

@@ -36,7 +36,7 @@ def pipeline_ratio(overrides: list[str], size: Size, work_dir: Path, device: str
 
     import torch
 
-    from vlmrm_exp.envs import make_vec_env
+    from vlmrm_exp.render import make_vec_env
     from vlmrm_exp.wrappers import RewardModelVecEnv
 
     cfg = compose(["env=cartpole", f"n_envs={n_envs}", f"device={device}", *overrides])

@@ -22,8 +22,8 @@ def train_once(overrides: list[str], work_dir: Path) -> dict:
     """Seconds of one training run: total and its parts."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from vlmrm_exp.envs import make_vec_env
     from vlmrm_exp.learn import build_model
+    from vlmrm_exp.render import make_vec_env
     from vlmrm_exp.run import build_callbacks
     from vlmrm_exp.wrappers import RewardModelVecEnv
 

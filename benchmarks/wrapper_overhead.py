@@ -42,7 +42,7 @@ def _bare_vec_env(cfg, n_envs: int):
 
 
 def _case(env: str, n_envs: int, steps: int, repeats: int) -> dict:
-    from vlmrm_exp.envs import make_vec_env
+    from vlmrm_exp.render import make_vec_env
     from vlmrm_exp.wrappers import RewardModelVecEnv
 
     cfg = compose([f"env={env}", f"n_envs={n_envs}"])

@@ -165,11 +165,11 @@ def test_checkpoint_of_another_config_is_refused(tmp_path):
 
 
 def test_failed_write_keeps_the_good_checkpoint(tmp_path):
-    from vlmrm_exp.envs import make_vec_env
     from vlmrm_exp.learn import build_model, run_state
     from vlmrm_exp.learn.checkpoint import find, write
+    from vlmrm_exp.render import make_vec_env
     from vlmrm_exp.rewards import build_reward_model
-    from vlmrm_exp.run import reward_setup
+    from vlmrm_exp.rewards.setup import reward_setup
     from vlmrm_exp.wrappers import RewardModelVecEnv
 
     cfg = compose(FAST)
@@ -217,7 +217,7 @@ def test_a_sub_env_goes_on_bitwise_from_its_saved_state(env_name):
     process): the next steps, frames, contexts, success and resets are the same as the original's."""
     import pickle
 
-    from vlmrm_exp.envs import make_env
+    from vlmrm_exp.render import make_env
 
     cfg = compose([f"env={env_name}"])
     original, copy = make_env(cfg, 0, need_frames=True), make_env(cfg, 0, need_frames=True)

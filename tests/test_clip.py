@@ -10,8 +10,10 @@ import pytest
 
 from tests.conftest import compose
 from vlmrm_exp.config import ConfigError
+from vlmrm_exp.render import StateRenderer
 from vlmrm_exp.rewards import RewardBatch, build_reward_model
-from vlmrm_exp.run import StateRenderer, reward_setup, run
+from vlmrm_exp.rewards.setup import reward_setup
+from vlmrm_exp.run import run
 
 ANGLES = (-0.3, -0.1, 0.0, 0.1, 0.3)
 

@@ -35,9 +35,9 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from tests.conftest import compose
 from vlmrm_exp.config import ConfigError, validate
-from vlmrm_exp.envs import make_vec_env
+from vlmrm_exp.render import StateRenderer, make_vec_env
 from vlmrm_exp.rewards import RewardBatch, build_reward_model
-from vlmrm_exp.run import StateRenderer, reward_setup
+from vlmrm_exp.rewards.setup import reward_setup
 from vlmrm_exp.wrappers import RewardModelVecEnv
 
 COMPOSITIONS = int(os.environ.get("VLMRM_COMPOSITIONS", "12"))

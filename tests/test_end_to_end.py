@@ -38,7 +38,7 @@ def test_cli_fetch_reach_writes_metrics_offsets_and_plots(tmp_path):
 def test_subproc_envs_render_frames_in_their_own_processes_and_train(tmp_path):
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
-    from vlmrm_exp.envs import make_vec_env
+    from vlmrm_exp.render import make_vec_env
 
     cfg = compose(["env=fetch_reach", "env.vec_env=subproc", "rm=clip_tiny", "total_timesteps=200",
                    "eval.n_episodes=2"])

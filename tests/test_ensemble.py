@@ -8,11 +8,11 @@ import pytest
 from tests.conftest import compose
 from vlmrm_exp.config import ConfigError
 from vlmrm_exp.envs.adapters import adapter_for
-from vlmrm_exp.envs.cameras import Camera
+from vlmrm_exp.envs.cameras import Camera, ensemble_views, resolve_views
 from vlmrm_exp.rewards import build_reward_model
 from vlmrm_exp.rewards.base import RewardBatch, RewardSetup
 from vlmrm_exp.rewards.depth_blind import DepthBlindReward
-from vlmrm_exp.rewards.ensemble import MultiViewEnsemble, ensemble_views, resolve_views
+from vlmrm_exp.rewards.ensemble import MultiViewEnsemble
 from vlmrm_exp.rewards.gt_mix import GroundTruthMix, check
 from vlmrm_exp.run import run
 
@@ -102,7 +102,7 @@ def test_ground_truth_mix_is_the_weighted_combination():
 def test_ground_truth_mix_reads_the_threshold_from_the_env_config(tmp_path):
     """env.success.threshold alone decides the mix's check: a gripper 0.08 from its target
     passes at threshold 0.1 and fails at the default 0.05."""
-    from vlmrm_exp.run import reward_setup
+    from vlmrm_exp.rewards.setup import reward_setup
 
     ctx = {**_contexts(FRONT)[0], "gripper": (TARGET + [0.08, 0.0, 0.0]).tolist()}
     for threshold, passed in ((0.1, 1.0), (0.05, 0.0)):

@@ -16,9 +16,11 @@ import yaml
 from tests.conftest import compose
 from vlmrm_exp.analysis.landscape import peak_stats
 from vlmrm_exp.config import ConfigError
+from vlmrm_exp.render import StateRenderer
 from vlmrm_exp.rewards import RewardBatch, build_reward_model
+from vlmrm_exp.rewards.setup import reward_setup
 from vlmrm_exp.rewards.table import observe
-from vlmrm_exp.run import StateRenderer, reward_setup, run
+from vlmrm_exp.run import run
 
 REPO = Path(__file__).resolve().parents[1]
 

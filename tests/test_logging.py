@@ -82,8 +82,8 @@ def test_manifest_and_videos(tmp_path):
 
 
 def test_video_of_an_env_without_cameras_has_one_view(tmp_path):
-    from vlmrm_exp.envs import make_vec_env
     from vlmrm_exp.learn import build_model
+    from vlmrm_exp.render import make_vec_env
     from vlmrm_exp.video import record_videos
 
     cfg = compose(["env=cartpole", "n_envs=1"])

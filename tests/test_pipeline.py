@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from tests.conftest import compose
-from vlmrm_exp.envs import Camera, make_env, make_vec_env
+from vlmrm_exp.envs import Camera
+from vlmrm_exp.render import make_env, make_vec_env
 from vlmrm_exp.rewards.base import Capabilities, RewardBatch, RewardModel
 from vlmrm_exp.rewards.depth_blind import DepthBlindReward
 from vlmrm_exp.wrappers import RewardModelVecEnv

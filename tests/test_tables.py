@@ -10,11 +10,12 @@ import pytest
 
 from tests.conftest import compose
 from vlmrm_exp.config import ConfigError
-from vlmrm_exp.envs import make_env
 from vlmrm_exp.envs.adapters import adapter_for
+from vlmrm_exp.render import StateRenderer, make_env
 from vlmrm_exp.rewards import WRAPPER_KEYS, RewardBatch, build_reward_model
+from vlmrm_exp.rewards.setup import reward_setup
 from vlmrm_exp.rewards.table import observe
-from vlmrm_exp.run import StateRenderer, reward_setup, run
+from vlmrm_exp.run import run
 
 
 def build(overrides, run_dir):

@@ -6,12 +6,14 @@ import numpy as np
 import pytest
 
 from tests.conftest import compose
+from vlmrm_exp.render import StateRenderer
 from vlmrm_exp.rewards import build_reward_model
 from vlmrm_exp.rewards.base import Capabilities, RewardBatch, RewardModel
 from vlmrm_exp.rewards.cache import CachedReward
 from vlmrm_exp.rewards.ensemble import MultiViewEnsemble
+from vlmrm_exp.rewards.setup import reward_setup
 from vlmrm_exp.rewards.vlm.backend import BACKENDS, VLMAnswer, VLMBackend
-from vlmrm_exp.run import StateRenderer, reward_setup, run
+from vlmrm_exp.run import run
 
 VIEWS = [{"name": n, "azimuth": a, "elevation": -20.0, "distance": 1.6, "lookat": [1.3, 0.75, 0.55]}
          for n, a in (("front", 180.0), ("side", 90.0))]

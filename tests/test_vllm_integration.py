@@ -19,13 +19,15 @@ import pytest
 from omegaconf import OmegaConf
 
 from tests.conftest import compose
+from vlmrm_exp.render import StateRenderer
 from vlmrm_exp.rewards import RewardBatch, RewardModelUnavailable, build_reward_model
+from vlmrm_exp.rewards.setup import reward_setup
 from vlmrm_exp.rewards.vlm import tiny
 from vlmrm_exp.rewards.vlm.backend import VLMRequest
 from vlmrm_exp.rewards.vlm.prompting import Conversation
 from vlmrm_exp.rewards.vlm.server import REPO_VLLM, VLLMServer
 from vlmrm_exp.rewards.vlm.vllm_backend import VLLMBackend
-from vlmrm_exp.run import StateRenderer, reward_setup, run
+from vlmrm_exp.run import run
 
 pytestmark = pytest.mark.integration
 

@@ -14,7 +14,9 @@ import pytest
 
 from tests.conftest import compose
 from vlmrm_exp.config import ConfigError
+from vlmrm_exp.render import StateRenderer
 from vlmrm_exp.rewards import RewardBatch, RewardModelUnavailable, build_reward_model
+from vlmrm_exp.rewards.setup import reward_setup
 from vlmrm_exp.rewards.vlm import tiny
 from vlmrm_exp.rewards.vlm.backend import (
     BACKENDS,
@@ -24,7 +26,7 @@ from vlmrm_exp.rewards.vlm.backend import (
     expected_number,
 )
 from vlmrm_exp.rewards.vlm.parsing import Fallback, parse_number
-from vlmrm_exp.run import StateRenderer, reward_setup, run
+from vlmrm_exp.run import run
 
 FAMILIES = ("qwen25_vl", "gemma3")
 

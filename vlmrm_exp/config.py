@@ -57,7 +57,7 @@ def _check_choices(cfg: DictConfig) -> None:
     if rm.get("fill") not in FILLS:
         raise ConfigError(f"rm.fill={rm.get('fill')!r}: allowed values are {', '.join(FILLS)}")
     if rm.get("views"):
-        from vlmrm_exp.rewards.ensemble import ensemble_views
+        from vlmrm_exp.envs.cameras import ensemble_views
 
         try:
             ensemble_views(cfg)

@@ -4,6 +4,7 @@ reward model and the env's ground truth; metrics.json, final_offsets.csv and plo
 from __future__ import annotations
 
 import csv
+import json
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,9 @@ from tqdm import tqdm
 
 from vlmrm_exp.analysis.hacking import hacking_metrics
 from vlmrm_exp.analysis.stats import pearson
-from vlmrm_exp.envs import Camera, camera_schedule, make_vec_env
+from vlmrm_exp.envs import Camera, adapter_for
+from vlmrm_exp.envs.cameras import camera_schedule
+from vlmrm_exp.render import make_vec_env
 from vlmrm_exp.rewards.base import RewardModel
 from vlmrm_exp.wrappers import RewardModelVecEnv
 
@@ -66,7 +69,7 @@ def summarize(cfg: DictConfig, rollout: dict) -> dict:
         "rm_return_mean": float(np.mean([e["rm_return"] for e in eps])),
         "rm_gt_pearson": pearson(rollout["rm_steps"], rollout["gt_steps"], min_n=2),
     }
-    if "gripper" in eps[0]["final_context"]:
+    if adapter_for(cfg.env.name).has_final_offsets:
         offsets, targets = final_offsets(eps)
         reference = camera_schedule(cfg).reference
         metrics.update(hacking_metrics(offsets, targets, reference, float(cfg.env.success.threshold)))
@@ -93,7 +96,7 @@ def write_final_offsets(episodes: list[dict], path: Path) -> None:
 def write_plots(cfg: DictConfig, episodes: list[dict], run_dir: Path) -> list[str]:
     from vlmrm_exp.analysis.plots import plot_final_offsets, plot_offset_correlations
 
-    if "gripper" not in episodes[0]["final_context"]:
+    if not adapter_for(cfg.env.name).has_final_offsets:
         return []
     offsets, _ = final_offsets(episodes)
     names = {e["final_context"]["camera"]["name"]: e["final_context"]["camera"] for e in episodes}
@@ -105,3 +108,26 @@ def write_plots(cfg: DictConfig, episodes: list[dict], run_dir: Path) -> list[st
                        title=f"{cfg.rm.name} reward, camera={cfg.camera.name}, seed={cfg.seed}")
     plot_offset_correlations(offsets, run_dir / "offset_correlations.png")
     return ["final_offsets.png", "offset_correlations.png"]
+
+
+def evaluate_run(cfg: DictConfig, run_dir: Path, model, vec_normalize, reward_env, curve: list[dict]):
+    """A trained run's metrics (training counters, then evaluation episodes), final offsets, plots
+    and its training curve."""
+    from vlmrm_exp.analysis.plots import plot_training_curve
+
+    reward_model = reward_env.reward_model
+    metrics = {"total_timesteps": int(model.num_timesteps), "train_time_s": None,
+               "rm_calls": int(reward_env.calls), "rm_calls_per_step": reward_env.calls / max(reward_env.steps, 1)}
+    # rm/* describe training, like rm_calls: taken before evaluation adds its own calls
+    metrics.update({f"rm/{k}": v for k, v in reward_model.stats.items()})
+    normalizer = vec_normalize.normalize_obs if vec_normalize is not None else None
+    if cfg.eval.n_episodes > 0:
+        rollout = run_episodes(cfg, model, reward_model, cfg.eval.n_episodes, normalizer, progress=True)
+        metrics.update(summarize(cfg, rollout))
+        metrics["eval_rm_calls"] = rollout["rm_calls"]
+        if adapter_for(cfg.env.name).has_final_offsets:
+            write_final_offsets(rollout["episodes"], run_dir / "final_offsets.csv")
+        write_plots(cfg, rollout["episodes"], run_dir)
+    (run_dir / "training_curve.json").write_text(json.dumps(curve))
+    plot_training_curve(curve, run_dir / "training_curve.png")
+    return metrics

@@ -14,9 +14,10 @@ from collections import deque
 
 import gymnasium as gym
 import numpy as np
+from omegaconf import DictConfig
 
-from vlmrm_exp.envs.adapters import EnvAdapter
-from vlmrm_exp.envs.cameras import Camera, CameraSchedule
+from vlmrm_exp.envs.adapters import EnvAdapter, adapter_for
+from vlmrm_exp.envs.cameras import Camera, CameraSchedule, camera_schedule, ensemble_views
 
 SUCCESS_HISTORY = 64  # steps of context kept for success criteria that look back (Pendulum: 20)
 
@@ -129,3 +130,71 @@ class RewardInputs(gym.Wrapper):
     def close(self):
         self.adapter.close()
         super().close()
+
+
+def make_env(cfg: DictConfig, rank: int = 0, need_frames: bool = True, render: bool | None = None):
+    """One env wrapped in Monitor (the env's own returns) and RewardInputs."""
+    from stable_baselines3.common.monitor import Monitor
+
+
+    adapter = adapter_for(cfg.env.name)
+    env = adapter.make(cfg.env, render=need_frames if render is None else render)
+    env = Monitor(env)
+    return RewardInputs(env, adapter, rank, tuple(cfg.env.render_size), need_frames,
+                        camera_schedule(cfg), cfg.env.success, frame_every=cfg.rm.get("every_k", 1),
+                        views=ensemble_views(cfg))
+
+
+class FreshInfos(list):
+    """DummyVecEnv's info list. SB3 deep-copies it every step; our sub-envs return new info
+    dicts each step, so a shallow copy is as safe and skips copying every frame and context
+    (about 45% of a CartPole step in the benchmark)."""
+
+    def __deepcopy__(self, memo):
+        return list(self)
+
+
+def make_vec_env(cfg: DictConfig, need_frames: bool, n_envs: int | None = None, seed: int | None = None,
+                 render: bool | None = None):
+    """The vectorized env; SubprocVecEnv when ``env.vec_env=subproc`` (rendering in parallel)."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    n = n_envs or cfg.n_envs
+    fns = [(lambda r=r: make_env(cfg, r, need_frames, render)) for r in range(n)]
+    if cfg.env.get("vec_env", "dummy") == "subproc":
+        vec = SubprocVecEnv(fns)
+    else:
+        vec = DummyVecEnv(fns)
+        vec.buf_infos = FreshInfos(vec.buf_infos)
+    vec.seed(cfg.seed if seed is None else seed)
+    return vec
+
+
+class StateRenderer:
+    """Renders env states with the run's own renderer and cameras (few-shot examples, probes)."""
+
+    def __init__(self, cfg: DictConfig):
+        self.cfg, self._envs = cfg, {}
+
+    def env(self, env_index: int = 0):
+        if env_index not in self._envs:
+            env = make_env(self.cfg, rank=env_index, need_frames=True)
+            env.reset(seed=self.cfg.seed + env_index)
+            self._envs[env_index] = env
+        return self._envs[env_index]
+
+    def __call__(self, states: list[dict], env_index: int = 0) -> np.ndarray:
+        """A state may name its own ``camera`` (azimuth/elevation/distance/lookat), e.g. few-shot
+        examples whose pixel-distance labels hold for one view; else sub-env ``env_index``'s camera."""
+        env = self.env(env_index)
+        frames = []
+        for state in states:
+            env.set_state(state)
+            camera = Camera.from_dict("state", state["camera"]) if state.get("camera") else None
+            frames.append(env.render_frame(camera))
+        return np.stack(frames)
+
+    def close(self) -> None:
+        for env in self._envs.values():
+            env.close()
+        self._envs.clear()

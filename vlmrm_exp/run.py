@@ -5,13 +5,16 @@ from __future__ import annotations
 import json
 import logging
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 from hydra.utils import get_method
 from omegaconf import DictConfig, OmegaConf
 
 from vlmrm_exp.config import validate
+from vlmrm_exp.device import resolve_device, set_torch_threads
+from vlmrm_exp.render import StateRenderer
+from vlmrm_exp.rewards.setup import reward_setup
 
 log = logging.getLogger("vlmrm_exp")
 
@@ -22,70 +25,6 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict:
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     return get_method(cfg.task._target_)(cfg, run_dir)
-
-
-def set_torch_threads(n: int | None) -> None:
-    if n:
-        import torch
-
-        torch.set_num_threads(int(n))
-
-
-def resolve_device(device: str) -> str:
-    if device != "auto":
-        return device
-    import torch
-
-    return "cuda" if torch.cuda.is_available() else "cpu"
-
-
-class StateRenderer:
-    """Renders env states with the run's own renderer and cameras (few-shot examples, probes)."""
-
-    def __init__(self, cfg: DictConfig):
-        self.cfg, self._envs = cfg, {}
-
-    def env(self, env_index: int = 0):
-        from vlmrm_exp.envs import make_env
-
-        if env_index not in self._envs:
-            env = make_env(self.cfg, rank=env_index, need_frames=True)
-            env.reset(seed=self.cfg.seed + env_index)
-            self._envs[env_index] = env
-        return self._envs[env_index]
-
-    def __call__(self, states: list[dict], env_index: int = 0) -> np.ndarray:
-        """A state may name its own ``camera`` (azimuth/elevation/distance/lookat), e.g. few-shot
-        examples whose pixel-distance labels hold for one view; else sub-env ``env_index``'s camera."""
-        from vlmrm_exp.envs import Camera
-
-        env = self.env(env_index)
-        frames = []
-        for state in states:
-            env.set_state(state)
-            camera = Camera.from_dict("state", state["camera"]) if state.get("camera") else None
-            frames.append(env.render_frame(camera))
-        return np.stack(frames)
-
-    def close(self) -> None:
-        for env in self._envs.values():
-            env.close()
-        self._envs.clear()
-
-
-def reward_setup(cfg: DictConfig, run_dir: Path, renderer: StateRenderer):
-    from functools import partial
-
-    from vlmrm_exp.envs.adapters import adapter_for
-    from vlmrm_exp.rewards import RewardSetup
-
-    adapter = adapter_for(cfg.env.name)
-    criterion = OmegaConf.to_container(cfg.env.success, resolve=True)
-    state_success = partial(adapter.state_success, criterion=criterion) if adapter.has_state_success else None
-    return RewardSetup(env_name=cfg.env.name, n_envs=cfg.n_envs, image_size=tuple(cfg.env.render_size),
-                       prompt=OmegaConf.to_container(cfg.prompt, resolve=True),
-                       few_shot=OmegaConf.to_container(cfg.few_shot, resolve=True),
-                       run_dir=str(run_dir), render_states=renderer, seed=cfg.seed, state_success=state_success)
 
 
 def build_callbacks(cfg: DictConfig, reward_env) -> dict:
@@ -119,134 +58,181 @@ def find_resume_checkpoint(cfg: DictConfig, run_dir: Path):
 
 
 def train(cfg: DictConfig, run_dir: Path) -> dict:
-    """Train (or resume, when ``run_dir`` has a checkpoint), evaluate, write metrics.json and plots."""
-    from hydra.utils import get_class
-    from stable_baselines3.common.utils import set_random_seed
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    from vlmrm_exp.envs import make_vec_env
-    from vlmrm_exp.learn import build_model
+    """Train (or resume, when ``run_dir`` has a checkpoint), evaluate, write metrics.json and plots:
+    build the pipeline, learn, finish. A stop (signal, reward model lost) leaves a checkpoint,
+    closes everything, says so in one line and exits non-zero."""
     from vlmrm_exp.learn import checkpoint as ckpt
-    from vlmrm_exp.manifest import write_manifest
-    from vlmrm_exp.rewards import RewardModelUnavailable, build_reward_model
-    from vlmrm_exp.tracking import build_logger, dump_final_step, finish_wandb, start_wandb, wandb_settings
-    from vlmrm_exp.wrappers import RewardModelVecEnv
 
     start = time.time()
-    wandb_settings(cfg)  # config mistakes first
-    try:
-        resume = find_resume_checkpoint(cfg, run_dir)
-    except ckpt.CheckpointError as e:
-        ckpt.report(e)
-        raise
-    if resume is not None and resume.meta["final"] and resume.num_timesteps >= cfg.total_timesteps \
-            and (run_dir / "metrics.json").exists():
+    resume = resume_point(cfg, run_dir)
+    if resume is not None and resume.complete(cfg.total_timesteps) and (run_dir / "metrics.json").exists():
         log.info("%s is complete (%d steps): nothing to do", run_dir, resume.num_timesteps)
         return json.loads((run_dir / "metrics.json").read_text())
-    OmegaConf.save(cfg, run_dir / "config.yaml", resolve=True)
-    write_manifest(run_dir, run_dir / "config.yaml", resume.num_timesteps if resume else None)
-    set_random_seed(cfg.seed)
-    set_torch_threads(cfg.get("torch_threads"))
-    device = resolve_device(cfg.device)
-    renderer = StateRenderer(cfg)
-    reward_model = build_reward_model(cfg.rm, reward_setup(cfg, run_dir, renderer))
-    reward_env = RewardModelVecEnv(make_vec_env(cfg, reward_model.needs_frames), reward_model,
-                                   every_k=cfg.rm.every_k, fill=cfg.rm.fill)
-    normalize = bool(cfg.env.get("normalize_obs"))
-    if resume is not None:
-        env = resume.load_vecnormalize(reward_env) if normalize else reward_env
-        model = resume.load_model(get_class(cfg.algo._target_), env, device)
-    else:
-        env = VecNormalize(reward_env, norm_obs=True, norm_reward=False) if normalize else reward_env
-        model = build_model(cfg, env, device)
-    wandb_run = start_wandb(cfg, run_dir)
-    model.set_logger(build_logger(cfg, run_dir, resume.num_timesteps if resume else None, wandb_run))
-    callbacks = build_callbacks(cfg, reward_env)
-    if resume is not None:
-        resume.restore(model, reward_env, callbacks)
-    remaining = max(int(cfg.total_timesteps) - model.num_timesteps, 0)
-    log.info("training %s on %s with rm=%s camera=%s for %d steps (%d envs, %s)%s", cfg.algo.name, cfg.env.id,
-             cfg.rm.name, cfg.camera.name, cfg.total_timesteps, cfg.n_envs, device,
-             f", resuming at step {model.num_timesteps}" if resume else "")
-
-    def stop(exc: ckpt.RunInterrupted, signals=None):
-        env.close()
-        renderer.close()
-        finish_wandb(wandb_run)
-        ckpt.report(exc)
-        if signals is not None:
-            signals.forward()  # under submitit: requeue the job (it exits there)
-        raise exc
-
-    vec_normalize = env if isinstance(env, VecNormalize) else None
-    every = OmegaConf.select(cfg, "task.checkpoint.every", default=0)
-    trained_before = resume.meta.get("train_time_s", 0.0) if resume else 0.0
-    target = cfg.total_timesteps
-    with ckpt.SignalCatcher() as signals:
-        checkpointer = ckpt.Checkpointer(run_dir / ckpt.CHECKPOINT_NAME, cfg, vec_normalize, reward_env,
-                                         callbacks, every, signals, train_time_before=trained_before)
-        try:
-            if remaining > 0:
-                model.learn(total_timesteps=remaining, callback=[*callbacks.values(), checkpointer],
-                            progress_bar=cfg.task.progress_bar, reset_num_timesteps=resume is None)
-                dump_final_step(model.logger, model.num_timesteps)
-                checkpointer.save(final=True)
-        except ckpt.Preempted as p:
-            message = ckpt.stop_message(p.signum, checkpointer.saved_at, target, run_dir)
-            stop(ckpt.RunInterrupted(128 + p.signum, message), signals)
-        except RewardModelUnavailable as e:
-            steps = checkpointer.save(inside_step=True)
-            stop(ckpt.RunInterrupted(ckpt.EXIT_RM_UNAVAILABLE,
-                                     f"reward model unavailable ({e}): checkpoint at step {steps}/{target} "
-                                     f"saved; rerun with hydra.run.dir={run_dir} once it is back"))
-    train_time = checkpointer.train_time()
-    if cfg.task.save_model:
-        model.save(run_dir / "model.zip")
-        if vec_normalize is not None:
-            vec_normalize.save(str(run_dir / "vecnormalize.pkl"))
+    record_run(cfg, run_dir, resume)
     try:
-        metrics, videos = evaluate_and_report(cfg, run_dir, model, vec_normalize, reward_env,
-                                              callbacks["metrics"])
-    except RewardModelUnavailable as e:
-        stop(ckpt.RunInterrupted(ckpt.EXIT_RM_UNAVAILABLE,
-                                 f"reward model unavailable during evaluation ({e}); training is saved: "
-                                 f"rerun with hydra.run.dir={run_dir} to evaluate"))
-    metrics["train_time_s"] = train_time
-    metrics["wall_time_s"] = time.time() - start
-    (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
-    env.close()
-    renderer.close()
-    finish_wandb(wandb_run, metrics, videos)
+        with Pipeline.build(cfg, run_dir, resume) as pipeline:
+            train_time = learn(pipeline)
+            metrics = finish(pipeline, train_time, start)
+    except ckpt.RunInterrupted as stop:
+        ckpt.report(stop)
+        stop.forward_signal()  # under submitit: requeue the job (it exits there)
+        raise
     if cfg.verbose:
         print_table(cfg, metrics, run_dir)
     return metrics
 
 
-def evaluate_and_report(cfg: DictConfig, run_dir: Path, model, vec_normalize, reward_env, curve_cb):
-    """Evaluation episodes, videos, final offsets, plots and the training curve; returns (metrics, videos)."""
-    from vlmrm_exp.analysis.plots import plot_training_curve
-    from vlmrm_exp.evaluate import run_episodes, summarize, write_final_offsets, write_plots
+def resume_point(cfg: DictConfig, run_dir: Path):
+    """The checkpoint to continue from (None: start fresh), with config mistakes found first."""
+    from vlmrm_exp.learn import checkpoint as ckpt
+    from vlmrm_exp.tracking import wandb_settings
+
+    wandb_settings(cfg)
+    try:
+        return find_resume_checkpoint(cfg, run_dir)
+    except ckpt.CheckpointError as e:
+        ckpt.report(e)
+        raise
+
+
+def record_run(cfg: DictConfig, run_dir: Path, resume) -> None:
+    """The resolved config, the manifest, the seeds and threads: before anything is built."""
+    from stable_baselines3.common.utils import set_random_seed
+
+    from vlmrm_exp.manifest import write_manifest
+
+    OmegaConf.save(cfg, run_dir / "config.yaml", resolve=True)
+    write_manifest(run_dir, run_dir / "config.yaml", resume.num_timesteps if resume else None)
+    set_random_seed(cfg.seed)
+    set_torch_threads(cfg.get("torch_threads"))
+
+
+@dataclass
+class Pipeline:
+    """One run's env -> renderer -> reward model -> learner, closed together when the run ends."""
+
+    cfg: DictConfig
+    run_dir: Path
+    renderer: StateRenderer
+    reward_env: object  # RewardModelVecEnv
+    env: object  # reward_env, or the VecNormalize around it
+    model: object  # the SB3 algorithm
+    callbacks: dict
+    wandb_run: object
+    resume: object = None  # the Checkpoint resumed from
+    result: tuple = ()  # (metrics, videos) once finished, for W&B
+
+    @classmethod
+    def build(cls, cfg: DictConfig, run_dir: Path, resume) -> Pipeline:
+        from hydra.utils import get_class
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        from vlmrm_exp.learn import build_model
+        from vlmrm_exp.render import make_vec_env
+        from vlmrm_exp.rewards import build_reward_model
+        from vlmrm_exp.tracking import build_logger, start_wandb
+        from vlmrm_exp.wrappers import RewardModelVecEnv
+
+        device = resolve_device(cfg.device)
+        renderer = StateRenderer(cfg)
+        reward_model = build_reward_model(cfg.rm, reward_setup(cfg, run_dir, renderer))
+        reward_env = RewardModelVecEnv(make_vec_env(cfg, reward_model.needs_frames), reward_model,
+                                       every_k=cfg.rm.every_k, fill=cfg.rm.fill)
+        normalize = bool(cfg.env.get("normalize_obs"))
+        if resume is not None:
+            env = resume.load_vecnormalize(reward_env) if normalize else reward_env
+            model = resume.load_model(get_class(cfg.algo._target_), env, device)
+        else:
+            env = VecNormalize(reward_env, norm_obs=True, norm_reward=False) if normalize else reward_env
+            model = build_model(cfg, env, device)
+        wandb_run = start_wandb(cfg, run_dir)
+        model.set_logger(build_logger(cfg, run_dir, resume.num_timesteps if resume else None, wandb_run))
+        callbacks = build_callbacks(cfg, reward_env)
+        if resume is not None:
+            resume.restore(model, reward_env, callbacks)
+        log.info("training %s on %s with rm=%s camera=%s for %d steps (%d envs, %s)%s", cfg.algo.name, cfg.env.id,
+                 cfg.rm.name, cfg.camera.name, cfg.total_timesteps, cfg.n_envs, device,
+                 f", resuming at step {model.num_timesteps}" if resume else "")
+        return cls(cfg, run_dir, renderer, reward_env, env, model, callbacks, wandb_run, resume)
+
+    @property
+    def vec_normalize(self):
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        return self.env if isinstance(self.env, VecNormalize) else None
+
+    def __enter__(self) -> Pipeline:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        from vlmrm_exp.tracking import finish_wandb
+
+        self.env.close()
+        self.renderer.close()
+        finish_wandb(self.wandb_run, *self.result)
+
+
+def learn(pipeline: Pipeline) -> float:
+    """Train for the steps that remain, checkpointing as configured; the seconds spent training
+    (over every segment of a resumed run). Pre-emption and a lost reward model checkpoint, then
+    raise RunInterrupted."""
+    from vlmrm_exp.learn import checkpoint as ckpt
+    from vlmrm_exp.rewards import RewardModelUnavailable
+    from vlmrm_exp.tracking import dump_final_step
+
+    cfg, model, run_dir, resume = pipeline.cfg, pipeline.model, pipeline.run_dir, pipeline.resume
+    remaining = max(int(cfg.total_timesteps) - model.num_timesteps, 0)
+    every = OmegaConf.select(cfg, "task.checkpoint.every", default=0)
+    trained_before = resume.meta.get("train_time_s", 0.0) if resume else 0.0
+    with ckpt.SignalCatcher() as signals:
+        checkpointer = ckpt.Checkpointer(run_dir / ckpt.CHECKPOINT_NAME, cfg, pipeline.vec_normalize,
+                                         pipeline.reward_env, pipeline.callbacks, every, signals,
+                                         train_time_before=trained_before)
+        try:
+            if remaining > 0:
+                model.learn(total_timesteps=remaining, callback=[*pipeline.callbacks.values(), checkpointer],
+                            progress_bar=cfg.task.progress_bar, reset_num_timesteps=resume is None)
+                dump_final_step(model.logger, model.num_timesteps)
+                checkpointer.save(final=True)
+        except ckpt.Preempted as p:
+            message = ckpt.stop_message(p.signum, checkpointer.saved_at, cfg.total_timesteps, run_dir)
+            raise ckpt.RunInterrupted(128 + p.signum, message, signals) from None
+        except RewardModelUnavailable as e:
+            steps = checkpointer.save(inside_step=True)
+            raise ckpt.RunInterrupted(ckpt.EXIT_RM_UNAVAILABLE,
+                                      f"reward model unavailable ({e}): checkpoint at step {steps}/"
+                                      f"{cfg.total_timesteps} saved; rerun with hydra.run.dir={run_dir} "
+                                      "once it is back") from None
+    return checkpointer.train_time()
+
+
+def finish(pipeline: Pipeline, train_time: float, start: float) -> dict:
+    """Save the policy, evaluate it, write metrics.json (and hand W&B the result)."""
+    from vlmrm_exp.evaluate import evaluate_run
+    from vlmrm_exp.learn import checkpoint as ckpt
+    from vlmrm_exp.rewards import RewardModelUnavailable
     from vlmrm_exp.video import record_videos
 
-    reward_model = reward_env.reward_model
-    metrics = {"total_timesteps": int(model.num_timesteps), "train_time_s": None,
-               "rm_calls": int(reward_env.calls), "rm_calls_per_step": reward_env.calls / max(reward_env.steps, 1)}
-    # rm/* describe training, like rm_calls: taken before evaluation adds its own calls
-    metrics.update({f"rm/{k}": v for k, v in reward_model.stats.items()})
-    normalizer = vec_normalize.normalize_obs if vec_normalize is not None else None
-    if cfg.eval.n_episodes > 0:
-        rollout = run_episodes(cfg, model, reward_model, cfg.eval.n_episodes, normalizer, progress=True)
-        metrics.update(summarize(cfg, rollout))
-        metrics["eval_rm_calls"] = rollout["rm_calls"]
-        if "gripper" in rollout["episodes"][0]["final_context"]:
-            write_final_offsets(rollout["episodes"], run_dir / "final_offsets.csv")
-        write_plots(cfg, rollout["episodes"], run_dir)
-    n_videos = int(OmegaConf.select(cfg, "task.video.n_episodes", default=0))
-    videos = record_videos(cfg, model, run_dir, n_videos, normalizer,
-                           fps=int(OmegaConf.select(cfg, "task.video.fps", default=25)))
-    (run_dir / "training_curve.json").write_text(json.dumps(curve_cb.curve))
-    plot_training_curve(curve_cb.curve, run_dir / "training_curve.png")
-    return metrics, videos
+    cfg, run_dir, model = pipeline.cfg, pipeline.run_dir, pipeline.model
+    if cfg.task.save_model:
+        model.save(run_dir / "model.zip")
+        if pipeline.vec_normalize is not None:
+            pipeline.vec_normalize.save(str(run_dir / "vecnormalize.pkl"))
+    normalizer = pipeline.vec_normalize.normalize_obs if pipeline.vec_normalize is not None else None
+    try:
+        metrics = evaluate_run(cfg, run_dir, model, pipeline.vec_normalize, pipeline.reward_env,
+                               pipeline.callbacks["metrics"].curve)
+    except RewardModelUnavailable as e:
+        raise ckpt.RunInterrupted(ckpt.EXIT_RM_UNAVAILABLE,
+                                  f"reward model unavailable during evaluation ({e}); training is saved: "
+                                  f"rerun with hydra.run.dir={run_dir} to evaluate") from None
+    videos = record_videos(cfg, model, run_dir, int(OmegaConf.select(cfg, "task.video.n_episodes", default=0)),
+                           normalizer, fps=int(OmegaConf.select(cfg, "task.video.fps", default=25)))
+    metrics["train_time_s"] = train_time
+    metrics["wall_time_s"] = time.time() - start
+    (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    pipeline.result = (metrics, videos)
+    return metrics
 
 
 def print_table(cfg: DictConfig, metrics: dict, run_dir: Path) -> None:

@@ -14,8 +14,9 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig
 
-from vlmrm_exp.envs import Camera, make_env
+from vlmrm_exp.envs import Camera
 from vlmrm_exp.evaluate import EVAL_SEED_OFFSET
+from vlmrm_exp.render import make_env
 
 VIDEO_DIR = "videos"
 

@@ -58,9 +58,10 @@ def _prompt_fields(cfg: DictConfig) -> dict:
 
 def _score_states(cfg: DictConfig, run_dir: Path, states: list[dict]) -> tuple[np.ndarray, np.ndarray | None]:
     """Rewards for ``states`` from the run's reward model (and the frames, when it reads frames)."""
+    from vlmrm_exp.render import StateRenderer
     from vlmrm_exp.rewards import RewardBatch, build_reward_model
+    from vlmrm_exp.rewards.setup import reward_setup
     from vlmrm_exp.rewards.table import observe
-    from vlmrm_exp.run import StateRenderer, reward_setup
 
     renderer = StateRenderer(cfg)
     model = build_reward_model(cfg.rm, reward_setup(cfg, run_dir, renderer))
@@ -106,7 +107,7 @@ def landscape(cfg: DictConfig, run_dir: Path) -> dict:
 
 def heatmap(cfg: DictConfig, run_dir: Path) -> dict:
     from vlmrm_exp.envs.adapters import adapter_for
-    from vlmrm_exp.run import StateRenderer
+    from vlmrm_exp.render import StateRenderer
 
     if cfg.env.name != "minigrid":
         raise ConfigError(f"task=heatmap needs env=minigrid, not env={cfg.env.name} (task=landscape for "

@@ -86,8 +86,7 @@ def place_gripper(env, position: np.ndarray, tolerance: float) -> np.ndarray:
 
 
 def _probe_camera(cfg: DictConfig) -> Camera:
-    from vlmrm_exp.envs import camera_schedule
-    from vlmrm_exp.rewards.ensemble import resolve_views
+    from vlmrm_exp.envs.cameras import camera_schedule, resolve_views
 
     if cfg.task.get("camera"):
         return resolve_views([cfg.task.camera], cfg.env.default_camera)[0]
@@ -174,10 +173,11 @@ def consistency(view_rewards: np.ndarray, distances: np.ndarray, names: list[str
 
 
 def probe(cfg: DictConfig, run_dir: Path) -> dict:
+    from vlmrm_exp.envs.cameras import resolve_views
     from vlmrm_exp.errors import ConfigError
+    from vlmrm_exp.render import StateRenderer
     from vlmrm_exp.rewards import build_reward_model
-    from vlmrm_exp.rewards.ensemble import resolve_views
-    from vlmrm_exp.run import StateRenderer, reward_setup
+    from vlmrm_exp.rewards.setup import reward_setup
 
     if cfg.env.name not in PROBE_ENVS:
         raise ConfigError(f"task=probe needs a gripper and a target: env={','.join(PROBE_ENVS)}, not env={cfg.env.name}")

@@ -26,6 +26,8 @@ class EnvAdapter:
     has_state_success = False
     #: ``table_states``/``table_key`` exist: a finite state set a reward table can cover (rm.precompute).
     has_state_table = False
+    #: contexts hold ``gripper`` and ``target``: final offsets, hacking metrics and their plots apply.
+    has_final_offsets = False
 
     def make(self, env_cfg, render: bool) -> gym.Env:
         kwargs = dict(env_cfg.get("make_kwargs") or {})
@@ -234,6 +236,7 @@ def _import_triton_before_egl() -> None:
 class FetchReachAdapter(EnvAdapter):
     mujoco = True
     has_state_success = True
+    has_final_offsets = True
 
     def __init__(self):
         self._renderers: dict = {}

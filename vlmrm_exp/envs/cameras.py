@@ -8,8 +8,14 @@ line of sight) use exactly the geometry of the frames.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from vlmrm_exp.errors import ConfigError
+
+CAMERA_CONF_DIR = Path(__file__).resolve().parents[2] / "conf" / "camera"
 
 
 @dataclass(frozen=True)
@@ -91,3 +97,51 @@ class CameraSchedule:
             return Camera(f"random_az{draw['azimuth']:.0f}", draw["azimuth"], draw["elevation"],
                           draw["distance"], self.lookat)
         return self.views[rank % len(self.views)]
+
+
+def camera_schedule(cfg: DictConfig) -> CameraSchedule | None:
+    """The run's cameras, or None for envs without MuJoCo (they have one fixed view)."""
+    if not cfg.env.get("mujoco", False):
+        return None
+    cam = cfg.camera
+    if cam.name == "fixed":
+        return CameraSchedule("static", {"fixed": cfg.env.default_camera})
+    return CameraSchedule(cam.mode, dict(cam.get("views") or {}), cam.get("ranges"),
+                          lookat=cfg.env.default_camera.lookat, reference=cam.get("reference"))
+
+
+def resolve_views(spec, default_camera) -> list[Camera]:
+    """Cameras named by ``spec``: a list of camera config names (each contributes the views of
+    ``conf/camera/<name>.yaml``; one without views, like ``fixed``, the env's default camera),
+    or a dict ``name -> {azimuth, elevation, distance, lookat?}`` (lookat defaults to the env's)."""
+    default = OmegaConf.to_container(OmegaConf.create(default_camera), resolve=True)
+    spec = OmegaConf.to_container(spec, resolve=True) if OmegaConf.is_config(spec) else spec
+    if isinstance(spec, str):
+        spec = [spec]
+    if isinstance(spec, dict):
+        return [Camera.from_dict(str(n), {"lookat": default["lookat"], **v}) for n, v in spec.items()]
+    cameras = []
+    for name in spec:
+        path = CAMERA_CONF_DIR / f"{name}.yaml"
+        if not path.is_file():
+            known = ", ".join(sorted(p.stem for p in CAMERA_CONF_DIR.glob("*.yaml")))
+            raise ConfigError(f"camera view {name!r}: no conf/camera/{name}.yaml; allowed: {known}")
+        # The camera files look at ${env.default_camera.lookat}: resolve them against this env.
+        node = OmegaConf.create({"env": {"default_camera": default}, "camera": OmegaConf.load(path)})
+        cam = OmegaConf.to_container(node, resolve=True)["camera"]
+        if cam.get("mode") == "random":
+            raise ConfigError(f"camera view {name!r} draws a new view per episode; name static cameras "
+                                "(front, side, split, fixed) or give explicit views")
+        views = cam.get("views") or {name: default}
+        cameras += [Camera.from_dict(n, v) for n, v in views.items()]
+    if not cameras:
+        raise ConfigError("rm.views is empty: name at least one camera, e.g. rm.views=[front,side]")
+    return cameras
+
+
+def ensemble_views(cfg) -> list[Camera] | None:
+    """The cameras each sub-env scores its state from when ``rm.views`` is set, else None."""
+    spec = cfg.rm.get("views")
+    if not spec or not cfg.env.get("mujoco", False):  # validate() refuses views off MuJoCo envs
+        return None
+    return resolve_views(spec, cfg.env.default_camera)

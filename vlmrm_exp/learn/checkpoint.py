@@ -58,9 +58,15 @@ EXIT_CORRUPT = 2
 class RunInterrupted(SystemExit):
     """The run stopped early with a checkpoint saved (or refused to start); ``code`` is the exit status."""
 
-    def __init__(self, code: int, message: str):
+    def __init__(self, code: int, message: str, signals: SignalCatcher | None = None):
         super().__init__(code)
         self.message = message
+        self.signals = signals  # the catcher that saw the pre-emption signal, if one did
+
+    def forward_signal(self) -> None:
+        """Hand the signal to the handler installed before ours (submitit requeues and exits there)."""
+        if self.signals is not None:
+            self.signals.forward()
 
 
 class CheckpointError(RunInterrupted):
@@ -152,6 +158,10 @@ class Checkpoint:
     @property
     def num_timesteps(self) -> int:
         return int(self.meta["num_timesteps"])
+
+    def complete(self, total_timesteps: int) -> bool:
+        """Written after training reached ``total_timesteps``: nothing is left to train."""
+        return bool(self.meta["final"]) and self.num_timesteps >= total_timesteps
 
     def check_compatible(self, cfg) -> None:
         from vlmrm_exp.errors import ConfigError

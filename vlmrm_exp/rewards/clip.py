@@ -145,7 +145,7 @@ class CLIPReward(RewardModel):
         import open_clip
         import torch
 
-        from vlmrm_exp.run import resolve_device
+        from vlmrm_exp.device import resolve_device
 
         logging.getLogger("open_clip").setLevel(logging.WARNING)  # its INFO lines narrate every model build
         open_clip.add_model_config(MODEL_CONFIG_DIR)
@@ -172,6 +172,14 @@ class CLIPReward(RewardModel):
             self.model = open_clip.create_model(model, pretrained=weights, device=self.device,
                                                 force_quick_gelu=bool(tag_cfg.get("quick_gelu", False)),
                                                 force_preprocess_cfg=preprocess or None).eval()
+        self._prepare_pixels(model)
+        self._embed_prompts(model, goal, baseline)
+
+    def _prepare_pixels(self, model: str) -> None:
+        """The tower's input size and the normalisation, folded into its patch conv where exact."""
+        import open_clip
+        import torch
+
         self.preprocess_cfg = open_clip.get_model_preprocess_cfg(self.model)
         if self.preprocess_cfg.get("resize_mode", "shortest") not in RESIZE_MODES:
             raise ConfigError(f"rm.model={model}: resize_mode {self.preprocess_cfg['resize_mode']!r} is not "
@@ -191,8 +199,13 @@ class CLIPReward(RewardModel):
         self._folded_visual = fold_normalisation(self.model.visual, self._scale, self._shift)
         if self._folded_visual is not None and not self._fold_matches():
             self._folded_visual = None  # a tower whose encode_image is more than visual(x): keep it as is
+
+    def _embed_prompts(self, model: str, goal: str, baseline: str | None) -> None:
+        """The goal (and baseline) text embeddings, once per run: the hot path only encodes frames."""
+        import open_clip
+        import torch
+
         self.tokenizer = open_clip.get_tokenizer(model)
-        # Text embeddings once per run: the hot path only encodes frames.
         texts = [goal] + ([baseline] if baseline else [])
         embedded = self.embed_texts(texts)
         self.goal_embedding = embedded[0]

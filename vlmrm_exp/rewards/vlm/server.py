@@ -79,6 +79,16 @@ def port_in_use(host: str, port: int) -> bool:
     return False
 
 
+def replicas(data_parallel_size: int | str, extra_flags: list[str]) -> int:
+    """``auto``: one replica per visible GPU, or per tensor-parallel group of them."""
+    if data_parallel_size != "auto":
+        return int(data_parallel_size)
+    tp = 1
+    if "--tensor-parallel-size" in extra_flags[:-1]:
+        tp = int(extra_flags[extra_flags.index("--tensor-parallel-size") + 1])
+    return max(1, visible_gpus() // tp)
+
+
 class VLLMServer:
     """One ``vllm serve`` child process (in its own process group, so stopping it stops its workers).
 
@@ -111,14 +121,7 @@ class VLLMServer:
         self.port = int(port) if port else free_port(host)
         self.executable = find_vllm(executable)
         extra_flags = [str(a) for a in extra_flags]
-        if data_parallel_size == "auto":  # one replica per visible GPU, or per tensor-parallel group of them
-            tp = (
-                int(extra_flags[extra_flags.index("--tensor-parallel-size") + 1])
-                if "--tensor-parallel-size" in extra_flags[:-1]
-                else 1
-            )
-            data_parallel_size = max(1, visible_gpus() // tp)
-        self.data_parallel_size = int(data_parallel_size)
+        self.data_parallel_size = replicas(data_parallel_size, extra_flags)
         self.startup_timeout_s = float(startup_timeout_s)
         self.env = {k: str(v) for k, v in (env or {}).items()}
         self.args = [

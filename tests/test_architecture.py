@@ -1,0 +1,126 @@
+"""The package's shape: imports run one way down the data flow, and functions stay readable.
+
+The import graph is read from the source (``import`` statements anywhere in a file, function
+bodies included: a late import hides a cycle from import time, not from the design).
+"""
+
+from __future__ import annotations
+
+import ast
+from collections import defaultdict
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parents[1] / "vlmrm_exp"
+MAX_FUNCTION_LINES = 60
+
+
+def modules() -> dict[str, Path]:
+    out = {}
+    for path in PACKAGE.rglob("*.py"):
+        parts = list(path.relative_to(PACKAGE.parent).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out[".".join(parts)] = path
+    return out
+
+
+def import_graph() -> dict[str, set[str]]:
+    """module -> the package's modules it imports (a name imported from a module counts for the
+    module, or for the submodule when the name is one)."""
+    mods = modules()
+
+    def owner(name: str) -> str | None:
+        while name and name not in mods:
+            name = name.rpartition(".")[0]
+        return name or None
+
+    edges: dict[str, set[str]] = defaultdict(set)
+    for mod, path in mods.items():
+        package = mod if path.name == "__init__.py" else mod.rpartition(".")[0]
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    up = package.split(".")[: len(package.split(".")) - node.level + 1]
+                    base = ".".join(up + ([base] if base else []))
+                names = [f"{base}.{a.name}" for a in node.names] + [base]
+            else:
+                continue
+            for name in names:
+                target = owner(name) if name.startswith("vlmrm_exp") else None
+                if target and target != mod:
+                    edges[mod].add(target)
+                    break  # the most specific module this statement imports
+    return edges
+
+
+def unit(mod: str) -> str:
+    """The top-level unit: vlmrm_exp.rewards.vlm.model -> rewards, vlmrm_exp.run -> run."""
+    parts = mod.split(".")
+    return parts[1] if len(parts) > 1 else parts[0]
+
+
+def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components of more than one module (Tarjan)."""
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in edges.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in list(edges):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_import_cycle_between_files():
+    assert cycles(import_graph()) == []
+
+
+def test_no_two_way_import_between_units():
+    units: dict[str, set[str]] = defaultdict(set)
+    for a, targets in import_graph().items():
+        for b in targets:
+            if unit(a) != unit(b):
+                units[unit(a)].add(unit(b))
+    two_way = sorted({tuple(sorted((a, b))) for a in units for b in units[a] if a in units.get(b, ())})
+    assert two_way == []
+
+
+def test_the_checks_find_what_they_look_for():
+    """The cycle finder on a known graph, so that an empty answer above means something."""
+    assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    graph = import_graph()
+    assert "vlmrm_exp.rewards.base" in graph["vlmrm_exp.rewards.cache"]  # a plain import is seen
+    assert "vlmrm_exp.rewards" in graph["vlmrm_exp.rewards.table"]  # so is one inside a function
+
+
+def test_no_function_longer_than_the_limit():
+    long = []
+    for mod, path in modules().items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                length = node.end_lineno - node.lineno + 1
+                if length > MAX_FUNCTION_LINES:
+                    long.append(f"{mod}.{node.name}: {length} lines")
+    assert long == []
