@@ -70,7 +70,7 @@ def test_landscape_with_a_state_reading_model_and_other_variables(tmp_path):
 @pytest.mark.parametrize("overrides, match", [
     (["env=cartpole", "task=landscape", "task.variable=pole_velocity"], "env=cartpole sweeps pole_angle, cart_pos"),
     (["env=taxi", "task=landscape"], "env=taxi has no sweep"),
-    (["env=cartpole", "task=heatmap"], "task=heatmap needs env=minigrid"),
+    (["env=cartpole", "task=heatmap"], "task=heatmap needs a grid of cells: env=minigrid, not env=cartpole"),
 ])
 def test_bad_landscape_settings_are_config_errors(tmp_path, overrides, match):
     with pytest.raises(ConfigError, match=match):

@@ -106,13 +106,14 @@ def landscape(cfg: DictConfig, run_dir: Path) -> dict:
 
 
 def heatmap(cfg: DictConfig, run_dir: Path) -> dict:
-    from vlmrm_exp.envs.adapters import adapter_for
+    from vlmrm_exp.envs.adapters import ADAPTERS, adapter_for
     from vlmrm_exp.render import StateRenderer
 
-    if cfg.env.name != "minigrid":
-        raise ConfigError(f"task=heatmap needs env=minigrid, not env={cfg.env.name} (task=landscape for "
-                          "cartpole, pendulum)")
     adapter = adapter_for(cfg.env.name)
+    if not adapter.has_grid_layout:
+        grids = ",".join(n for n, a in ADAPTERS.items() if a.has_grid_layout)
+        raise ConfigError(f"task=heatmap needs a grid of cells: env={grids}, not env={cfg.env.name} (task=landscape for "
+                          "cartpole, pendulum)")
     probe = StateRenderer(cfg)  # only to read the layout: the walls and the goal
     grid = probe.env(0).unwrapped.grid
     width, height = grid.width, grid.height

@@ -33,7 +33,6 @@ from vlmrm_exp.envs.cameras import Camera
 
 log = logging.getLogger("vlmrm_exp")
 
-PROBE_ENVS = ("fetch_reach",)  # envs with a gripper, a target and free cameras
 PLACEMENT_TRIES = 5  # mocap corrections per placement
 
 
@@ -173,14 +172,17 @@ def consistency(view_rewards: np.ndarray, distances: np.ndarray, names: list[str
 
 
 def probe(cfg: DictConfig, run_dir: Path) -> dict:
+    from vlmrm_exp.envs.adapters import ADAPTERS, adapter_for
     from vlmrm_exp.envs.cameras import resolve_views
     from vlmrm_exp.errors import ConfigError
     from vlmrm_exp.render import StateRenderer
     from vlmrm_exp.rewards import build_reward_model
     from vlmrm_exp.rewards.setup import reward_setup
 
-    if cfg.env.name not in PROBE_ENVS:
-        raise ConfigError(f"task=probe needs a gripper and a target: env={','.join(PROBE_ENVS)}, not env={cfg.env.name}")
+    if not (adapter_for(cfg.env.name).has_final_offsets and cfg.env.get("mujoco", False)):
+        probe_envs = [n for n, a in ADAPTERS.items() if a.has_final_offsets and a.mujoco]
+        raise ConfigError(f"task=probe needs a gripper, a target and free cameras: env={','.join(probe_envs)}, "
+                          f"not env={cfg.env.name}")
     OmegaConf.save(cfg, run_dir / "config.yaml", resolve=True)
     camera = _probe_camera(cfg)
     views = resolve_views(cfg.task.views, cfg.env.default_camera) if cfg.task.get("views") else []

@@ -28,6 +28,8 @@ class EnvAdapter:
     has_state_table = False
     #: contexts hold ``gripper`` and ``target``: final offsets, hacking metrics and their plots apply.
     has_final_offsets = False
+    #: table states are grid cells x 4 directions (``agent_pos``, ``agent_dir``): reward heatmaps apply.
+    has_grid_layout = False
 
     def make(self, env_cfg, render: bool) -> gym.Env:
         kwargs = dict(env_cfg.get("make_kwargs") or {})
@@ -133,6 +135,7 @@ class MiniGridAdapter(EnvAdapter):
     goal) x 4 directions; the layout must be fixed across episodes (Empty-NxN)."""
 
     has_state_table = True
+    has_grid_layout = True
 
     def make(self, env_cfg, render):
         from minigrid.wrappers import ImgObsWrapper  # noqa: F401  (registers MiniGrid envs)
