@@ -12,6 +12,7 @@ from tests.conftest import compose
 from vlmrm_exp.config import ConfigError
 from vlmrm_exp.render import StateRenderer
 from vlmrm_exp.rewards import RewardBatch, build_reward_model
+from vlmrm_exp.rewards.base import MissingWeights
 from vlmrm_exp.rewards.setup import reward_setup
 from vlmrm_exp.run import run
 
@@ -178,7 +179,7 @@ def test_missing_weights_fail_fast_with_one_clear_line(tmp_path, monkeypatch):
     monkeypatch.setattr(constants, "HF_HUB_OFFLINE", True)
     cfg = compose(["env=cartpole", "rm=clip_vitb32", f"rm.cache_dir={tmp_path / 'empty_cache'}"])
     start = time.time()
-    with pytest.raises(ConfigError) as err:
+    with pytest.raises(MissingWeights) as err:
         run(cfg, tmp_path / "run")
     message = str(err.value)
     assert "\n" not in message
@@ -197,7 +198,7 @@ def test_unreachable_hub_fails_at_once_instead_of_retrying(tmp_path, monkeypatch
     for proxy in ("HTTPS_PROXY", "https_proxy", "ALL_PROXY", "all_proxy"):
         monkeypatch.delenv(proxy, raising=False)
     start = time.time()
-    with pytest.raises(ConfigError, match=r"rm.pretrained=laion2b_s34b_b79k: .*127.0.0.1 is unreachable"):
+    with pytest.raises(MissingWeights, match=r"rm.pretrained=laion2b_s34b_b79k \(.*127.0.0.1 is unreachable"):
         build(["rm.random_weights=false", "rm.model=ViT-B-32", "rm.pretrained=laion2b_s34b_b79k",
                f"rm.cache_dir={tmp_path}"], tmp_path)
     assert time.time() - start < 10

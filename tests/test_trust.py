@@ -110,3 +110,22 @@ def test_a_vlm_declares_what_its_fallback_makes_it_depend_on(fallback, cacheable
     caps = VLMReward.declare({"mode": "absolute", "fallback": fallback})
     assert caps.frame_only is cacheable and not caps.history
     assert VLMReward.declare({"mode": "relative", "fallback": 0.0}).history
+
+
+def test_missing_weights_are_one_error_for_clip_and_vlm(tmp_path):
+    """Both kinds of model stop at once with the same one line and exit code 3, never random weights."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from tests.conftest import CONF_DIR
+
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_HOME": str(tmp_path / "empty_hf_home")}
+    for k, rm in enumerate((["rm=clip_vitb32"], ["rm=qwen25vl_7b", "rm.backend=transformers"])):
+        out = subprocess.run([sys.executable, "-m", "vlmrm_exp", "env=cartpole", *rm, f"hydra.run.dir={tmp_path / str(k)}"],
+                             capture_output=True, text=True, cwd=Path(CONF_DIR).parent, env=env)
+        lines = [line for line in out.stderr.splitlines() if line.startswith("reward model unavailable")]
+        assert out.returncode == 3, out.stderr
+        assert len(lines) == 1 and lines[0].startswith("reward model unavailable: cannot load weights for rm.model="), \
+            out.stderr

@@ -109,7 +109,7 @@ def test_autostart_with_missing_weights_fails_before_starting_a_server(tmp_path)
     marker = tmp_path / "started"
     exe = _script(tmp_path / "vllm", f"touch {marker}\nexit 1\n")
     start = time.monotonic()
-    with pytest.raises(RewardModelUnavailable, match="cannot load VLM weights for 'no-org/no-such-model'"):
+    with pytest.raises(RewardModelUnavailable, match="cannot load weights for rm.model=no-org/no-such-model"):
         VLLMBackend("no-org/no-such-model", run_dir=str(tmp_path),
                     server={"autostart": True, "executable": exe, "port": None})
     assert not marker.exists() and time.monotonic() - start < 10

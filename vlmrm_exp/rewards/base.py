@@ -149,3 +149,11 @@ class RewardSetup:
 class RewardModelUnavailable(RuntimeError):
     """The model cannot answer any more (server gone after all retries). The run saves a
     checkpoint and exits non-zero instead of training on made-up rewards."""
+
+
+class MissingWeights(RewardModelUnavailable):
+    """A model's weights are neither on disk nor to be had: one line naming them and how to
+    provide them, for CLIP and VLMs alike (exit 3: the run cannot start, nothing was trained)."""
+
+    def __init__(self, what: str, reason: str, how: str):
+        super().__init__(f"cannot load weights for {what} ({reason}): {how}")

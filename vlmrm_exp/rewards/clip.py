@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from vlmrm_exp.errors import ConfigError
-from vlmrm_exp.rewards.base import Capabilities, RewardBatch, RewardModel, RewardSetup
+from vlmrm_exp.rewards.base import Capabilities, MissingWeights, RewardBatch, RewardModel, RewardSetup
 from vlmrm_exp.rewards.weights import hub_offline_reason
 
 log = logging.getLogger("vlmrm_exp")
@@ -119,14 +119,14 @@ def resolve_weights(model: str, pretrained: str, cache_dir: str | None) -> tuple
            "rm=clip_tiny has declared random weights for plumbing and tests")
     offline = hub_offline_reason()
     if offline:
-        raise ConfigError(f"rm.model={model} rm.pretrained={pretrained}: weights not in the local cache and "
-                          f"{offline} ({where}): {how}")
+        raise MissingWeights(f"rm.model={model} rm.pretrained={pretrained}",
+                             f"not in the local cache and {offline}; {where}", how)
     try:
         return open_clip.download_pretrained(tag_cfg, cache_dir=cache_dir), tag_cfg
     except Exception as e:  # noqa: BLE001 - any download failure means the same to the user
         reason = str(e).splitlines()[0][:160]
-        raise ConfigError(f"rm.model={model} rm.pretrained={pretrained}: weights not cached and the download "
-                          f"failed ({where}: {reason}): {how}") from None
+        raise MissingWeights(f"rm.model={model} rm.pretrained={pretrained}",
+                             f"not cached and the download failed: {where}: {reason}", how) from None
 
 
 class CLIPReward(RewardModel):

@@ -7,7 +7,7 @@ import socket
 from pathlib import Path
 from urllib.parse import urlparse
 
-from vlmrm_exp.rewards.base import RewardModelUnavailable
+from vlmrm_exp.rewards.base import MissingWeights
 
 
 def hub_offline_reason(timeout: float = 3.0) -> str | None:
@@ -29,11 +29,10 @@ def hub_offline_reason(timeout: float = 3.0) -> str | None:
     return None
 
 
-def missing_weights(model: str, reason: str) -> RewardModelUnavailable:
-    return RewardModelUnavailable(
-        f"cannot load VLM weights for {model!r} ({reason}). Provide them: on a machine with network run "
-        f"`huggingface-cli download {model}` (it fills the HF cache: HF_HOME / HF_HUB_CACHE, copy it over "
-        f"for offline use), or set rm.model=/path/to/a/local/model/dir")
+def missing_weights(model: str, reason: str) -> MissingWeights:
+    return MissingWeights(f"rm.model={model}", reason,
+                          f"on a machine with network run `hf download {model}` (it fills the HF cache: HF_HOME / "
+                          "HF_HUB_CACHE, copy it over for offline use), or set rm.model=/path/to/a/local/model/dir")
 
 
 def check_hf_model(model: str) -> None:
