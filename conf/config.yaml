@@ -3,8 +3,9 @@
 defaults:
   - camera: fixed
   - rm: ground_truth
-  - prompt: ${env}
-  - few_shot: ${env}  # examples for autoregressive VLMs; few_shot=none is zero-shot
+  # An env without a prompt or few-shot file of its own sets `prompt` / `few_shot` in its env file.
+  - optional prompt: ${env}
+  - optional few_shot: ${env}  # examples for autoregressive VLMs; few_shot=none is zero-shot
   - algo: sac
   - env: fetch_reach
   - task: train

@@ -124,3 +124,20 @@ def test_no_function_longer_than_the_limit():
                 if length > MAX_FUNCTION_LINES:
                     long.append(f"{mod}.{node.name}: {length} lines")
     assert long == []
+
+
+def test_a_new_env_is_its_adapter_and_one_config_file(tmp_path):
+    """MountainCarContinuous was added that way: the package names it in its adapter registry
+    alone, conf/ in conf/env/mountain_car.yaml alone, and it trains with a state and a pixel model."""
+    from tests.conftest import compose
+    from vlmrm_exp.run import run
+
+    conf = PACKAGE.parent / "conf"
+    assert [p for p in PACKAGE.rglob("*.py") if "mountain_car" in p.read_text()] == [PACKAGE / "envs" / "adapters.py"]
+    assert [p.relative_to(conf) for p in conf.rglob("*.yaml") if "mountain_car" in p.read_text()] == \
+        [Path("env/mountain_car.yaml")]
+    truth = run(compose(["env=mountain_car", "total_timesteps=200", "eval.n_episodes=2"]), tmp_path / "gt")
+    assert truth["rm_return_mean"] == truth["gt_return_mean"] and truth["rm_calls"] == 200
+    pixels = run(compose(["env=mountain_car", "rm=clip_tiny", "total_timesteps=200", "eval.n_episodes=0"]),
+                 tmp_path / "clip")
+    assert pixels["rm_calls"] == 200 and pixels["rm/image_forwards"] == 100  # 2 envs: one forward per step

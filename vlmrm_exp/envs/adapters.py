@@ -130,6 +130,30 @@ class PendulumAdapter(EnvAdapter):
         return len(tail) == criterion.window and all(abs(c["angle"]) < criterion.max_angle for c in tail)
 
 
+class MountainCarContinuousAdapter(EnvAdapter):
+    """MountainCarContinuous-v0: drive the underpowered car up the right hill to the flag."""
+
+    def set_render_size(self, env, size):
+        env.unwrapped.screen_height, env.unwrapped.screen_width = size
+
+    def context(self, env):
+        position, velocity = env.unwrapped.state
+        return {"position": float(position), "velocity": float(velocity)}
+
+    def set_state(self, env, state):
+        env.unwrapped.state = np.array([state.get("position", -0.5), state.get("velocity", 0.0)], dtype=np.float32)
+
+    def get_sim_state(self, env):
+        return {"state": np.array(env.unwrapped.state, copy=True)}
+
+    def set_sim_state(self, env, state):
+        env.unwrapped.state = np.array(state["state"], copy=True)
+
+    def success(self, history, terminated, truncated, reward, criterion):
+        # The env terminates only when the car reaches the goal position on the right hill.
+        return bool(terminated)
+
+
 class MiniGridAdapter(EnvAdapter):
     """The table covers the agent on every cell it can occupy (empty or overlappable, e.g. the
     goal) x 4 directions; the layout must be fixed across episodes (Empty-NxN)."""
@@ -321,6 +345,7 @@ class FetchReachAdapter(EnvAdapter):
 ADAPTERS: dict[str, type[EnvAdapter]] = {
     "cartpole": CartPoleAdapter,
     "pendulum": PendulumAdapter,
+    "mountain_car": MountainCarContinuousAdapter,
     "minigrid": MiniGridAdapter,
     "taxi": TaxiAdapter,
     "fetch_reach": FetchReachAdapter,
