@@ -141,3 +141,30 @@ def test_a_new_env_is_its_adapter_and_one_config_file(tmp_path):
     pixels = run(compose(["env=mountain_car", "rm=clip_tiny", "total_timesteps=200", "eval.n_episodes=0"]),
                  tmp_path / "clip")
     assert pixels["rm_calls"] == 200 and pixels["rm/image_forwards"] == 100  # 2 envs: one forward per step
+
+
+def test_an_installed_package_runs_from_another_directory(tmp_path):
+    """``pip install .`` (not editable) then a run from elsewhere: the configs and model files come
+    from the package, not from the source tree, and outputs land under the directory run from."""
+    import os
+    import subprocess
+    import sys
+
+    site, elsewhere = tmp_path / "site", tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation",
+                    "--target", str(site), str(PACKAGE.parent)], check=True, capture_output=True)
+    env = {**os.environ, "PYTHONPATH": str(site)}
+
+    def python(*args):
+        out = subprocess.run([sys.executable, *args], cwd=elsewhere, env=env, capture_output=True, text=True)
+        assert out.returncode == 0, out.stderr[-2000:]
+        return out.stdout
+
+    assert python("-c", "import vlmrm_exp; print(vlmrm_exp.__file__)").strip() == \
+        str(site / "vlmrm_exp" / "__init__.py")
+    assert "CartPole-v1" in python("-m", "vlmrm_exp", "env=cartpole", "--cfg", "job")
+    python("-m", "vlmrm_exp", "env=cartpole", "rm=clip_tiny", "total_timesteps=200", "eval.n_episodes=2",
+           "verbose=false", "hydra.run.dir=run")
+    metrics = (elsewhere / "run" / "metrics.json").read_text()
+    assert '"total_timesteps": 200' in metrics

@@ -10,7 +10,7 @@ EXIT_CONFIG = 2  # a config mistake, found before any work
 EXIT_RM_UNAVAILABLE_AT_START = 3  # weights or server missing: nothing was trained
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="config")
+@hydra.main(version_base="1.3", config_path="conf", config_name="config")
 def main(cfg: DictConfig):
     from vlmrm_exp.errors import ConfigError
     from vlmrm_exp.rewards import RewardModelUnavailable

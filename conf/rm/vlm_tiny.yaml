@@ -10,7 +10,7 @@ model: null
 random_weights: true
 # The family to build: qwen25_vl, qwen2_vl (the one the CPU vLLM server serves) or gemma3.
 tiny: qwen25_vl
-# Built once into this dir (null: <repo>/outputs/tiny_models).
+# Built once into this dir (null: outputs/tiny_models under the directory the run starts from).
 tiny_dir: null
 backend: transformers
 transformers:

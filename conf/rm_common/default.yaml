@@ -20,5 +20,6 @@ cache_size: 0
 # Discrete envs (taxi, minigrid): score every reachable state once, store the table on disk, train
 # with look-ups (no rendering, no model calls while training).
 precompute: false
-# Where the tables live (absolute, or relative to the repo root); null = <repo>/outputs/reward_tables.
+# Where the tables live (absolute, or relative to the directory the run starts from, like Hydra's
+# run dirs); null = outputs/reward_tables.
 table_dir: null

@@ -8,14 +8,14 @@ line of sight) use exactly the geometry of the frames.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from pathlib import Path
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from vlmrm_exp.errors import ConfigError
+from vlmrm_exp.paths import CONF_DIR
 
-CAMERA_CONF_DIR = Path(__file__).resolve().parents[2] / "conf" / "camera"
+CAMERA_CONF_DIR = CONF_DIR / "camera"
 
 
 @dataclass(frozen=True)

@@ -32,8 +32,7 @@ from vlmrm_exp.rewards.base import TRANSIENT_ERRORS, Capabilities, RewardBatch, 
 
 log = logging.getLogger("vlmrm_exp")
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_TABLE_DIR = REPO_ROOT / "outputs" / "reward_tables"
+DEFAULT_TABLE_DIR = Path("outputs") / "reward_tables"  # relative: to the directory the run starts from
 SCORE_BATCH = 64  # states per call to the inner model while building
 KEY_FRAMES = 32  # frames rendered to fingerprint the rendering in a table's key
 # Settings that change where or how fast a model runs, not what it answers: not part of the key.
@@ -143,9 +142,8 @@ def wrap(model: RewardModel, value, rm_cfg, setup: RewardSetup) -> RewardModel:
 
     adapter = adapter_for(setup.env_name)
     caps = check(model.caps, value, rm_cfg, adapter)
-    table_dir = Path(rm_cfg.get("table_dir") or DEFAULT_TABLE_DIR).expanduser()
-    if not table_dir.is_absolute():
-        table_dir = REPO_ROOT / table_dir  # never relative to the working dir
+    # Absolute now: jobs of one sweep share the tables of the directory the sweep started from.
+    table_dir = Path(rm_cfg.get("table_dir") or DEFAULT_TABLE_DIR).expanduser().resolve()
     table, path, built = build_table(model, setup, model_kwargs(rm_cfg), rm_cfg.name, adapter, table_dir)
     stats = dict(model.stats, table_states=len(table), table_built=int(built))
     model.close()  # training only looks rewards up: free the model (GPU memory, servers) now

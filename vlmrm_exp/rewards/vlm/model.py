@@ -31,7 +31,7 @@ from vlmrm_exp.rewards.vlm.backend import BACKENDS, VLMAnswer, VLMBackend, VLMRe
 from vlmrm_exp.rewards.vlm.parsing import Fallback, clip, parse_number
 from vlmrm_exp.rewards.vlm.prompting import Conversation
 
-DEFAULT_TINY_DIR = Path(__file__).resolve().parents[3] / "outputs" / "tiny_models"
+DEFAULT_TINY_DIR = Path("outputs") / "tiny_models"  # relative: to the directory the run starts from
 ANSWER_LOG = "vlm_answers.jsonl"
 
 
@@ -41,7 +41,7 @@ def resolve_model_path(model: str | None, random_weights: bool, tiny: str | None
         if not random_weights:
             raise ConfigError(f"rm.tiny={tiny}: a tiny model has random weights; declare it with "
                               "rm.random_weights=true (rm=vlm_tiny does)")
-        return tiny_models.build(tiny, tiny_dir or DEFAULT_TINY_DIR)
+        return tiny_models.build(tiny, Path(tiny_dir or DEFAULT_TINY_DIR).expanduser().resolve())
     if not model:
         raise ConfigError("rm.model is not set: give a HF hub id (e.g. Qwen/Qwen2.5-VL-7B-Instruct) or a local dir")
     if not random_weights and tiny_models.is_built(model):

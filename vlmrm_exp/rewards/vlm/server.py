@@ -28,19 +28,18 @@ from urllib.parse import urlsplit
 
 log = logging.getLogger("vlmrm_exp")
 
-REPO_ROOT = Path(__file__).resolve().parents[3]
-# The CPU vLLM venv made by scripts/setup_vllm_cpu.sh (make vllm-cpu).
-REPO_VLLM = REPO_ROOT / ".venv-vllm" / "bin" / "vllm"
+# The CPU vLLM venv made by scripts/setup_vllm_cpu.sh (make vllm-cpu), in the directory the run starts from.
+LOCAL_VLLM = Path(".venv-vllm") / "bin" / "vllm"
 
 
 def find_vllm(executable: str | None = None) -> str:
-    """The ``vllm`` command: the configured one, else ``vllm`` on PATH, else the repo's .venv-vllm."""
+    """The ``vllm`` command: the configured one, else ``vllm`` on PATH, else ./.venv-vllm's."""
     if executable:
         found = shutil.which(executable)
         if not found:
             raise FileNotFoundError(f"rm.vllm.server.executable={executable}: no such executable")
         return found
-    found = shutil.which("vllm") or (str(REPO_VLLM) if REPO_VLLM.is_file() else None)
+    found = shutil.which("vllm") or (str(LOCAL_VLLM.resolve()) if LOCAL_VLLM.is_file() else None)
     if not found:
         raise FileNotFoundError(
             "no `vllm` command: pip install vllm (GPU machines), run `make vllm-cpu` "
@@ -229,10 +228,11 @@ def serve_command(overrides: list[str]) -> VLLMServer:
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
+    from vlmrm_exp.paths import CONF_DIR
     from vlmrm_exp.rewards.vlm.model import resolve_model_path
     from vlmrm_exp.rewards.vlm.prompting import Conversation
 
-    with initialize_config_dir(version_base="1.3", config_dir=str(REPO_ROOT / "conf")):
+    with initialize_config_dir(version_base="1.3", config_dir=str(CONF_DIR.resolve())):
         cfg = compose("config", overrides=overrides)
     rm = OmegaConf.to_container(cfg.rm, resolve=True)
     if "vllm" not in rm:

@@ -1,0 +1,1 @@
+"""vlmrm_exp: VLMs as reward models for RL."""

@@ -1,0 +1,1 @@
+"""Analysis of what agents learned: hacking metrics, plots, reports."""

@@ -1,0 +1,273 @@
+"""Probe a reward model without training (the study's Section 3.2 Phase 1, Figure 7).
+
+``python -m vlmrm_exp task=probe env=fetch_reach rm=<any>`` places the gripper at controlled
+offsets from the target, renders what the reward model would see and scores it. Setups:
+
+- lateral: offsets in the plane through the target parallel to the image (the gripper keeps
+  the target's camera depth): what a depth-blind model sees perfectly;
+- depth: offsets along the camera's line of sight through the target (the gripper keeps the
+  target's pixel position): what a depth-blind model cannot see at all;
+- random: the gripper anywhere in the reachable workspace.
+
+The gripper moves through its mocap body and does not land exactly where asked, so each
+placement is corrected a few times, states landing farther than ``max_landing_error`` are
+dropped (and counted), and the true 3D distance is always the ACTUAL gripper's. Per setup:
+Pearson and Spearman correlation of the reward with minus that distance, with n. Camera
+consistency: every state is also scored from each of ``task.views``; the spread of the reward
+across views is reported. Writes probe.json, probe_states.csv, probe.png, probe_views.png.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+from pathlib import Path
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+from vlmrm_exp.analysis.stats import pearson
+from vlmrm_exp.envs.cameras import Camera
+
+log = logging.getLogger("vlmrm_exp")
+
+PLACEMENT_TRIES = 5  # mocap corrections per placement
+
+
+def lateral_offset(rng: np.random.Generator, target: np.ndarray, camera: Camera, radius: float,
+                   workspace) -> np.ndarray:
+    """A gripper position ``radius`` from the target in the plane parallel to the image."""
+    right = np.cross(camera.forward, camera.up)
+    theta = rng.uniform(0, 2 * np.pi)
+    return target + radius * (np.cos(theta) * right + np.sin(theta) * camera.up)
+
+
+def depth_offset(rng: np.random.Generator, target: np.ndarray, camera: Camera, radius: float,
+                 workspace) -> np.ndarray:
+    """A gripper position ``radius`` from the target on the camera's line of sight through it."""
+    return target + rng.choice([-1.0, 1.0]) * radius * camera.line_of_sight(target)
+
+
+def random_position(rng: np.random.Generator, target: np.ndarray, camera: Camera, radius: float,
+                    workspace) -> np.ndarray:
+    """A gripper position anywhere in the workspace box, whatever the target."""
+    return rng.uniform(*workspace)
+
+
+SETUPS = {"lateral": lateral_offset, "depth": depth_offset, "random": random_position}
+
+
+def correlations(rewards, distances) -> dict:
+    """Pearson and Spearman between the reward and minus the true distance, with n."""
+    from scipy.stats import spearmanr
+
+    r, d = np.asarray(rewards, float), -np.asarray(distances, float)
+    out = {"n": len(r), "pearson": pearson(r, d), "spearman": None}
+    if out["pearson"] is not None:  # same guard: at least 3 pairs, neither side constant
+        out["spearman"] = float(spearmanr(r, d)[0])
+    return out
+
+
+def place_gripper(env, position: np.ndarray, tolerance: float) -> np.ndarray:
+    """Drive the gripper to ``position``, correcting the mocap command for where it landed;
+    returns the actual gripper position."""
+    command = np.array(position, float)
+    for _ in range(PLACEMENT_TRIES):
+        env.set_state({"gripper": command})
+        actual = np.array(env.context()["gripper"])
+        error = position - actual
+        if np.linalg.norm(error) < tolerance / 10:
+            break
+        command = command + error
+    return actual
+
+
+def _probe_camera(cfg: DictConfig) -> Camera:
+    from vlmrm_exp.envs.cameras import camera_schedule, resolve_views
+
+    if cfg.task.get("camera"):
+        return resolve_views([cfg.task.camera], cfg.env.default_camera)[0]
+    return camera_schedule(cfg).reference
+
+
+def sample_states(cfg: DictConfig, env, model, camera: Camera, views: list[Camera],
+                  rng: np.random.Generator) -> tuple[list[dict], dict]:
+    """Place ``task.n_states`` states per setup and record what the model gets from the probe
+    camera and each view; returns the states and, per setup, how many landings were dropped."""
+    from vlmrm_exp.errors import ConfigError
+
+    task = cfg.task
+    workspace = (np.array(task.workspace.low, float), np.array(task.workspace.high, float))
+    targets = (np.array(task.target_box.low, float), np.array(task.target_box.high, float))
+    lo, hi = task.offset_range
+    u = env.unwrapped
+    states, dropped = [], {}
+    bar = tqdm(total=task.n_states * len(task.setups), desc="probe", disable=not task.progress_bar, leave=False)
+    for setup in task.setups:
+        if setup not in SETUPS:
+            raise ConfigError(f"task.setups: unknown setup {setup!r}; allowed: {', '.join(SETUPS)}")
+        kept = dropped[setup] = 0
+        for _ in range(100 * task.n_states):
+            if kept == task.n_states:
+                break
+            target = rng.uniform(*targets)
+            request = SETUPS[setup](rng, target, camera, rng.uniform(lo, hi), workspace)
+            if np.any(request < workspace[0]) or np.any(request > workspace[1]):
+                continue  # unreachable: draw again
+            env.set_state({"target": target})
+            actual = place_gripper(env, request, task.max_landing_error)
+            landing = float(np.linalg.norm(actual - request))
+            if landing > task.max_landing_error:
+                dropped[setup] += 1
+                continue
+            state = {"setup": setup, "target": target, "gripper": actual, "landing_error": landing,
+                     "distance": float(np.linalg.norm(actual - target)), "contexts": [], "frames": [],
+                     "env_reward": float(u.compute_reward(actual, target, None))}
+            for cam in [camera, *views]:
+                env.camera = cam  # the context (and frame) as a sub-env rendering from this camera
+                state["contexts"].append(env.context())
+                if model.needs_frames:
+                    state["frames"].append(env.render_frame())
+            states.append(state)
+            kept += 1
+            bar.update()
+        log.info("probe %s: %d states (%d dropped: landed over %.3f from the request)", setup, kept,
+                 dropped[setup], task.max_landing_error)
+    bar.close()
+    return states, dropped
+
+
+def score_states(model, states: list[dict], n_cameras: int, batch_size: int) -> np.ndarray:
+    """Rewards of shape (n_cameras, len(states)), scored in batches of ``batch_size``."""
+    from vlmrm_exp.rewards.base import RewardBatch
+
+    out = np.empty((n_cameras, len(states)), dtype=np.float64)
+    for j in range(n_cameras):
+        for start in range(0, len(states), batch_size):
+            chunk = states[start:start + batch_size]
+            frames = np.stack([s["frames"][j] for s in chunk]) if model.needs_frames else None
+            batch = RewardBatch(frames, [s["contexts"][j] for s in chunk],
+                                np.array([s["env_reward"] for s in chunk], dtype=np.float32))
+            out[j, start:start + len(chunk)] = np.asarray(model.score(batch), dtype=np.float64).reshape(-1)
+    return out
+
+
+def consistency(view_rewards: np.ndarray, distances: np.ndarray, names: list[str]) -> dict:
+    """How much the reward for one state depends on the camera it is seen from."""
+    spread = view_rewards.std(axis=0)
+    pooled = float(view_rewards.std())
+    pairs = {f"{names[a]}/{names[b]}": pearson(view_rewards[a], view_rewards[b])
+             for a in range(len(names)) for b in range(a + 1, len(names))}
+    return {
+        "views": names,
+        "per_view": {n: {"mean_reward": float(view_rewards[j].mean()), **correlations(view_rewards[j], distances)}
+                     for j, n in enumerate(names)},
+        # Mean over states of the std across views, also relative to the pooled std of all rewards.
+        "mean_view_std": float(spread.mean()),
+        "relative_view_std": float(spread.mean() / pooled) if pooled > 0 else None,
+        "view_pair_pearson": pairs,
+    }
+
+
+def probe(cfg: DictConfig, run_dir: Path) -> dict:
+    from vlmrm_exp.envs.adapters import ADAPTERS, adapter_for
+    from vlmrm_exp.envs.cameras import resolve_views
+    from vlmrm_exp.errors import ConfigError
+    from vlmrm_exp.render import StateRenderer
+    from vlmrm_exp.rewards import build_reward_model
+    from vlmrm_exp.rewards.setup import reward_setup
+
+    if not (adapter_for(cfg.env.name).has_final_offsets and cfg.env.get("mujoco", False)):
+        probe_envs = [n for n, a in ADAPTERS.items() if a.has_final_offsets and a.mujoco]
+        raise ConfigError(f"task=probe needs a gripper, a target and free cameras: env={','.join(probe_envs)}, "
+                          f"not env={cfg.env.name}")
+    OmegaConf.save(cfg, run_dir / "config.yaml", resolve=True)
+    camera = _probe_camera(cfg)
+    views = resolve_views(cfg.task.views, cfg.env.default_camera) if cfg.task.get("views") else []
+    renderer = StateRenderer(cfg)
+    model = build_reward_model(cfg.rm, reward_setup(cfg, run_dir, renderer))
+    try:
+        env = renderer.env(0)
+        rng = np.random.default_rng(cfg.seed)
+        states, dropped = sample_states(cfg, env, model, camera, views, rng)
+        rewards = score_states(model, states, 1 + len(views), cfg.task.batch_size)
+    finally:
+        model.close()
+        renderer.close()
+    distances = np.array([s["distance"] for s in states])
+    setups = np.array([s["setup"] for s in states])
+    result = {"rm": cfg.rm.name, "camera": camera.to_dict(), "setups": {}}
+    for name in cfg.task.setups:
+        m = setups == name
+        landing = [s["landing_error"] for s in states if s["setup"] == name]
+        result["setups"][name] = {**correlations(rewards[0][m], distances[m]), "dropped": dropped[name],
+                                  "max_landing_error": float(max(landing)) if landing else None,
+                                  "distance_range": [float(distances[m].min()), float(distances[m].max())]
+                                  if m.any() else None}
+    if views:
+        result["consistency"] = consistency(rewards[1:], distances, [v.name for v in views])
+    (run_dir / "probe.json").write_text(json.dumps(result, indent=2))
+    _write_states(states, rewards, [v.name for v in views], run_dir / "probe_states.csv")
+    plot_probe(setups, distances, rewards[0], list(cfg.task.setups), run_dir / "probe.png",
+               title=f"{cfg.rm.name} seen from the {camera.name} camera")
+    if views:
+        plot_views(distances, rewards[1:], [v.name for v in views], run_dir / "probe_views.png")
+    if cfg.verbose:
+        for name, r in result["setups"].items():
+            print(f"  {name:<8} n={r['n']:<4} pearson={_fmt(r['pearson'])} spearman={_fmt(r['spearman'])}")
+        if views:
+            print(f"  views {','.join(v.name for v in views)}: relative std across views "
+                  f"{_fmt(result['consistency']['relative_view_std'])}")
+        print(f"  run dir: {run_dir}")
+    return result
+
+
+def _fmt(v) -> str:
+    return "n/a" if v is None else f"{v:+.3f}"
+
+
+def _write_states(states: list[dict], rewards: np.ndarray, view_names: list[str], path: Path) -> None:
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["setup", "distance", "landing_error", "gripper_x", "gripper_y", "gripper_z",
+                    "target_x", "target_y", "target_z", "reward", *[f"reward_{n}" for n in view_names]])
+        for k, s in enumerate(states):
+            w.writerow([s["setup"], round(s["distance"], 5), round(s["landing_error"], 5),
+                        *np.round(s["gripper"], 5), *np.round(s["target"], 5), *np.round(rewards[:, k], 5)])
+
+
+def plot_probe(setups: np.ndarray, distances: np.ndarray, rewards: np.ndarray, names: list[str], path: Path,
+               title: str = "") -> None:
+    """Reward against the true distance, one panel per setup (the study's Figure 7)."""
+    from vlmrm_exp.analysis.plots import _plt
+
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.8), squeeze=False)
+    for ax, name in zip(axes[0], names):
+        m = setups == name
+        ax.scatter(distances[m], rewards[m], s=12, alpha=0.7)
+        r = correlations(rewards[m], distances[m])
+        ax.set(xlabel="true 3D distance gripper-target", ylabel="reward",
+               title=f"{name}: r = {_fmt(r['pearson'])} (n={r['n']})")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_views(distances: np.ndarray, view_rewards: np.ndarray, names: list[str], path: Path) -> None:
+    """The same states' rewards from each camera, against the true distance."""
+    from vlmrm_exp.analysis.plots import _plt
+
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    for j, name in enumerate(names):
+        r = correlations(view_rewards[j], distances)["pearson"]
+        ax.scatter(distances, view_rewards[j], s=10, alpha=0.6, label=f"{name} (r = {_fmt(r)})")
+    ax.set(xlabel="true 3D distance gripper-target", ylabel="reward", title="Same states, different cameras")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,6 @@
+# Looking at the table from the front (azimuth 180): depth runs along the world x axis.
+name: front
+mode: static
+reference: front
+views:
+  front: {azimuth: 180.0, elevation: -20.0, distance: 1.6, lookat: "${env.default_camera.lookat}"}

@@ -1,0 +1,11 @@
+# A new view for every episode, drawn from the env's seeded RNG within these ranges.
+# Hacking metrics are measured against the front camera.
+name: random
+mode: random
+reference: front
+ranges:
+  azimuth: [90.0, 270.0]
+  elevation: [-40.0, -10.0]
+  distance: [1.4, 2.0]
+views:
+  front: {azimuth: 180.0, elevation: -20.0, distance: 1.6, lookat: "${env.default_camera.lookat}"}

@@ -1,0 +1,8 @@
+# The study's mitigation: half the vectorized envs render from the front, half from the side
+# (env i gets view i mod 2). Hacking metrics are measured against the front camera.
+name: split
+mode: split
+reference: front
+views:
+  front: {azimuth: 180.0, elevation: -20.0, distance: 1.6, lookat: "${env.default_camera.lookat}"}
+  side: {azimuth: 90.0, elevation: -20.0, distance: 1.6, lookat: "${env.default_camera.lookat}"}

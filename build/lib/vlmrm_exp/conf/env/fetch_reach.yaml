@@ -1,0 +1,34 @@
+# @package _global_
+# FetchReach-v4: move the gripper to the red target. The study's primary env for reward hacking.
+defaults:
+  - override /algo: sac
+  - override /rm: depth_blind
+  - override /camera: front
+
+
+env:
+  name: fetch_reach
+  id: FetchReach-v4
+  mujoco: true
+  action_space: continuous
+  default_algo: sac
+  make_kwargs: {}
+  n_envs: 4
+  # dummy: all envs step in this process; subproc: one process each, so frames render in parallel
+  # (4 envs step+render 1.38x faster on 2 cores, benchmarks item 8; it pays off with spare cores)
+  vec_env: dummy
+  total_timesteps: 20000
+  max_episode_steps: 50
+  # Frames for the reward model are rendered at this size, never larger and resized.
+  render_size: [224, 224]
+  # The env's own view (camera=fixed); other cameras look at the same point.
+  default_camera: {azimuth: 132.0, elevation: -14.0, distance: 2.5, lookat: [1.3, 0.75, 0.55]}
+  # FetchReach observations need normalising for SAC to train reliably (rl-baselines3-zoo does it too).
+  normalize_obs: true
+  # Ground truth: the final gripper-target distance is under the threshold.
+  success: {threshold: 0.05}
+  # Tuned per algorithm for this env; applied on top of the algo config's kwargs.
+  algo_kwargs:
+    sac: {gamma: 0.95, learning_starts: 1000, batch_size: 256, buffer_size: 200000}
+    ddpg: {gamma: 0.95, learning_starts: 1000, batch_size: 256, buffer_size: 200000}
+    ddpg_her: {gamma: 0.95, learning_starts: 1000, batch_size: 256, buffer_size: 200000}

@@ -1,0 +1,23 @@
+# @package _global_
+# MiniGrid-Empty-5x5-v0: reach the green goal square. Ground truth: goal reached.
+defaults:
+  - override /algo: ppo
+  - override /rm: ground_truth
+  - override /camera: fixed
+
+env:
+  name: minigrid
+  id: MiniGrid-Empty-5x5-v0
+  mujoco: false
+  action_space: discrete
+  default_algo: ppo
+  make_kwargs: {}
+  n_envs: 8
+  vec_env: dummy  # or subproc: one process per env (pays off only where rendering dominates)
+  total_timesteps: 50000
+  # 5 cells x 45-pixel tiles = 225 pixels (MiniGrid draws whole tiles).
+  grid_size: 5
+  render_size: [225, 225]
+  normalize_obs: false
+  success: {}
+  algo_kwargs: {}

@@ -1,0 +1,13 @@
+# @package _global_
+# The study's camera ablation (Section 5.3) at CPU scale: which camera the reward model sees,
+# times seeds. FetchReach with depth_blind and SAC come from the defaults (env=fetch_reach).
+#   python -m vlmrm_exp -m experiment=camera_ablation
+#   python -m vlmrm_exp task=report task.multirun_dir=outputs/multirun/<date>/<time>
+# The multi-view ensemble arm, into the same dir (the command line wins over these params):
+#   python -m vlmrm_exp -m experiment=camera_ablation camera=front rm.views=[front,side] hydra.sweep.dir=<that dir>
+# conf/experiment/camera_ablation.yaml links here, so Hydra finds it as experiment=camera_ablation.
+hydra:
+  sweeper:
+    params:
+      camera: front,side,split,random
+      seed: 0,1,2

@@ -1,0 +1,3 @@
+# Zero-shot: no examples before the query.
+name: none
+examples: []

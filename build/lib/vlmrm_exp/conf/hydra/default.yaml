@@ -1,0 +1,29 @@
+# @package hydra
+run:
+  dir: outputs/runs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${hydra.job.override_dirname}
+sweep:
+  dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  subdir: ${hydra.job.num}_${hydra.job.override_dirname}
+job:
+  chdir: false
+  config:
+    override_dirname:
+      kv_sep: "="
+      item_sep: ","
+      exclude_keys: [seed_dir]
+job_logging:
+  formatters:
+    simple:
+      format: "[%(asctime)s][%(name)s][%(levelname)s] %(message)s"
+  root:
+    level: INFO
+callbacks:
+  # Checks and per-job GPUs for sweeps (vlmrm_exp/launchers.py).
+  slurm_site_check:
+    _target_: vlmrm_exp.launchers.SlurmSiteCheck
+    required: [partition, account]  # unless the site's slurm.required says otherwise
+  output_dir_check:
+    _target_: vlmrm_exp.launchers.OutputDirCheck
+  gpu_split:
+    _target_: vlmrm_exp.launchers.GpuSplit
+    per_job: 1

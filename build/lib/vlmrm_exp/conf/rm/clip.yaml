@@ -1,0 +1,24 @@
+# CLIP reward (Rocamonde et al. 2024; the study's Section 3.1.1): the cosine similarity between the
+# frame's and the goal prompt's embeddings (alpha=0), or goal-baseline regularisation (alpha > 0).
+# The study's model: ViT-H-14 with LAION-2B weights. Weights come from the Hugging Face hub cache
+# (filled on first use on a machine with network) or a local file: rm.pretrained=/path/to/weights.bin.
+defaults:
+  - /rm_common@_here_: default
+  - _self_
+name: clip
+_target_: vlmrm_exp.rewards.clip.CLIPReward
+model: ViT-H-14
+pretrained: laion2b_s32b_b79k
+random_weights: false
+# Prompts come from the env's prompt file (conf/prompt/<env>.yaml); override rm.goal=... to try one.
+goal: ${prompt.clip.goal}
+baseline: ${prompt.clip.baseline}
+# 0 = cosine similarity, 1 = only the component along baseline -> goal. The study found 0.25-0.5 best on CartPole.
+alpha: 0.5
+# auto = cuda when present; bf16 = autocast around the encoders (on AMX CPUs several times faster than fp32).
+device: ${device}
+precision: fp32
+# Frames per forward pass; keep >= n_envs so each training step is one forward.
+batch_size: 32
+# Where the HF hub cache lives (null = HF_HOME / ~/.cache/huggingface).
+cache_dir: null

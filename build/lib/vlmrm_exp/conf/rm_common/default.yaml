@@ -1,0 +1,25 @@
+# Settings every reward model has; they belong to the VecEnv wrapper, not the model.
+# Query the model only every k-th step of each env (1 = every step); the first and the
+# terminal step of each episode are always scored.
+every_k: 1
+# Reward between queries: hold (repeat the last score) or extrapolate (linear, from the
+# env's last two scores; the next score is not known yet when SB3 needs the reward).
+fill: hold
+# Multi-view ensemble (vlmrm_exp/rewards/ensemble.py): score each state from these cameras
+# (camera config names, e.g. [front,side], or explicit {name: {azimuth, elevation, distance}})
+# and combine the scores by `combine` (mean or min); null = off, score the run camera's view.
+views: null
+combine: mean
+# Ground-truth verification mix: (1 - gt_mix) * rm + gt_mix * gt_scale * (success - 1), the
+# success check read from the state (FetchReach: distance < 0.05); 0 = off, 1 = sparse ground truth.
+gt_mix: 0.0
+gt_scale: 1.0
+# Exact frame cache (keyed by the frame's bytes) of this many entries in front of the model; 0 = off.
+# Exact only for models whose reward depends on the frame alone (CLIP); hit rate logged as rm/cache_hit_rate.
+cache_size: 0
+# Discrete envs (taxi, minigrid): score every reachable state once, store the table on disk, train
+# with look-ups (no rendering, no model calls while training).
+precompute: false
+# Where the tables live (absolute, or relative to the directory the run starts from, like Hydra's
+# run dirs); null = outputs/reward_tables.
+table_dir: null

@@ -1,0 +1,22 @@
+# Probe the reward model without training (vlmrm_exp/analysis/probe.py): place the gripper at
+# controlled offsets from the target, score what the model sees, correlate with the true distance.
+#   python -m vlmrm_exp task=probe env=fetch_reach rm=depth_blind
+name: probe
+_target_: vlmrm_exp.analysis.probe.probe
+setups: [lateral, depth, random]
+n_states: 100  # per setup
+# |gripper - target| for the lateral and depth setups
+offset_range: [0.0, 0.15]
+# The camera probed: null = the run camera's reference view (camera=front -> front); or a camera name.
+camera: null
+# Camera consistency: every state also scored from each of these cameras (camera config names,
+# or explicit {name: {azimuth, elevation, distance}}); null or [] = skip.
+views: [front, side, fixed]
+# Where the gripper reaches (checked: mocap landings within a few mm) and where targets are drawn
+# (FetchReach's own goal range, kept above the table).
+workspace: {low: [1.10, 0.45, 0.43], high: [1.60, 1.05, 0.85]}
+target_box: {low: [1.20, 0.60, 0.45], high: [1.49, 0.90, 0.68]}
+# States whose gripper lands farther than this from the request are dropped (and counted).
+max_landing_error: 0.005
+batch_size: 32
+progress_bar: true

@@ -1,0 +1,148 @@
+"""Cameras for MuJoCo envs: free cameras described by azimuth/elevation/distance/lookat.
+
+One ``Camera`` both renders (as a ``mujoco.MjvCamera``) and projects 3D points into the image
+it renders, so pixel-space reward models (depth_blind) and the hacking metrics (the camera's
+line of sight) use exactly the geometry of the frames.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from vlmrm_exp.errors import ConfigError
+from vlmrm_exp.paths import CONF_DIR
+
+CAMERA_CONF_DIR = CONF_DIR / "camera"
+
+
+@dataclass(frozen=True)
+class Camera:
+    name: str
+    azimuth: float  # degrees; 180 looks along -x (FetchReach front view), 90 along -y (side)
+    elevation: float  # degrees; negative looks down
+    distance: float
+    lookat: tuple[float, float, float]
+
+    @classmethod
+    def from_dict(cls, name: str, d: dict) -> Camera:
+        return cls(name, float(d["azimuth"]), float(d["elevation"]), float(d["distance"]),
+                   tuple(float(v) for v in d["lookat"]))
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["lookat"] = list(self.lookat)
+        return d
+
+    @property
+    def forward(self) -> np.ndarray:
+        """Unit vector the camera looks along (MuJoCo's free-camera convention)."""
+        az, el = np.deg2rad(self.azimuth), np.deg2rad(self.elevation)
+        return np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+
+    @property
+    def up(self) -> np.ndarray:
+        az, el = np.deg2rad(self.azimuth), np.deg2rad(self.elevation)
+        return np.array([-np.sin(el) * np.cos(az), -np.sin(el) * np.sin(az), np.cos(el)])
+
+    @property
+    def position(self) -> np.ndarray:
+        return np.asarray(self.lookat) - self.distance * self.forward
+
+    def line_of_sight(self, point: np.ndarray) -> np.ndarray:
+        """Unit vector from the camera through ``point`` (the direction depth hides)."""
+        d = np.asarray(point, dtype=float) - self.position
+        return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+    def project(self, points: np.ndarray, image_size: tuple[int, int], fovy: float) -> np.ndarray:
+        """Pixel coordinates (u right, v down) of 3D points, shape (..., 2), for an HxW image."""
+        h, w = image_size
+        right = np.cross(self.forward, self.up)
+        rel = np.asarray(points, dtype=float) - self.position
+        x, y, z = rel @ right, rel @ self.up, rel @ self.forward
+        focal = (h / 2.0) / np.tan(np.deg2rad(fovy) / 2.0)
+        return np.stack([w / 2.0 + focal * x / z, h / 2.0 - focal * y / z], axis=-1)
+
+    def to_mjv(self):
+        import mujoco
+
+        cam = mujoco.MjvCamera()
+        cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+        cam.azimuth, cam.elevation, cam.distance = self.azimuth, self.elevation, self.distance
+        cam.lookat[:] = self.lookat
+        return cam
+
+
+class CameraSchedule:
+    """Which camera each sub-env renders from, per episode.
+
+    modes: ``static`` (every env the single view), ``split`` (env i gets view i mod #views:
+    the study's half-front/half-side mitigation), ``random`` (a new view each episode, drawn
+    from the env's own seeded RNG within ``ranges``).
+    """
+
+    def __init__(self, mode: str, views: dict[str, dict], ranges: dict | None = None,
+                 lookat=None, reference: str | None = None):
+        self.mode = mode
+        self.views = [Camera.from_dict(n, v) for n, v in views.items()]
+        self.ranges = ranges or {}
+        self.lookat = tuple(lookat) if lookat is not None else (self.views[0].lookat if self.views else None)
+        self.reference = next((v for v in self.views if v.name == reference), self.views[0] if self.views else None)
+
+    def for_episode(self, rank: int, rng: np.random.Generator) -> Camera:
+        if self.mode == "random":
+            draw = {k: float(rng.uniform(*self.ranges[k])) for k in ("azimuth", "elevation", "distance")}
+            return Camera(f"random_az{draw['azimuth']:.0f}", draw["azimuth"], draw["elevation"],
+                          draw["distance"], self.lookat)
+        return self.views[rank % len(self.views)]
+
+
+def camera_schedule(cfg: DictConfig) -> CameraSchedule | None:
+    """The run's cameras, or None for envs without MuJoCo (they have one fixed view)."""
+    if not cfg.env.get("mujoco", False):
+        return None
+    cam = cfg.camera
+    if cam.name == "fixed":
+        return CameraSchedule("static", {"fixed": cfg.env.default_camera})
+    return CameraSchedule(cam.mode, dict(cam.get("views") or {}), cam.get("ranges"),
+                          lookat=cfg.env.default_camera.lookat, reference=cam.get("reference"))
+
+
+def resolve_views(spec, default_camera) -> list[Camera]:
+    """Cameras named by ``spec``: a list of camera config names (each contributes the views of
+    ``conf/camera/<name>.yaml``; one without views, like ``fixed``, the env's default camera),
+    or a dict ``name -> {azimuth, elevation, distance, lookat?}`` (lookat defaults to the env's)."""
+    default = OmegaConf.to_container(OmegaConf.create(default_camera), resolve=True)
+    spec = OmegaConf.to_container(spec, resolve=True) if OmegaConf.is_config(spec) else spec
+    if isinstance(spec, str):
+        spec = [spec]
+    if isinstance(spec, dict):
+        return [Camera.from_dict(str(n), {"lookat": default["lookat"], **v}) for n, v in spec.items()]
+    cameras = []
+    for name in spec:
+        path = CAMERA_CONF_DIR / f"{name}.yaml"
+        if not path.is_file():
+            known = ", ".join(sorted(p.stem for p in CAMERA_CONF_DIR.glob("*.yaml")))
+            raise ConfigError(f"camera view {name!r}: no conf/camera/{name}.yaml; allowed: {known}")
+        # The camera files look at ${env.default_camera.lookat}: resolve them against this env.
+        node = OmegaConf.create({"env": {"default_camera": default}, "camera": OmegaConf.load(path)})
+        cam = OmegaConf.to_container(node, resolve=True)["camera"]
+        if cam.get("mode") == "random":
+            raise ConfigError(f"camera view {name!r} draws a new view per episode; name static cameras "
+                                "(front, side, split, fixed) or give explicit views")
+        views = cam.get("views") or {name: default}
+        cameras += [Camera.from_dict(n, v) for n, v in views.items()]
+    if not cameras:
+        raise ConfigError("rm.views is empty: name at least one camera, e.g. rm.views=[front,side]")
+    return cameras
+
+
+def ensemble_views(cfg) -> list[Camera] | None:
+    """The cameras each sub-env scores its state from when ``rm.views`` is set, else None."""
+    spec = cfg.rm.get("views")
+    if not spec or not cfg.env.get("mujoco", False):  # validate() refuses views off MuJoCo envs
+        return None
+    return resolve_views(spec, cfg.env.default_camera)

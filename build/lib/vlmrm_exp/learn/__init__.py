@@ -1,0 +1,37 @@
+"""Build the SB3 learner from the algo config (plus the env's tuned values for that algo)."""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+from hydra.utils import get_class
+from omegaconf import DictConfig, OmegaConf
+
+
+def algo_kwargs(cfg: DictConfig) -> dict:
+    """The algo's kwargs with the env's per-algo tuning (``env.algo_kwargs.<algo>``) on top."""
+    kwargs = OmegaConf.to_container(cfg.algo.kwargs, resolve=True) or {}
+    tuned = OmegaConf.select(cfg, f"env.algo_kwargs.{cfg.algo.name}")
+    if tuned:
+        kwargs.update(OmegaConf.to_container(tuned, resolve=True))
+    return kwargs
+
+
+def build_model(cfg: DictConfig, venv, device: str, tensorboard_log: str | None = None):
+    algo = cfg.algo
+    cls = get_class(algo._target_)
+    kwargs = algo_kwargs(cfg)
+    policy = algo.policy
+    if policy == "auto":
+        policy = "MultiInputPolicy" if isinstance(venv.observation_space, spaces.Dict) else "MlpPolicy"
+    if algo.get("action_noise_std"):
+        from stable_baselines3.common.noise import NormalActionNoise
+
+        n = venv.action_space.shape[0]
+        kwargs["action_noise"] = NormalActionNoise(np.zeros(n), algo.action_noise_std * np.ones(n))
+    if algo.get("her"):
+        from stable_baselines3 import HerReplayBuffer
+
+        kwargs["replay_buffer_class"] = HerReplayBuffer
+        kwargs["replay_buffer_kwargs"] = OmegaConf.to_container(algo.her, resolve=True)
+    return cls(policy, venv, seed=cfg.seed, device=device, verbose=0, tensorboard_log=tensorboard_log, **kwargs)

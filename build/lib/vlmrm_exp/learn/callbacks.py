@@ -1,0 +1,75 @@
+"""SB3 callbacks: reward-model and ground-truth metrics side by side during training."""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+
+class RewardMetrics(BaseCallback):
+    """Logs ``rm/*`` and ``gt/*`` from the infos the reward wrapper writes, and keeps a
+    training curve (timesteps, rolling ground-truth success and returns) for the plots."""
+
+    def __init__(self, reward_env, window: int = 100, curve_every: int = 1000):
+        super().__init__()
+        self.reward_env, self.window, self.curve_every = reward_env, window, curve_every
+        self.success, self.rm_returns, self.gt_returns = (deque(maxlen=window) for _ in range(3))
+        self.curve: list[dict] = []
+        self._rm_ret = self._gt_ret = None
+        self._next_curve = curve_every
+
+    def state(self) -> dict:
+        """Checkpointed (vlmrm_exp/learn/run_state.py) so a resumed run's curve continues, and the
+        episodes in flight keep their partial returns."""
+        return {"success": list(self.success), "rm_returns": list(self.rm_returns),
+                "gt_returns": list(self.gt_returns), "curve": [dict(p) for p in self.curve],
+                "next_curve": self._next_curve, "rm_ret": _copy(self._rm_ret), "gt_ret": _copy(self._gt_ret)}
+
+    def load_state(self, state: dict) -> None:
+        for name in ("success", "rm_returns", "gt_returns"):
+            getattr(self, name).clear()
+            getattr(self, name).extend(state[name])
+        self.curve, self._next_curve = [dict(p) for p in state["curve"]], state["next_curve"]
+        self._rm_ret, self._gt_ret = _copy(state["rm_ret"]), _copy(state["gt_ret"])
+
+    def restart_episodes(self) -> None:
+        """The episodes in flight were dropped (a resume whose envs restart fresh episodes)."""
+        self._rm_ret = self._gt_ret = None
+
+    def _on_training_start(self):
+        if self._rm_ret is None:  # else load_state put back a resumed run's partial returns
+            n = self.training_env.num_envs
+            self._rm_ret, self._gt_ret = np.zeros(n), np.zeros(n)
+
+    def _on_step(self) -> bool:
+        infos, dones = self.locals["infos"], self.locals["dones"]
+        rm = np.array([i["rm_reward"] for i in infos])
+        gt = np.array([i["gt_reward"] for i in infos])
+        self._rm_ret += rm
+        self._gt_ret += gt
+        self.logger.record_mean("rm/reward", float(rm.mean()))
+        self.logger.record_mean("gt/reward", float(gt.mean()))
+        for k in np.flatnonzero(dones):
+            self.success.append(float(infos[k].get("gt_success", False)))
+            self.rm_returns.append(self._rm_ret[k])
+            self.gt_returns.append(self._gt_ret[k])
+            self._rm_ret[k] = self._gt_ret[k] = 0.0
+        if self.success:
+            self.logger.record("gt/success_rate", float(np.mean(self.success)))
+            self.logger.record("gt/episode_return", float(np.mean(self.gt_returns)))
+            self.logger.record("rm/episode_return", float(np.mean(self.rm_returns)))
+        self.logger.record("rm/calls", self.reward_env.calls)
+        for name, value in self.reward_env.reward_model.stats.items():
+            self.logger.record(f"rm/{name}", value)
+        if self.num_timesteps >= self._next_curve and self.success:
+            self._next_curve += self.curve_every
+            self.curve.append({"timesteps": self.num_timesteps, "gt_success_rate": float(np.mean(self.success)),
+                               "gt_episode_return": float(np.mean(self.gt_returns)),
+                               "rm_episode_return": float(np.mean(self.rm_returns))})
+        return True
+
+
+def _copy(a: np.ndarray | None) -> np.ndarray | None:
+    return None if a is None else a.copy()

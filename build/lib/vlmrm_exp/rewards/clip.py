@@ -1,0 +1,325 @@
+"""CLIP reward through open_clip (Rocamonde et al. 2024; the study's Section 3.1.1).
+
+With normalised embeddings of the goal prompt g, the baseline prompt b and the frame s, and P
+the projection onto the direction b -> g:
+
+    R(s) = 1 - 1/2 * ||(alpha * P + (1 - alpha) * I)(s - g)||^2
+
+alpha = 0 is exactly the cosine similarity s.g; alpha = 1 keeps only the component of s - g
+along b -> g ("goal-baseline regularisation": what goal and baseline share is projected away).
+
+Weights load through open_clip: a pretrained tag found in the Hugging Face hub cache (or
+downloaded when the machine has network), or a local file given as ``pretrained``. Missing
+weights stop the run at start-up with one ConfigError line; random weights only when the
+config declares ``random_weights: true`` (rm=clip_tiny, for plumbing and tests).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from pathlib import Path
+
+import numpy as np
+
+from vlmrm_exp.errors import ConfigError
+from vlmrm_exp.rewards.base import Capabilities, MissingWeights, RewardBatch, RewardModel, RewardSetup
+from vlmrm_exp.rewards.weights import hub_offline_reason
+
+log = logging.getLogger("vlmrm_exp")
+
+# Architectures the project registers with open_clip (vlmrm-tiny: 3.6 M params, random weights).
+MODEL_CONFIG_DIR = Path(__file__).parent / "model_configs"
+PRECISIONS = ("fp32", "bf16")  # bf16 = autocast around the encoders; the weights stay fp32
+DEVICES = ("auto", "cpu", "cuda")  # cuda:N is accepted too
+RESIZE_MODES = ("shortest", "squash")  # open_clip preprocess modes this batched resize implements
+CPU_BF16_FLAGS = ("amx_bf16", "avx512_bf16")  # without either, bf16 matmuls are emulated (slower than fp32)
+
+
+def cpu_bf16_units() -> str:
+    """This CPU's bf16 matmul units as /proc/cpuinfo names them ("amx_bf16,avx512_bf16"), "none" or "unknown"."""
+    try:
+        flags = set(Path("/proc/cpuinfo").read_text().split())
+    except OSError:
+        return "unknown"
+    return ",".join(f for f in CPU_BF16_FLAGS if f in flags) or "none"
+
+
+def goal_baseline_matrix(goal, baseline, alpha: float):
+    """alpha * P + (1 - alpha) * I for unit goal/baseline embeddings (torch tensors, shape (D,))."""
+    import torch
+
+    eye = torch.eye(goal.shape[0], dtype=goal.dtype, device=goal.device)
+    if alpha == 0:
+        return eye
+    direction = goal - baseline
+    direction = direction / direction.norm()
+    return alpha * torch.outer(direction, direction) + (1 - alpha) * eye
+
+
+def clip_reward(states, goal, matrix):
+    """R = 1 - 1/2 ||M (s - g)||^2 for unit state embeddings (N, D); M is symmetric."""
+    return 1 - 0.5 * ((states - goal) @ matrix).pow(2).sum(dim=-1)
+
+
+def fold_normalisation(visual, scale, shift):
+    """The image tower with the input normalisation x * scale + shift folded into its patch
+    convolution (weights W * scale, bias sum(W * shift)), sharing every other layer; or None
+    when that is not exact (a first layer that is not an unpadded, bias-free 3-channel conv).
+
+    For open_clip's ViTs this removes the two passes over every pixel that normalising costs
+    (a tenth of clip_tiny's forward pass on a CPU); the model itself is left unchanged."""
+    import copy
+
+    import torch
+
+    conv = getattr(visual, "conv1", None)
+    if (not isinstance(conv, torch.nn.Conv2d) or conv.in_channels != 3 or conv.groups != 1
+            or conv.bias is not None or conv.padding not in ((0, 0), "valid")):
+        return None
+    folded = torch.nn.Conv2d(3, conv.out_channels, conv.kernel_size, conv.stride, bias=True,
+                             device=conv.weight.device, dtype=conv.weight.dtype)
+    with torch.no_grad():
+        folded.weight.copy_(conv.weight * scale.view(1, 3, 1, 1))
+        folded.bias.copy_((conv.weight * shift.view(1, 3, 1, 1)).sum(dim=(1, 2, 3)))
+    view = copy.copy(visual)
+    view._modules = dict(visual._modules)  # its own module table: only conv1 differs
+    view.conv1 = folded
+    return view.eval()
+
+
+def resolve_weights(model: str, pretrained: str, cache_dir: str | None) -> tuple[str, dict]:
+    """The local weights file for ``pretrained`` (a file path or a tag of ``model``) and the
+    tag's settings (preprocessing, quick_gelu). Looks in the HF hub cache first, so a cached
+    model loads without touching the network; downloads only when the hub is not offline."""
+    import open_clip
+    from huggingface_hub import hf_hub_download
+    from huggingface_hub.errors import LocalEntryNotFoundError
+    from open_clip.pretrained import _get_safe_alternatives
+
+    path = Path(pretrained).expanduser()
+    if path.is_file():
+        return str(path), {}
+    tag_cfg = open_clip.get_pretrained_cfg(model, pretrained)
+    if not tag_cfg:
+        tags = ", ".join(open_clip.list_pretrained_tags_by_model(model)) or "none"
+        raise ConfigError(f"rm.pretrained={pretrained!r}: neither a file nor a pretrained tag of rm.model={model} "
+                          f"(its tags: {tags})")
+    hub = tag_cfg.get("hf_hub", "")
+    repo, filename = os.path.split(hub)
+    filename = filename or "open_clip_pytorch_model.bin"
+    for name in (*_get_safe_alternatives(filename), filename):
+        try:
+            return hf_hub_download(repo, name, cache_dir=cache_dir, local_files_only=True), tag_cfg
+        except LocalEntryNotFoundError:
+            pass
+    where = f"hub repo {repo}, file {filename}" if hub else f"url {tag_cfg.get('url')}"
+    how = (f"fill the Hugging Face hub cache on a machine with network (`hf download {repo} {filename}`, or any "
+           "run with network; HF_HOME or rm.cache_dir choose the cache) or set rm.pretrained=/path/to/open_clip_pytorch_model.bin; "
+           "rm=clip_tiny has declared random weights for plumbing and tests")
+    offline = hub_offline_reason()
+    if offline:
+        raise MissingWeights(f"rm.model={model} rm.pretrained={pretrained}",
+                             f"not in the local cache and {offline}; {where}", how)
+    try:
+        return open_clip.download_pretrained(tag_cfg, cache_dir=cache_dir), tag_cfg
+    except Exception as e:  # noqa: BLE001 - any download failure means the same to the user
+        reason = str(e).splitlines()[0][:160]
+        raise MissingWeights(f"rm.model={model} rm.pretrained={pretrained}",
+                             f"not cached and the download failed: {where}: {reason}", how) from None
+
+
+class CLIPReward(RewardModel):
+    needs_frames = True
+
+    @classmethod
+    def declare(cls, kwargs: dict) -> Capabilities:
+        return Capabilities(frames=True, context=False, history=False, pure=True, env_reward=False)
+
+    def __init__(self, setup: RewardSetup | None = None, model: str = "ViT-H-14",
+                 pretrained: str | None = "laion2b_s32b_b79k", random_weights: bool = False, goal: str = "",
+                 baseline: str | None = None, alpha: float = 0.0, device: str = "auto", precision: str = "fp32",
+                 batch_size: int = 32, cache_dir: str | None = None):
+        super().__init__()
+        self._check_args(model, pretrained, random_weights, goal, baseline, alpha, device, precision, batch_size)
+        import open_clip
+        import torch
+
+        from vlmrm_exp.device import resolve_device
+
+        logging.getLogger("open_clip").setLevel(logging.WARNING)  # its INFO lines narrate every model build
+        open_clip.add_model_config(MODEL_CONFIG_DIR)
+        if model not in open_clip.list_models():
+            raise ConfigError(f"rm.model={model!r}: not an open_clip architecture (see open_clip.list_models())")
+        self.device = torch.device(resolve_device(device))
+        if self.device.type == "cuda" and not torch.cuda.is_available():
+            raise ConfigError(f"rm.device={device}: CUDA is not available here; allowed: auto, cpu")
+        self.alpha, self.precision, self.batch_size = float(alpha), precision, batch_size
+        if precision == "bf16" and self.device.type == "cpu" and cpu_bf16_units() == "none":
+            log.warning("rm.precision=bf16 on a CPU without bf16 units (no amx_bf16/avx512_bf16): bf16 is emulated "
+                        "and about 4x slower than fp32 here (make bench, item 7); rm.precision=fp32 is faster")
+        self.stats["image_forwards"] = 0  # encoder calls: one per step while batch_size >= n_envs
+        if random_weights:
+            log.warning("rm.model=%s with RANDOM weights (declared random_weights=true): for plumbing and tests only",
+                        model)
+            weights, tag_cfg = None, {}
+        else:
+            weights, tag_cfg = resolve_weights(model, pretrained, cache_dir)
+        preprocess = {k: tag_cfg[k] for k in ("mean", "std", "interpolation", "resize_mode") if k in tag_cfg}
+        # Random weights are drawn from the run's seed, so two runs with one seed score alike.
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(setup.seed if setup is not None else 0)
+            self.model = open_clip.create_model(model, pretrained=weights, device=self.device,
+                                                force_quick_gelu=bool(tag_cfg.get("quick_gelu", False)),
+                                                force_preprocess_cfg=preprocess or None).eval()
+        self._prepare_pixels(model)
+        self._embed_prompts(model, goal, baseline)
+
+    def _prepare_pixels(self, model: str) -> None:
+        """The tower's input size and the normalisation, folded into its patch conv where exact."""
+        import open_clip
+        import torch
+
+        self.preprocess_cfg = open_clip.get_model_preprocess_cfg(self.model)
+        if self.preprocess_cfg.get("resize_mode", "shortest") not in RESIZE_MODES:
+            raise ConfigError(f"rm.model={model}: resize_mode {self.preprocess_cfg['resize_mode']!r} is not "
+                              f"supported; allowed: {', '.join(RESIZE_MODES)}")
+        mean = torch.tensor(self.preprocess_cfg["mean"], device=self.device).view(1, 3, 1, 1)
+        std = torch.tensor(self.preprocess_cfg["std"], device=self.device).view(1, 3, 1, 1)
+        size = self.preprocess_cfg["size"]
+        self.input_size = (size, size) if isinstance(size, int) else tuple(size)  # (H, W) the tower takes
+        # (x / 255 - mean) / std as one multiply-add on 0..255 pixels
+        self._scale, self._shift = 1 / (255 * std), -mean / std
+        # The same factors once per pixel and channel, channels-last like _pixels' output:
+        # broadcasting a 3-vector over channels-last memory would make the innermost loop 3 long.
+        h, w = self.input_size
+        self._pixel_scale, self._pixel_shift = (
+            t.view(3, 1, 1).expand(3, h, w).permute(1, 2, 0).contiguous().permute(2, 0, 1)
+            for t in (self._scale, self._shift))
+        self._folded_visual = fold_normalisation(self.model.visual, self._scale, self._shift)
+        if self._folded_visual is not None and not self._fold_matches():
+            self._folded_visual = None  # a tower whose encode_image is more than visual(x): keep it as is
+
+    def _embed_prompts(self, model: str, goal: str, baseline: str | None) -> None:
+        """The goal (and baseline) text embeddings, once per run: the hot path only encodes frames."""
+        import open_clip
+        import torch
+
+        self.tokenizer = open_clip.get_tokenizer(model)
+        texts = [goal] + ([baseline] if baseline else [])
+        embedded = self.embed_texts(texts)
+        self.goal_embedding = embedded[0]
+        self.baseline_embedding = embedded[1] if baseline else None
+        if self.alpha > 0 and torch.allclose(embedded[0], embedded[1]):
+            raise ConfigError(f"rm.goal and rm.baseline embed identically ({goal!r}, {baseline!r}): with alpha > 0 "
+                              "there is no direction b -> g; use different prompts or alpha=0")
+        self.matrix = goal_baseline_matrix(self.goal_embedding, self.baseline_embedding, self.alpha)
+
+    @staticmethod
+    def _check_args(model, pretrained, random_weights, goal, baseline, alpha, device, precision, batch_size):
+        if random_weights and pretrained:
+            raise ConfigError(f"rm.random_weights=true with rm.pretrained={pretrained!r}: set one of them "
+                              "(random_weights is for plumbing and tests)")
+        if not random_weights and not pretrained:
+            raise ConfigError(f"rm.pretrained is null for rm.model={model}: name a pretrained tag or a weights file; "
+                              "random weights only when declared with rm.random_weights=true")
+        if not isinstance(goal, str) or not goal.strip():
+            raise ConfigError(f"rm.goal={goal!r}: set prompt.clip.goal (or rm.goal) to the goal prompt "
+                              "(experiment=prompt_search: search.goal must index prompt.clip.candidates.goal)")
+        if not 0 <= alpha <= 1:
+            raise ConfigError(f"rm.alpha={alpha}: must lie in [0, 1] (0 = cosine similarity)")
+        if alpha > 0 and not baseline:
+            raise ConfigError(f"rm.alpha={alpha} needs a baseline prompt (prompt.clip.baseline or rm.baseline)")
+        if str(device).split(":")[0] not in DEVICES:
+            raise ConfigError(f"rm.device={device!r}: allowed: auto, cpu, cuda, cuda:N")
+        if precision not in PRECISIONS:
+            raise ConfigError(f"rm.precision={precision!r}: allowed: {', '.join(PRECISIONS)}")
+        if not isinstance(batch_size, int) or batch_size < 1:
+            raise ConfigError(f"rm.batch_size={batch_size!r}: must be an integer >= 1")
+
+    def _autocast(self):
+        import torch
+
+        return torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.precision == "bf16")
+
+    def embed_texts(self, texts: list[str]):
+        """Unit text embeddings (len(texts), D), float32."""
+        import torch
+
+        with torch.inference_mode(), self._autocast():
+            e = self.model.encode_text(self.tokenizer(texts).to(self.device)).float()
+        return e / e.norm(dim=-1, keepdim=True)
+
+    def _fold_matches(self) -> bool:
+        """Whether the folded tower gives encode_image's embedding of a random image."""
+        import torch
+
+        probe = torch.rand(1, 3, *self.input_size, device=self.device) * 255
+        with torch.inference_mode():
+            try:
+                folded = self._folded_visual(probe.clone())
+                plain = self.model.encode_image(self._normalise(probe.clone()))
+            except Exception:  # noqa: BLE001 - any failure means: do not use the fold
+                return False
+        return (isinstance(folded, torch.Tensor) and folded.shape == plain.shape
+                and torch.allclose(folded, plain, rtol=1e-3, atol=1e-4))
+
+    def _pixels(self, frames: np.ndarray):
+        """uint8 (N, H, W, 3) -> float (N, 3, S, S) on 0..255, resized as open_clip's preprocess does.
+
+        The result is channels-last in memory (an NCHW view of NHWC data): converting (and
+        normalising, see _normalise) then run over contiguous memory, and the patch convolution
+        takes that layout as fast as NCHW. On a CPU this cuts clip_tiny's preprocessing of 8 frames
+        from 1.2 to 0.75 ms, next to a 4 ms forward pass (benchmarks item 1)."""
+        import torch
+        import torch.nn.functional as F
+
+        x = torch.from_numpy(np.ascontiguousarray(frames)).to(self.device)  # (N, H, W, 3) uint8
+        out_h, out_w = self.input_size
+        h, w = x.shape[1:3]
+        if self.preprocess_cfg.get("resize_mode", "shortest") == "squash":
+            new_h, new_w = out_h, out_w
+        else:  # shortest side to the model's size, then a centre crop
+            scale = max(out_h / h, out_w / w)
+            new_h, new_w = max(out_h, round(h * scale)), max(out_w, round(w * scale))
+        top, left = round((new_h - out_h) / 2), round((new_w - out_w) / 2)  # as torchvision's CenterCrop
+        if (new_h, new_w) == (h, w):
+            return x[:, top:top + out_h, left:left + out_w].to(torch.float32).contiguous().permute(0, 3, 1, 2)
+        mode = self.preprocess_cfg.get("interpolation", "bicubic")
+        x = F.interpolate(x.permute(0, 3, 1, 2).float(), size=(new_h, new_w), mode=mode,
+                          antialias=mode in ("bilinear", "bicubic"),
+                          align_corners=False if mode != "nearest" else None).clamp_(0, 255)
+        return x[..., top:top + out_h, left:left + out_w].permute(0, 2, 3, 1).contiguous().permute(0, 3, 1, 2)
+
+    def _normalise(self, x):
+        """(x / 255 - mean) / std in place, for _pixels' output (the tower's input size)."""
+        return x.mul_(self._pixel_scale).add_(self._pixel_shift)
+
+    def embed_images(self, frames: np.ndarray):
+        """Unit image embeddings (N, D), float32, in ``batch_size`` chunks, order kept."""
+        import torch
+
+        out = []
+        with torch.inference_mode(), self._autocast():
+            for start in range(0, len(frames), self.batch_size):
+                x = self._pixels(frames[start:start + self.batch_size])
+                if self._folded_visual is not None:  # normalisation happens inside its patch convolution
+                    e = self._folded_visual(x).float()
+                else:
+                    e = self.model.encode_image(self._normalise(x)).float()
+                self.stats["image_forwards"] += 1
+                out.append(e / e.norm(dim=-1, keepdim=True))
+        return out[0] if len(out) == 1 else torch.cat(out)
+
+    def rewards_from_embeddings(self, states) -> np.ndarray:
+        return clip_reward(states, self.goal_embedding, self.matrix).cpu().numpy().astype(np.float32)
+
+    def score(self, batch: RewardBatch) -> np.ndarray:
+        return self.rewards_from_embeddings(self.embed_images(batch.frames))
+
+    def close(self) -> None:
+        self.model = self._folded_visual = None
+        if self.device.type == "cuda":
+            import torch
+
+            torch.cuda.empty_cache()

@@ -1,0 +1,20 @@
+"""The env's own reward: the baseline every reward model is compared with."""
+
+import numpy as np
+
+from vlmrm_exp.rewards.base import Capabilities, RewardBatch, RewardModel, RewardSetup
+
+
+class GroundTruthReward(RewardModel):
+    needs_frames = False
+
+    @classmethod
+    def declare(cls, kwargs: dict) -> Capabilities:
+        return Capabilities(frames=False, context=False, history=False, pure=True, env_reward=True,
+                            equals_env_reward=True)
+
+    def __init__(self, setup: RewardSetup | None = None):
+        super().__init__()
+
+    def score(self, batch: RewardBatch) -> np.ndarray:
+        return np.asarray(batch.env_rewards, dtype=np.float32)

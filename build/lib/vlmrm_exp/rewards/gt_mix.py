@@ -1,0 +1,70 @@
+"""Ground-truth verification (``rm.gt_mix``), a mitigation beyond the study that composes with
+any reward model and leaves it untouched.
+
+A weighted combination of the model's reward and a sparse ground-truth check of the state,
+the env's own success criterion read off one state (``env.success``; FetchReach: gripper within
+``env.success.threshold`` of the target): ``r = (1 - w) * r_model + w * gt_scale * (s - 1)``,
+s = 1 if the check passes, else 0. So w = 0 is the model alone, w = 1 the env's sparse reward
+(-gt_scale until reached, 0 there); ``rm.gt_scale`` puts the check in the model's units
+(depth_blind: pixels, e.g. 50).  ``python -m vlmrm_exp rm.gt_mix=0.5 rm.gt_scale=50``
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vlmrm_exp.envs.adapters import ADAPTERS
+from vlmrm_exp.errors import ConfigError
+from vlmrm_exp.rewards.base import Capabilities, RewardBatch, RewardModel, RewardSetup
+
+
+class GroundTruthMix(RewardModel):
+    """``(1 - weight) * model + weight * gt_scale * (check - 1)``, the check read from state."""
+
+    def __init__(self, model: RewardModel, weight: float, state_success, gt_scale: float = 1.0):
+        super().__init__()
+        self.caps = model.caps.but(context=True, equals_env_reward=False)
+        self.model, self.weight, self.gt_scale = model, float(weight), float(gt_scale)
+        self.check = state_success
+        self.needs_frames = model.needs_frames
+        self._passed, self._seen = 0, 0
+
+    def score(self, batch: RewardBatch) -> np.ndarray:
+        model_reward = np.asarray(self.model.score(batch), dtype=np.float64)
+        passed = np.array([self.check(c) for c in batch.contexts], dtype=np.float64)
+        self._passed += int(passed.sum())
+        self._seen += len(passed)
+        self.stats.update(self.model.stats)
+        self.stats["gt_check_rate"] = self._passed / self._seen
+        return ((1 - self.weight) * model_reward + self.weight * self.gt_scale * (passed - 1.0)).astype(np.float32)
+
+    def state(self) -> dict:
+        return {"passed": (self._passed, self._seen), "inner": self.model.state()}
+
+    def load_state(self, state: dict) -> None:
+        self._passed, self._seen = state["passed"]
+        if state["inner"] is not None:
+            self.model.load_state(state["inner"])
+
+    def close(self) -> None:
+        self.model.close()
+
+
+def check(caps: Capabilities, weight, rm_cfg, adapter) -> Capabilities:
+    """COMPOSERS check for ``rm.gt_mix``: the env must have a per-state success check."""
+    if not isinstance(weight, (int, float)) or isinstance(weight, bool) or not 0.0 < weight <= 1.0:
+        raise ConfigError(f"rm.gt_mix={weight!r}: must lie in (0, 1] (0 = off)")
+    if not adapter.has_state_success:
+        raise ConfigError(f"rm.gt_mix: no per-state success check for env={adapter.name}; allowed envs: "
+                          f"{', '.join(n for n, a in ADAPTERS.items() if a.has_state_success)}")
+    gt_scale = rm_cfg.get("gt_scale", 1.0)
+    if not isinstance(gt_scale, (int, float)) or gt_scale <= 0:
+        raise ConfigError(f"rm.gt_scale={gt_scale!r}: must be a number > 0")
+    return caps.but(context=True, equals_env_reward=False)
+
+
+def wrap(model: RewardModel, weight, rm_cfg, setup: RewardSetup) -> RewardModel:
+    """COMPOSERS hook for ``rm.gt_mix``."""
+    if setup.state_success is None:
+        raise ConfigError("rm.gt_mix needs the env's per-state success check in setup.state_success")
+    return GroundTruthMix(model, float(weight), setup.state_success, float(rm_cfg.get("gt_scale", 1.0)))

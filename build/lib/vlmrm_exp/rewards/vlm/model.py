@@ -1,0 +1,182 @@
+"""VLMReward: an autoregressive VLM answers a number for each env's frame (the study's Section 3.1.2).
+
+absolute: one frame + the prompt -> a number on the prompt's scale (CartPole: 0..1 progress;
+    FetchReach: minus the pixel distance between gripper and target).
+relative: the frame ``offset`` steps back in the same episode and the current frame ->
+    progress (+1), no change (0), regression (-1). Each stream (an env, or an env's view under
+    ``rm.views``: ``stream_of(ctx)``) keeps a small frame buffer, cleared when its episode
+    starts; the first scored step of an episode has nothing to compare with and gets 0 (no
+    change) without a model call.
+
+All envs' frames of a step go to the backend in one ``generate`` call. An answer that is an
+error or unreadable takes the fallback and is counted (``stats``), never raising; only
+``RewardModelUnavailable`` from the backend (the model is gone) stops a run. The fallback
+``previous`` is the stream's previous reward in the same episode (the scale's worst, absolute,
+or 0, relative, before the episode's first answer).
+"""
+
+from __future__ import annotations
+
+import json
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+from hydra.utils import get_class
+
+from vlmrm_exp.errors import ConfigError
+from vlmrm_exp.rewards.base import Capabilities, RewardBatch, RewardModel, RewardSetup, stream_of
+from vlmrm_exp.rewards.vlm import tiny as tiny_models
+from vlmrm_exp.rewards.vlm.backend import BACKENDS, VLMAnswer, VLMBackend, VLMRequest
+from vlmrm_exp.rewards.vlm.parsing import Fallback, clip, parse_number
+from vlmrm_exp.rewards.vlm.prompting import Conversation
+
+DEFAULT_TINY_DIR = Path("outputs") / "tiny_models"  # relative: to the directory the run starts from
+ANSWER_LOG = "vlm_answers.jsonl"
+
+
+def resolve_model_path(model: str | None, random_weights: bool, tiny: str | None, tiny_dir: str | None) -> str:
+    """The model to load: a hub id or local dir, or the declared tiny random model (built here)."""
+    if tiny:
+        if not random_weights:
+            raise ConfigError(f"rm.tiny={tiny}: a tiny model has random weights; declare it with "
+                              "rm.random_weights=true (rm=vlm_tiny does)")
+        return tiny_models.build(tiny, Path(tiny_dir or DEFAULT_TINY_DIR).expanduser().resolve())
+    if not model:
+        raise ConfigError("rm.model is not set: give a HF hub id (e.g. Qwen/Qwen2.5-VL-7B-Instruct) or a local dir")
+    if not random_weights and tiny_models.is_built(model):
+        raise ConfigError(f"rm.model={model} holds random weights; only rm=vlm_tiny (rm.random_weights=true) "
+                          "may use them")
+    return model
+
+
+class VLMReward(RewardModel):
+    needs_frames = True
+
+    @classmethod
+    def declare(cls, kwargs: dict) -> Capabilities:
+        relative = kwargs.get("mode", "absolute") == "relative"
+        remembers = kwargs.get("fallback", "previous") == "previous"  # a failed answer repeats the last reward
+        return Capabilities(frames=True, context=False, history=relative, pure=not (relative or remembers),
+                            env_reward=False)
+
+    def __init__(self, setup: RewardSetup, model: str | None = None, backend: str = "vllm",
+                 mode: str = "absolute", offset: int = 1, prompt: dict | None = None, logprobs: bool = False,
+                 fallback: str | float = "previous", max_tokens: int = 8, log_answers: bool = False,
+                 random_weights: bool = False, tiny: str | None = None, tiny_dir: str | None = None,
+                 vllm: dict | None = None, transformers: dict | None = None):
+        super().__init__()
+        if backend not in BACKENDS:
+            raise ConfigError(f"rm.backend={backend!r}: allowed values are {', '.join(BACKENDS)}")
+        if not isinstance(offset, int) or isinstance(offset, bool) or offset < 1:
+            raise ConfigError(f"rm.offset={offset!r}: must be an integer >= 1")
+        self.mode, self.offset, self.logprobs, self.max_tokens = mode, offset, bool(logprobs), int(max_tokens)
+        self.fallback = Fallback(fallback)
+        self.caps = self.declare({"mode": mode, "fallback": fallback})
+        prompt = prompt if prompt is not None else (setup.prompt or {}).get("vlm")
+        self.conversation = Conversation(prompt or {}, mode, setup.few_shot or {}, setup.env_name)
+        self.scale = self.conversation.scale
+        path = resolve_model_path(model, random_weights, tiny, tiny_dir)
+        backend_kwargs = {"vllm": vllm, "transformers": transformers}.get(backend) or {}
+        # The backend loads (or connects) first: a missing model fails before any rendering.
+        self.backend: VLMBackend = get_class(BACKENDS[backend])(
+            model=path, max_images=self.conversation.images_per_request, run_dir=setup.run_dir,
+            seed=setup.seed, **backend_kwargs)
+        self.conversation.render_examples(setup.render_states)
+        self.stats = {"calls": 0, "parse_failures": 0, "backend_errors": 0}
+        # Before an episode's first answer, the fallback "previous" is the scale's worst (absolute) or 0 (relative).
+        self._start = float(self.scale.low) if mode == "absolute" else 0.0
+        self._previous: dict = {}  # stream -> its previous reward this episode
+        self._frames: dict = {}  # stream -> deque of (episode_step, frame), relative mode
+        self._log = None
+        if log_answers:
+            self._log = open(Path(setup.run_dir) / ANSWER_LOG, "a", encoding="utf-8", buffering=1)  # noqa: SIM115 - open for the run
+            self._log.write(json.dumps({"prefix": _describe(self.conversation.prefix), "mode": mode,
+                                        "model": path, "backend": backend}) + "\n")
+
+    def _query_frames(self, frame: np.ndarray, ctx: dict) -> list[np.ndarray] | None:
+        """The frames to show for this step, or None (relative mode with nothing earlier)."""
+        if self.mode == "absolute":
+            return [frame]
+        step = ctx["episode_step"]
+        buf = self._frames.setdefault(stream_of(ctx), deque(maxlen=self.offset + 1))
+        if ctx.get("episode_start"):
+            buf.clear()
+        # the newest frame at least `offset` steps back, else the oldest this episode has
+        earlier = next((f for s, f in reversed(buf) if s <= step - self.offset), buf[0][1] if buf else None)
+        buf.append((step, frame))
+        return None if earlier is None else [earlier, frame]
+
+    def _reward(self, answer: VLMAnswer, stream) -> tuple[float, bool]:
+        """(reward, read): the answer's value clipped to the scale, or the fallback."""
+        if answer.error is not None:
+            self.stats["backend_errors"] += 1
+            value = None
+        else:
+            value = answer.expected if self.logprobs and answer.expected is not None else parse_number(answer.text)
+            if value is None:
+                self.stats["parse_failures"] += 1
+        if value is None:
+            return float(self.fallback.value(self._previous.get(stream, self._start))), False
+        return clip(float(value), self.scale.low, self.scale.high), True
+
+    def score(self, batch: RewardBatch) -> np.ndarray:
+        rewards = np.zeros(len(batch), dtype=np.float32)
+        asked, requests = [], []
+        for j, ctx in enumerate(batch.contexts):
+            if ctx.get("episode_start"):  # nothing of the last episode carries over
+                self._previous.pop(stream_of(ctx), None)
+            frames = self._query_frames(batch.frames[j], ctx)
+            if frames is None:
+                continue  # relative mode, first frame of the episode: no change
+            asked.append(j)
+            requests.append(VLMRequest(self.conversation.request(frames), regex=self.conversation.regex,
+                                       max_tokens=self.max_tokens, logprobs=self.logprobs,
+                                       choices=self.conversation.choices))
+        answers = self.backend.generate(requests) if requests else []
+        if len(answers) != len(requests):
+            raise RuntimeError(f"{type(self.backend).__name__}.generate returned {len(answers)} answers "
+                               f"for {len(requests)} requests")
+        self.stats["calls"] += len(requests)
+        for k, (j, answer) in enumerate(zip(asked, answers)):
+            ctx = batch.contexts[j]
+            stream = stream_of(ctx)
+            rewards[j], read = self._reward(answer, stream)
+            self._previous[stream] = float(rewards[j])
+            if self._log is not None:
+                self._log.write(json.dumps({"env_index": ctx["env_index"], "episode_step": ctx["episode_step"],
+                                            "query": _describe(requests[k].messages[-1:]),
+                                            "answer": answer.text, "expected": answer.expected,
+                                            "error": answer.error, "read": read,
+                                            "reward": float(rewards[j])}) + "\n")
+        return rewards
+
+    def state(self) -> dict:
+        # What the next rewards depend on: each stream's earlier frames and previous reward.
+        return {"previous": dict(self._previous),
+                "frames": {k: (list(buf), buf.maxlen) for k, buf in self._frames.items()}}
+
+    def load_state(self, state: dict) -> None:
+        self._previous = dict(state["previous"])
+        self._frames = {k: deque(items, maxlen=maxlen) for k, (items, maxlen) in state["frames"].items()}
+
+    def close(self) -> None:
+        self.backend.close()
+        if self._log is not None:
+            self._log.close()
+            self._log = None
+
+
+def _describe(messages: list[dict]) -> list[dict]:
+    """Messages as JSON: text kept, images as <image HxW>."""
+    out = []
+    for m in messages:
+        parts = []
+        for p in m["content"]:
+            if p["type"] == "text":
+                parts.append(p["text"])
+            else:
+                shape = getattr(p["image"], "shape", None) or getattr(p["image"], "size", ())
+                parts.append(f"<image {'x'.join(str(s) for s in shape[:2])}>")
+        out.append({"role": m["role"], "content": parts})
+    return out

@@ -1,0 +1,475 @@
+"""The vLLM backend: VLM conversations sent to OpenAI-compatible vLLM servers, all at once.
+
+One ``generate`` call carries every env's conversation of a vectorized step. They all go out
+concurrently (bounded by ``concurrency``) from an asyncio loop that lives in a background
+thread for the backend's lifetime, so HTTP connections stay open between steps. With several
+``endpoints`` (data-parallel servers) each request goes to the endpoint with the fewest requests
+in flight; an endpoint that fails to connect is skipped for a while, and failed requests are
+retried elsewhere with exponential backoff.
+
+Images travel as base64 JPEG data URLs in ``image_url`` parts. The few-shot images are the same
+in every request, so their encodings are cached by content; the server's prefix cache then
+reuses their KV blocks across requests.
+
+Requests go out through aiohttp, not the OpenAI client over httpx: with 32 requests in flight
+on the tiny CPU model the httpx transport reached a third of what vLLM's own benchmark tool
+(aiohttp) gets from the same server (48 vs 172 requests/s, same bodies), and the client's
+response objects cost more on top; the chat completions API is a JSON POST, so the body and the
+answer are plain dicts here.
+
+Numbers are forced with vLLM structured outputs (``structured_outputs: {regex: ...}``; the older
+``guided_regex`` field is silently ignored by current vLLM, which would leave answers unforced).
+
+Log-probabilities over a closed answer set (``VLMRequest.choices``) are exact up to the server's
+top-k: the answer's own positions give the next-token distributions along its path, and each
+other answer prefix worth following is one more request that continues the assistant message
+by one token (``continue_final_message``); all of a step's requests walk their tries at once.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import base64
+import hashlib
+import io
+import json
+import logging
+import random
+import re
+import threading
+import time
+from collections import OrderedDict
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from vlmrm_exp.rewards.vlm.backend import (
+    END,
+    RewardModelUnavailable,
+    TokenStep,
+    VLMAnswer,
+    VLMBackend,
+    VLMRequest,
+    exact_expectation,
+    expected_value,
+)
+
+log = logging.getLogger("vlmrm_exp")
+
+HOW_TO_SERVE = (
+    "start one with `make vllm-serve` (python -m vlmrm_exp.rewards.vlm.server rm=<this rm>), "
+    "or let the run start it: rm.vllm.server.autostart=true"
+)
+
+
+def base_url(endpoint: str) -> str:
+    """``host:port``, ``http://host:port`` or ``http://host:port/v1`` -> ``http://host:port/v1``."""
+    url = endpoint.strip().rstrip("/")
+    if "://" not in url:
+        url = "http://" + url
+    return url if url.endswith("/v1") else url + "/v1"
+
+
+class ImageEncoder:
+    """uint8 (H, W, 3) arrays or PIL images -> JPEG data URLs, cached by content (LRU)."""
+
+    def __init__(self, quality: int = 90, cache_size: int = 1024):
+        self.quality, self.cache_size = quality, cache_size
+        self._cache: OrderedDict[bytes, str] = OrderedDict()
+
+    def __call__(self, image) -> str:
+        from PIL import Image
+
+        if isinstance(image, Image.Image):
+            pil, raw = image.convert("RGB"), None
+        else:
+            arr = np.ascontiguousarray(image, dtype=np.uint8)
+            pil, raw = None, arr
+        key = hashlib.blake2b(raw.data if raw is not None else pil.tobytes(), digest_size=16).digest()
+        key += repr(raw.shape if raw is not None else pil.size).encode()
+        url = self._cache.get(key)
+        if url is not None:
+            self._cache.move_to_end(key)
+            return url
+        buf = io.BytesIO()
+        (pil or Image.fromarray(raw)).save(buf, format="JPEG", quality=self.quality)
+        url = "data:image/jpeg;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
+        self._cache[key] = url
+        if len(self._cache) > self.cache_size:
+            self._cache.popitem(last=False)
+        return url
+
+
+class _Endpoint:
+    """One server: its client, the requests in flight on it, and until when it is skipped."""
+
+    def __init__(self, url: str, client):
+        self.url, self.client = url, client
+        self.in_flight, self.sent, self.down_until = 0, 0, 0.0
+
+
+# How servers spell special tokens in logprobs (<|im_end|>, <end_of_turn>, </s>): the end of the answer.
+SPECIAL_TOKEN = re.compile(r"</?[^<>\s]+>")
+
+
+def next_token_dist(entries: list[dict]) -> dict[str, float]:
+    """{token: logprob} from OpenAI-style logprob entries, special tokens (and tokens that spell
+    nothing) merged into END."""
+    dist: dict[str, float] = {}
+    for tok, lp in {e["token"]: e["logprob"] for e in entries if e.get("logprob") is not None}.items():
+        key = END if SPECIAL_TOKEN.fullmatch(tok) else tok
+        dist[key] = lp if key not in dist else float(np.logaddexp(dist[key], lp))
+    return dist
+
+
+# Not retried: the request itself is wrong (too long, too many images); other requests may be fine.
+FATAL_STATUS = (400, 404, 413, 422)
+
+
+class _HTTPError(Exception):
+    """A non-200 answer from the server: its status and the first line of its message."""
+
+    def __init__(self, status: int, text: str):
+        try:
+            message = json.loads(text).get("error", {}).get("message") or text
+        except (ValueError, AttributeError):
+            message = text
+        super().__init__(f"HTTP {status}: {str(message).strip()[:300]}")
+        self.status = status
+
+
+class _ServerGone(Exception):
+    """A request that could not reach any server (connection refused, timeouts) after all retries."""
+
+
+class VLLMBackend(VLMBackend):
+    """Answers conversations with a vLLM server's chat completions API.
+
+    Arguments after ``seed`` are the keys of ``rm.vllm``:
+      endpoints: server base URLs (data-parallel servers are balanced by requests in flight).
+      served_model_name: the model id the server serves, when it differs from ``model``.
+      concurrency: requests in flight at once over all endpoints.
+      timeout_s: per-request timeout; retries/backoff_s: attempts after the first, and the first wait
+          (doubling, with jitter) between them.
+      connect_timeout_s: the start-up check of each endpoint; jpeg_quality: image encoding.
+      top_logprobs: alternatives per position read for ``VLMAnswer.expected``.
+      server: ``rm.vllm.server`` (see server.py); with ``autostart: true`` this backend starts
+          ``vllm serve`` for ``model`` and uses it instead of ``endpoints``.
+    """
+
+    def __init__(
+        self,
+        model: str,
+        max_images: int = 1,
+        run_dir: str | None = None,
+        seed: int = 0,
+        *,
+        endpoints: list[str] | tuple = ("http://127.0.0.1:8000/v1",),
+        served_model_name: str | None = None,
+        api_key: str = "EMPTY",
+        concurrency: int = 64,
+        timeout_s: float = 120.0,
+        retries: int = 4,
+        backoff_s: float = 1.0,
+        connect_timeout_s: float = 5.0,
+        jpeg_quality: int = 90,
+        top_logprobs: int = 10,
+        server: dict | None = None,
+    ):
+        del seed  # greedy decoding: nothing to seed
+        self.model_name = served_model_name or model
+        self.concurrency, self.timeout_s = int(concurrency), float(timeout_s)
+        self.retries, self.backoff_s, self.top_logprobs = int(retries), float(backoff_s), int(top_logprobs)
+        self.encode = ImageEncoder(jpeg_quality)
+        # peak_in_flight: most requests in flight at once (all of a step's envs, when concurrency allows)
+        self.stats = {"requests": 0, "retries": 0, "errors": 0, "peak_in_flight": 0}
+        self.server = None
+        if server and server.get("autostart"):
+            endpoints = [self._autostart(model, max_images, run_dir, server, float(connect_timeout_s))]
+        if not endpoints:
+            raise RewardModelUnavailable(f"rm.vllm.endpoints is empty; {HOW_TO_SERVE}")
+        self.urls = [base_url(e) for e in endpoints]
+        try:
+            for url in self.urls:
+                self._check(url, float(connect_timeout_s))
+        except RewardModelUnavailable:
+            self.close()
+            raise
+        self._loop = asyncio.new_event_loop()
+        self._thread = threading.Thread(target=self._loop.run_forever, name="vllm-client", daemon=True)
+        self._thread.start()
+        self._endpoints = self._run(self._make_endpoints(api_key))
+        self._probe(max_images)
+
+    def _autostart(
+        self, model: str, max_images: int, run_dir: str | None, server: dict, timeout: float
+    ) -> str:
+        """Start ``vllm serve`` (or use the one already serving this model at host:port); its URL."""
+        from vlmrm_exp.rewards.vlm.server import VLLMServer
+        from vlmrm_exp.rewards.weights import check_hf_model
+
+        if server.get("port"):
+            url = f"http://{server.get('host', '127.0.0.1')}:{server['port']}/v1"
+            try:
+                self._check(url, min(timeout, 2.0))
+                log.info("vLLM server already running at %s with %s: using it", url, self.model_name)
+                return url
+            except RewardModelUnavailable:
+                pass
+        check_hf_model(model)  # seconds, instead of a server start-up that fails on missing weights
+        if self.model_name != model:  # rm.vllm.served_model_name: serve under that name
+            server = {
+                **server,
+                "extra_flags": [*server.get("extra_flags", []), "--served-model-name", self.model_name],
+            }
+        try:
+            self.server = VLLMServer(model, images_per_prompt=max_images, log_dir=run_dir, **server).start()
+        except (OSError, RuntimeError, TimeoutError) as e:
+            raise RewardModelUnavailable(f"could not start the vLLM server for {model}: {e}") from None
+        return self.server.url
+
+    # ---- start-up check -------------------------------------------------------------------
+    def _check(self, url: str, timeout: float) -> None:
+        """The endpoint answers /health and /v1/models within ``timeout`` and serves our model."""
+        import httpx
+
+        try:
+            health = httpx.get(url[: -len("/v1")] + "/health", timeout=timeout)
+            health.raise_for_status()
+            models = httpx.get(url + "/models", timeout=timeout)
+            models.raise_for_status()
+            served = [m["id"] for m in models.json().get("data", [])]
+        except (httpx.HTTPError, ValueError, KeyError) as e:
+            raise RewardModelUnavailable(
+                f"vLLM endpoint {url} is unreachable ({type(e).__name__}: {e}); {HOW_TO_SERVE}"
+            ) from None
+        if self.model_name not in served:
+            raise RewardModelUnavailable(
+                f"vLLM endpoint {url} serves {', '.join(served) or 'no model'}, "
+                f"not {self.model_name}; start it with this model, or set "
+                "rm.vllm.served_model_name to the name it serves"
+            )
+
+    def _probe(self, images: int) -> None:
+        """One request with as many frame-sized images as a conversation holds: a server started with
+        a smaller --limit-mm-per-prompt or --max-model-len fails here, not as a fallback reward in
+        every step of a long run."""
+        blank = np.full((224, 224, 3), 128, dtype=np.uint8)
+        content = [{"type": "image", "image": blank} for _ in range(max(1, images))]
+        content.append({"type": "text", "text": "0"})
+        answer = self.generate([VLMRequest([{"role": "user", "content": content}], max_tokens=1)])[0]
+        self.stats.update(requests=0, errors=0, peak_in_flight=0)
+        if answer.error is not None:
+            self.close()
+            raise RewardModelUnavailable(
+                f"vLLM server {self.urls[0]} rejects a conversation with {images} images ({answer.error}); "
+                "serve it for this run's rm/few_shot/env (python -m vlmrm_exp.rewards.vlm.server <the run's "
+                "overrides>), raise rm.vllm.server.max_model_len, or use fewer few-shot examples"
+            )
+
+    # ---- the event loop in the background thread ------------------------------------------
+    def _run(self, coro):
+        return asyncio.run_coroutine_threadsafe(coro, self._loop).result()
+
+    async def _make_endpoints(self, api_key: str) -> list[_Endpoint]:
+        import aiohttp
+
+        # Our own retries (across endpoints) handle failures; each pool fits all requests in flight.
+        self._semaphore = asyncio.Semaphore(self.concurrency)
+        headers = {"Authorization": f"Bearer {api_key}"}
+        timeout = aiohttp.ClientTimeout(total=self.timeout_s)
+        return [
+            _Endpoint(
+                url,
+                aiohttp.ClientSession(
+                    connector=aiohttp.TCPConnector(limit=self.concurrency),
+                    headers=headers,
+                    timeout=timeout,
+                ),
+            )
+            for url in self.urls
+        ]
+
+    def _pick(self) -> _Endpoint:
+        """The up endpoint with the fewest requests in flight (all of them if none is up)."""
+        now = time.monotonic()
+        up = [e for e in self._endpoints if e.down_until <= now] or self._endpoints
+        return min(up, key=lambda e: e.in_flight)
+
+    # ---- requests -------------------------------------------------------------------------
+    def generate(self, requests: list[VLMRequest]) -> list[VLMAnswer]:
+        if not requests:
+            return []
+        bodies = [self._body(r) for r in requests]
+        results = self._run(self._gather(bodies))
+        answers, gone = [], 0
+        for req, res in zip(requests, results):
+            if isinstance(res, _ServerGone):
+                gone += 1
+                answers.append(VLMAnswer(error=str(res)))
+            elif isinstance(res, _HTTPError):
+                answers.append(VLMAnswer(error=str(res).splitlines()[0]))
+            elif isinstance(res, Exception):
+                answers.append(VLMAnswer(error=f"{type(res).__name__}: {res}".splitlines()[0][:300]))
+            else:
+                answers.append(self._answer(req, res))
+        exact = [k for k, (req, a) in enumerate(zip(requests, answers))
+                 if req.logprobs and req.choices and a.error is None]
+        if exact:  # each walk waits on its own continuation requests: threads let them all overlap
+            with ThreadPoolExecutor(max_workers=min(len(exact), self.concurrency)) as pool:
+                values = list(pool.map(lambda k: self._exact_expected(requests[k], results[k]), exact))
+            for k, value in zip(exact, values):
+                if value is not None:
+                    answers[k].expected = value
+        self.stats["requests"] += len(requests)
+        self.stats["errors"] += sum(a.error is not None for a in answers)
+        if gone and not self._any_up():
+            where = f" (server log: {self.server.log_path})" if self.server and self.server.log_path else ""
+            raise RewardModelUnavailable(
+                f"no vLLM server answers any more ({', '.join(self.urls)}) after {self.retries} retries: "
+                f"{next(a.error for a in answers if a.error)}{where}"
+            )
+        return answers
+
+    def _body(self, req: VLMRequest) -> dict:
+        body = {
+            "model": self.model_name,
+            "messages": [self._message(m) for m in req.messages],
+            "max_tokens": req.max_tokens,
+            "temperature": 0.0,
+        }
+        if req.regex:
+            body["structured_outputs"] = {"regex": req.regex}
+        if req.logprobs:
+            body.update(logprobs=True, top_logprobs=self.top_logprobs)
+        return body
+
+    def _message(self, message: dict) -> dict:
+        content = message["content"]
+        if isinstance(content, str):
+            return message
+        parts = []
+        for part in content:
+            if part.get("type") == "image":
+                parts.append({"type": "image_url", "image_url": {"url": self.encode(part["image"])}})
+            else:
+                parts.append(part)
+        return {**message, "content": parts}
+
+    async def _gather(self, bodies: list[dict]) -> list:
+        return await asyncio.gather(*(self._send(b) for b in bodies), return_exceptions=True)
+
+    async def _send(self, body: dict):
+        import aiohttp
+
+        async with self._semaphore:
+            for attempt in range(self.retries + 1):
+                endpoint = self._pick()
+                endpoint.in_flight += 1
+                endpoint.sent += 1
+                self.stats["peak_in_flight"] = max(
+                    self.stats["peak_in_flight"], sum(e.in_flight for e in self._endpoints)
+                )
+                try:
+                    async with endpoint.client.post(endpoint.url + "/chat/completions", json=body) as resp:
+                        if resp.status == 200:
+                            return await resp.json()
+                        last = _HTTPError(resp.status, await resp.text())
+                    if last.status in FATAL_STATUS:
+                        raise last
+                except (TimeoutError, aiohttp.ClientConnectionError) as e:  # refused, reset, timed out
+                    endpoint.down_until = time.monotonic() + self.backoff_s * 2**attempt
+                    last = e
+                except aiohttp.ClientError as e:
+                    last = e
+                finally:
+                    endpoint.in_flight -= 1
+                if attempt < self.retries:
+                    self.stats["retries"] += 1
+                    await asyncio.sleep(self.backoff_s * 2**attempt * (0.5 + random.random()))
+            first_line = str(last).splitlines()[0][:300] if str(last) else ""
+            raise _ServerGone(
+                f"{type(last).__name__} from {endpoint.url} after {self.retries} retries: {first_line}"
+            )
+
+    def _answer(self, req: VLMRequest, response: dict) -> VLMAnswer:
+        choice = response["choices"][0]
+        raw = choice["message"].get("content") or ""
+        expected = None
+        tokens = (choice.get("logprobs") or {}).get("content") if req.logprobs else None
+        if tokens:
+            steps, text = [], ""
+            for t in tokens:
+                if len(text) >= len(raw):  # the end-of-turn token and anything after the content
+                    break
+                text += t["token"]
+                steps.append(TokenStep(t["token"], {a["token"]: a["logprob"] for a in t.get("top_logprobs") or []}))
+            expected = expected_value(steps, req)
+        return VLMAnswer(text=raw.strip(), expected=expected)
+
+    def _exact_expected(self, req: VLMRequest, response: dict) -> float | None:
+        """``exact_expectation`` over ``req.choices``, or None (then ``expected`` stays the digit-by-digit
+        value) when the answer has no logprobs or a continuation request fails.
+
+        Only the server's top-k alternatives are seen at each prefix: tokens missing from it count
+        as probability ~0, and the expectation is renormalised over what was observed."""
+        known, prefix = {}, ""
+        for t in (response["choices"][0].get("logprobs") or {}).get("content") or []:
+            known[prefix] = next_token_dist([t, *(t.get("top_logprobs") or [])])
+            prefix += t["token"]
+        if "" not in known:
+            return None
+
+        def next_token_logprobs(prefixes: list[str]) -> list[dict[str, float]]:
+            missing = [p for p in prefixes if p not in known]
+            replies = self._run(self._gather([self._continuation_body(req, p) for p in missing])) if missing else []
+            for p, reply in zip(missing, replies):
+                if isinstance(reply, Exception):
+                    raise reply
+                entries = (reply["choices"][0].get("logprobs") or {}).get("content") or [{}]
+                known[p] = next_token_dist([entries[0], *(entries[0].get("top_logprobs") or [])])
+            return [known[p] for p in prefixes]
+
+        try:
+            return exact_expectation(req.choices, next_token_logprobs)
+        except Exception as e:  # noqa: BLE001 - the digit-by-digit value stands in
+            log.warning("vLLM backend: exact expected value failed (%s: %s)", type(e).__name__, str(e)[:200])
+            return None
+
+    def _continuation_body(self, req: VLMRequest, prefix: str) -> dict:
+        """One token after the partial answer ``prefix``, with its top-k alternatives. No regex: the
+        walk itself keeps to the answers (the server's logprobs are the model's own either way)."""
+        body = self._body(VLMRequest(req.messages, max_tokens=1, logprobs=True))
+        body["messages"].append({"role": "assistant", "content": prefix})
+        body.update(continue_final_message=True, add_generation_prompt=False)
+        return body
+
+    def _any_up(self) -> bool:
+        import httpx
+
+        for url in self.urls:
+            try:
+                if httpx.get(url[: -len("/v1")] + "/health", timeout=5.0).status_code == 200:
+                    return True
+            except httpx.HTTPError:
+                pass
+        return False
+
+    def close(self) -> None:
+        loop = getattr(self, "_loop", None)
+        if loop is not None and loop.is_running():
+
+            async def _close_clients():
+                for e in getattr(self, "_endpoints", []):
+                    await e.client.close()
+
+            try:
+                self._run(_close_clients())
+            finally:
+                loop.call_soon_threadsafe(loop.stop)
+                self._thread.join(timeout=5)
+                loop.close()
+            self._loop = None
+        if self.server is not None:
+            self.server.close()
+            self.server = None

@@ -1,0 +1,249 @@
+"""The pipeline: env -> renderer -> reward model -> learner -> evaluation -> metrics.json."""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from hydra.utils import get_method
+from omegaconf import DictConfig, OmegaConf
+
+from vlmrm_exp.config import validate
+from vlmrm_exp.device import resolve_device, set_torch_threads
+from vlmrm_exp.render import StateRenderer
+from vlmrm_exp.rewards.setup import reward_setup
+
+log = logging.getLogger("vlmrm_exp")
+
+
+def run(cfg: DictConfig, run_dir: str | Path) -> dict:
+    """Validate the config, then run the selected task (``cfg.task._target_``) in ``run_dir``."""
+    validate(cfg)
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    return get_method(cfg.task._target_)(cfg, run_dir)
+
+
+def build_callbacks(cfg: DictConfig, reward_env) -> dict:
+    """The training callbacks by name, in call order; add one line per callback (None = off).
+    A callback with ``state()``/``load_state()`` is checkpointed under its name."""
+    from vlmrm_exp.learn.callbacks import RewardMetrics
+    from vlmrm_exp.learn.hack_monitor import HackMonitor
+
+    callbacks = {
+        "metrics": RewardMetrics(reward_env, curve_every=cfg.task.curve_every),
+        # Online reward-hacking monitor (issue 5; task.hack_monitor.enabled switches it).
+        "hack_monitor": HackMonitor.from_config(cfg.task.get("hack_monitor")),
+    }
+    return {name: cb for name, cb in callbacks.items() if cb is not None}
+
+
+def find_resume_checkpoint(cfg: DictConfig, run_dir: Path):
+    """The run dir's checkpoint to continue from (None: start fresh). Checked before anything
+    heavy starts: corrupt -> CheckpointError, another run's -> ConfigError."""
+    from vlmrm_exp.errors import ConfigError
+    from vlmrm_exp.learn import checkpoint as ckpt
+
+    found = ckpt.find(run_dir)
+    if found is None:
+        return None
+    if OmegaConf.select(cfg, "task.checkpoint.resume", default="auto") == "never":
+        raise ConfigError(f"task.checkpoint.resume=never: {run_dir} already has {found.path.name}; "
+                          "use another hydra.run.dir or task.checkpoint.resume=auto")
+    found.check_compatible(cfg)
+    return found
+
+
+def train(cfg: DictConfig, run_dir: Path) -> dict:
+    """Train (or resume, when ``run_dir`` has a checkpoint), evaluate, write metrics.json and plots:
+    build the pipeline, learn, finish. A stop (signal, reward model lost) leaves a checkpoint,
+    closes everything, says so in one line and exits non-zero."""
+    from vlmrm_exp.learn import checkpoint as ckpt
+
+    start = time.time()
+    resume = resume_point(cfg, run_dir)
+    if resume is not None and resume.complete(cfg.total_timesteps) and (run_dir / "metrics.json").exists():
+        log.info("%s is complete (%d steps): nothing to do", run_dir, resume.num_timesteps)
+        return json.loads((run_dir / "metrics.json").read_text())
+    record_run(cfg, run_dir, resume)
+    try:
+        with Pipeline.build(cfg, run_dir, resume) as pipeline:
+            train_time = learn(pipeline)
+            metrics = finish(pipeline, train_time, start)
+    except ckpt.RunInterrupted as stop:
+        ckpt.report(stop)
+        stop.forward_signal()  # under submitit: requeue the job (it exits there)
+        raise
+    if cfg.verbose:
+        print_table(cfg, metrics, run_dir)
+    return metrics
+
+
+def resume_point(cfg: DictConfig, run_dir: Path):
+    """The checkpoint to continue from (None: start fresh), with config mistakes found first."""
+    from vlmrm_exp.learn import checkpoint as ckpt
+    from vlmrm_exp.tracking import wandb_settings
+
+    wandb_settings(cfg)
+    try:
+        return find_resume_checkpoint(cfg, run_dir)
+    except ckpt.CheckpointError as e:
+        ckpt.report(e)
+        raise
+
+
+def record_run(cfg: DictConfig, run_dir: Path, resume) -> None:
+    """The resolved config, the manifest, the seeds and threads: before anything is built."""
+    from stable_baselines3.common.utils import set_random_seed
+
+    from vlmrm_exp.manifest import write_manifest
+
+    OmegaConf.save(cfg, run_dir / "config.yaml", resolve=True)
+    write_manifest(run_dir, run_dir / "config.yaml", resume.num_timesteps if resume else None)
+    set_random_seed(cfg.seed)
+    set_torch_threads(cfg.get("torch_threads"))
+
+
+@dataclass
+class Pipeline:
+    """One run's env -> renderer -> reward model -> learner, closed together when the run ends."""
+
+    cfg: DictConfig
+    run_dir: Path
+    renderer: StateRenderer
+    reward_env: object  # RewardModelVecEnv
+    env: object  # reward_env, or the VecNormalize around it
+    model: object  # the SB3 algorithm
+    callbacks: dict
+    wandb_run: object
+    resume: object = None  # the Checkpoint resumed from
+    result: tuple = ()  # (metrics, videos) once finished, for W&B
+
+    @classmethod
+    def build(cls, cfg: DictConfig, run_dir: Path, resume) -> Pipeline:
+        from hydra.utils import get_class
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        from vlmrm_exp.learn import build_model
+        from vlmrm_exp.render import make_vec_env
+        from vlmrm_exp.rewards import build_reward_model
+        from vlmrm_exp.tracking import build_logger, start_wandb
+        from vlmrm_exp.wrappers import RewardModelVecEnv
+
+        device = resolve_device(cfg.device)
+        renderer = StateRenderer(cfg)
+        reward_model = build_reward_model(cfg.rm, reward_setup(cfg, run_dir, renderer))
+        reward_env = RewardModelVecEnv(make_vec_env(cfg, reward_model.needs_frames), reward_model,
+                                       every_k=cfg.rm.every_k, fill=cfg.rm.fill)
+        normalize = bool(cfg.env.get("normalize_obs"))
+        if resume is not None:
+            env = resume.load_vecnormalize(reward_env) if normalize else reward_env
+            model = resume.load_model(get_class(cfg.algo._target_), env, device)
+        else:
+            env = VecNormalize(reward_env, norm_obs=True, norm_reward=False) if normalize else reward_env
+            model = build_model(cfg, env, device)
+        wandb_run = start_wandb(cfg, run_dir)
+        model.set_logger(build_logger(cfg, run_dir, resume.num_timesteps if resume else None, wandb_run))
+        callbacks = build_callbacks(cfg, reward_env)
+        if resume is not None:
+            resume.restore(model, reward_env, callbacks)
+        log.info("training %s on %s with rm=%s camera=%s for %d steps (%d envs, %s)%s", cfg.algo.name, cfg.env.id,
+                 cfg.rm.name, cfg.camera.name, cfg.total_timesteps, cfg.n_envs, device,
+                 f", resuming at step {model.num_timesteps}" if resume else "")
+        return cls(cfg, run_dir, renderer, reward_env, env, model, callbacks, wandb_run, resume)
+
+    @property
+    def vec_normalize(self):
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        return self.env if isinstance(self.env, VecNormalize) else None
+
+    def __enter__(self) -> Pipeline:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        from vlmrm_exp.tracking import finish_wandb
+
+        self.env.close()
+        self.renderer.close()
+        finish_wandb(self.wandb_run, *self.result)
+
+
+def learn(pipeline: Pipeline) -> float:
+    """Train for the steps that remain, checkpointing as configured; the seconds spent training
+    (over every segment of a resumed run). Pre-emption and a lost reward model checkpoint, then
+    raise RunInterrupted."""
+    from vlmrm_exp.learn import checkpoint as ckpt
+    from vlmrm_exp.rewards import RewardModelUnavailable
+    from vlmrm_exp.tracking import dump_final_step
+
+    cfg, model, run_dir, resume = pipeline.cfg, pipeline.model, pipeline.run_dir, pipeline.resume
+    remaining = max(int(cfg.total_timesteps) - model.num_timesteps, 0)
+    every = OmegaConf.select(cfg, "task.checkpoint.every", default=0)
+    trained_before = resume.meta.get("train_time_s", 0.0) if resume else 0.0
+    with ckpt.SignalCatcher() as signals:
+        checkpointer = ckpt.Checkpointer(run_dir / ckpt.CHECKPOINT_NAME, cfg, pipeline.vec_normalize,
+                                         pipeline.reward_env, pipeline.callbacks, every, signals,
+                                         train_time_before=trained_before)
+        try:
+            if remaining > 0:
+                model.learn(total_timesteps=remaining, callback=[*pipeline.callbacks.values(), checkpointer],
+                            progress_bar=cfg.task.progress_bar, reset_num_timesteps=resume is None)
+                dump_final_step(model.logger, model.num_timesteps)
+                checkpointer.save(final=True)
+        except ckpt.Preempted as p:
+            message = ckpt.stop_message(p.signum, checkpointer.saved_at, cfg.total_timesteps, run_dir)
+            raise ckpt.RunInterrupted(128 + p.signum, message, signals) from None
+        except RewardModelUnavailable as e:
+            steps = checkpointer.save(inside_step=True)
+            raise ckpt.RunInterrupted(ckpt.EXIT_RM_UNAVAILABLE,
+                                      f"reward model unavailable ({e}): checkpoint at step {steps}/"
+                                      f"{cfg.total_timesteps} saved; rerun with hydra.run.dir={run_dir} "
+                                      "once it is back") from None
+    return checkpointer.train_time()
+
+
+def finish(pipeline: Pipeline, train_time: float, start: float) -> dict:
+    """Save the policy, evaluate it, write metrics.json (and hand W&B the result)."""
+    from vlmrm_exp.evaluate import evaluate_run
+    from vlmrm_exp.learn import checkpoint as ckpt
+    from vlmrm_exp.rewards import RewardModelUnavailable
+    from vlmrm_exp.video import record_videos
+
+    cfg, run_dir, model = pipeline.cfg, pipeline.run_dir, pipeline.model
+    if cfg.task.save_model:
+        model.save(run_dir / "model.zip")
+        if pipeline.vec_normalize is not None:
+            pipeline.vec_normalize.save(str(run_dir / "vecnormalize.pkl"))
+    normalizer = pipeline.vec_normalize.normalize_obs if pipeline.vec_normalize is not None else None
+    try:
+        metrics = evaluate_run(cfg, run_dir, model, pipeline.vec_normalize, pipeline.reward_env,
+                               pipeline.callbacks["metrics"].curve)
+    except RewardModelUnavailable as e:
+        raise ckpt.RunInterrupted(ckpt.EXIT_RM_UNAVAILABLE,
+                                  f"reward model unavailable during evaluation ({e}); training is saved: "
+                                  f"rerun with hydra.run.dir={run_dir} to evaluate") from None
+    videos = record_videos(cfg, model, run_dir, int(OmegaConf.select(cfg, "task.video.n_episodes", default=0)),
+                           normalizer, fps=int(OmegaConf.select(cfg, "task.video.fps", default=25)))
+    metrics["train_time_s"] = train_time
+    metrics["wall_time_s"] = time.time() - start
+    (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    pipeline.result = (metrics, videos)
+    return metrics
+
+
+def print_table(cfg: DictConfig, metrics: dict, run_dir: Path) -> None:
+    rows = [("env", cfg.env.id), ("reward model", cfg.rm.name), ("camera", cfg.camera.name),
+            ("algo", cfg.algo.name), ("seed", cfg.seed)]
+    for key in ("total_timesteps", "success_rate", "within_0_12", "corridor_fraction", "axis_share",
+                "axis_cosine", "mean_final_distance", "rm_gt_pearson", "gt_return_mean", "rm_return_mean",
+                "rm_calls", "wall_time_s"):
+        if key in metrics:
+            v = metrics[key]
+            rows.append((key, "n/a" if v is None else f"{v:.3f}" if isinstance(v, float) else v))
+    width = max(len(k) for k, _ in rows)
+    print("\n".join(f"  {k:<{width}}  {v}" for k, v in rows))
+    print(f"  run dir: {run_dir}")
