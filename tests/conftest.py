@@ -24,6 +24,8 @@ def compose(overrides: list[str] | None = None, shrink: bool = True):
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
 
+    import vlmrm_exp  # noqa: F401  (registers the config schemas, as `python -m vlmrm_exp` does)
+
     with initialize_config_dir(version_base="1.3", config_dir=CONF_DIR):
         return hydra_compose("config", overrides=(SHRINK if shrink else []) + list(overrides or []))
 

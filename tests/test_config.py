@@ -126,3 +126,33 @@ def test_unknown_option_or_key_names_what_is_allowed(override, expected):
     out = subprocess.run([sys.executable, "-m", "vlmrm_exp", override], capture_output=True, text=True,
                          cwd=Path(CONF_DIR).parent)
     assert out.returncode != 0 and expected in out.stderr
+
+
+@pytest.mark.parametrize("override,expected", [
+    ("env.n_envs=abc", "Value 'abc' of type 'str' could not be converted to Integer"),
+    ("camera.views.front.azimuth=left", "could not be converted to Float"),
+    ("env.bogus=1", "Key 'bogus' not in 'EnvSchema'"),
+])
+def test_env_and_camera_keys_are_typed_at_compose_time(override, expected):
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    with pytest.raises((HydraException, OmegaConfBaseException)) as err:
+        compose([override])
+    assert expected in f"{err.value} {err.value.__cause__}"
+
+
+def test_a_misspelled_key_in_an_env_file_fails_to_compose(tmp_path):
+    """A new env file with a typo is refused when composed, naming the key, not silently ignored."""
+    import shutil
+
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+
+    conf = tmp_path / "conf"
+    shutil.copytree(CONF_DIR, conf)
+    text = (conf / "env" / "cartpole.yaml").read_text().replace("normalize_obs:", "normalise_obs:")
+    (conf / "env" / "typo.yaml").write_text(text)
+    with initialize_config_dir(version_base="1.3", config_dir=str(conf)):
+        with pytest.raises(Exception, match="Key 'normalise_obs' not in 'EnvSchema'"):
+            hydra_compose("config", overrides=["env=typo"])

@@ -1,0 +1,61 @@
+"""Typed schemas of the env and camera config groups, registered in Hydra's ConfigStore.
+
+Each ``conf/env/*.yaml`` and ``conf/camera/*.yaml`` starts from these (``defaults: [/schema/...]``),
+so an unknown key or a value of the wrong type fails when the config is composed, with Hydra's
+own message, before anything runs. Values with a closed set of choices (``vec_env``,
+``action_space``, ``mode``) stay strings and are checked by ``vlmrm_exp.config.validate``.
+"""
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING
+
+
+@dataclass
+class CameraView:
+    """A free MuJoCo camera (degrees, metres); see vlmrm_exp/envs/cameras.py."""
+
+    azimuth: float = MISSING
+    elevation: float = MISSING
+    distance: float = MISSING
+    lookat: list[float] = MISSING
+
+
+@dataclass
+class EnvSchema:
+    name: str = MISSING  # the adapter's name in vlmrm_exp/envs/adapters.py
+    id: str = MISSING  # the gymnasium id
+    mujoco: bool = False  # free cameras: camera=front/side/split/random and rm.views apply
+    action_space: str = MISSING  # discrete | continuous
+    default_algo: str = MISSING
+    make_kwargs: dict[str, Any] = field(default_factory=dict)
+    n_envs: int = 1
+    vec_env: str = "dummy"  # dummy | subproc
+    total_timesteps: int = MISSING
+    max_episode_steps: int | None = None
+    render_size: list[int] = MISSING  # (H, W) frames are rendered at
+    default_camera: CameraView | None = None
+    normalize_obs: bool = False
+    success: dict[str, Any] = field(default_factory=dict)  # the adapter's success criterion
+    algo_kwargs: dict[str, Any] = field(default_factory=dict)  # per algo name
+    grid_size: int | None = None  # MiniGrid: cells per side (frames are grid_size * tile pixels)
+
+
+@dataclass
+class CameraSchema:
+    name: str = MISSING
+    mode: str = "static"  # static | split | random
+    reference: str | None = None  # the view the hacking metrics measure against
+    views: dict[str, CameraView] = field(default_factory=dict)
+    ranges: dict[str, list[float]] = field(default_factory=dict)  # random: azimuth/elevation/distance
+
+
+def register() -> None:
+    store = ConfigStore.instance()
+    store.store(group="schema/env", name="base", node=EnvSchema)
+    store.store(group="schema/camera", name="base", node=CameraSchema)
+
+
+register()
