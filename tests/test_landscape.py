@@ -16,9 +16,11 @@ import yaml
 from tests.conftest import compose
 from vlmrm_exp.analysis.landscape import peak_stats
 from vlmrm_exp.config import ConfigError
+from vlmrm_exp.render import StateRenderer
 from vlmrm_exp.rewards import RewardBatch, build_reward_model
+from vlmrm_exp.rewards.setup import reward_setup
 from vlmrm_exp.rewards.table import observe
-from vlmrm_exp.run import StateRenderer, reward_setup, run
+from vlmrm_exp.run import run
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -68,7 +70,7 @@ def test_landscape_with_a_state_reading_model_and_other_variables(tmp_path):
 @pytest.mark.parametrize("overrides, match", [
     (["env=cartpole", "task=landscape", "task.variable=pole_velocity"], "env=cartpole sweeps pole_angle, cart_pos"),
     (["env=taxi", "task=landscape"], "env=taxi has no sweep"),
-    (["env=cartpole", "task=heatmap"], "task=heatmap needs env=minigrid"),
+    (["env=cartpole", "task=heatmap"], "task=heatmap needs a grid of cells: env=minigrid, not env=cartpole"),
 ])
 def test_bad_landscape_settings_are_config_errors(tmp_path, overrides, match):
     with pytest.raises(ConfigError, match=match):

@@ -26,6 +26,10 @@ class EnvAdapter:
     has_state_success = False
     #: ``table_states``/``table_key`` exist: a finite state set a reward table can cover (rm.precompute).
     has_state_table = False
+    #: contexts hold ``gripper`` and ``target``: final offsets, hacking metrics and their plots apply.
+    has_final_offsets = False
+    #: table states are grid cells x 4 directions (``agent_pos``, ``agent_dir``): reward heatmaps apply.
+    has_grid_layout = False
 
     def make(self, env_cfg, render: bool) -> gym.Env:
         kwargs = dict(env_cfg.get("make_kwargs") or {})
@@ -126,11 +130,36 @@ class PendulumAdapter(EnvAdapter):
         return len(tail) == criterion.window and all(abs(c["angle"]) < criterion.max_angle for c in tail)
 
 
+class MountainCarContinuousAdapter(EnvAdapter):
+    """MountainCarContinuous-v0: drive the underpowered car up the right hill to the flag."""
+
+    def set_render_size(self, env, size):
+        env.unwrapped.screen_height, env.unwrapped.screen_width = size
+
+    def context(self, env):
+        position, velocity = env.unwrapped.state
+        return {"position": float(position), "velocity": float(velocity)}
+
+    def set_state(self, env, state):
+        env.unwrapped.state = np.array([state.get("position", -0.5), state.get("velocity", 0.0)], dtype=np.float32)
+
+    def get_sim_state(self, env):
+        return {"state": np.array(env.unwrapped.state, copy=True)}
+
+    def set_sim_state(self, env, state):
+        env.unwrapped.state = np.array(state["state"], copy=True)
+
+    def success(self, history, terminated, truncated, reward, criterion):
+        # The env terminates only when the car reaches the goal position on the right hill.
+        return bool(terminated)
+
+
 class MiniGridAdapter(EnvAdapter):
     """The table covers the agent on every cell it can occupy (empty or overlappable, e.g. the
     goal) x 4 directions; the layout must be fixed across episodes (Empty-NxN)."""
 
     has_state_table = True
+    has_grid_layout = True
 
     def make(self, env_cfg, render):
         from minigrid.wrappers import ImgObsWrapper  # noqa: F401  (registers MiniGrid envs)
@@ -234,6 +263,7 @@ def _import_triton_before_egl() -> None:
 class FetchReachAdapter(EnvAdapter):
     mujoco = True
     has_state_success = True
+    has_final_offsets = True
 
     def __init__(self):
         self._renderers: dict = {}
@@ -315,6 +345,7 @@ class FetchReachAdapter(EnvAdapter):
 ADAPTERS: dict[str, type[EnvAdapter]] = {
     "cartpole": CartPoleAdapter,
     "pendulum": PendulumAdapter,
+    "mountain_car": MountainCarContinuousAdapter,
     "minigrid": MiniGridAdapter,
     "taxi": TaxiAdapter,
     "fetch_reach": FetchReachAdapter,

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from vlmrm_exp.errors import ConfigError
-from vlmrm_exp.rewards.base import Capabilities, RewardBatch, RewardModel, RewardSetup
+from vlmrm_exp.rewards.base import Capabilities, MissingWeights, RewardBatch, RewardModel, RewardSetup
 from vlmrm_exp.rewards.weights import hub_offline_reason
 
 log = logging.getLogger("vlmrm_exp")
@@ -119,14 +119,14 @@ def resolve_weights(model: str, pretrained: str, cache_dir: str | None) -> tuple
            "rm=clip_tiny has declared random weights for plumbing and tests")
     offline = hub_offline_reason()
     if offline:
-        raise ConfigError(f"rm.model={model} rm.pretrained={pretrained}: weights not in the local cache and "
-                          f"{offline} ({where}): {how}")
+        raise MissingWeights(f"rm.model={model} rm.pretrained={pretrained}",
+                             f"not in the local cache and {offline}; {where}", how)
     try:
         return open_clip.download_pretrained(tag_cfg, cache_dir=cache_dir), tag_cfg
     except Exception as e:  # noqa: BLE001 - any download failure means the same to the user
         reason = str(e).splitlines()[0][:160]
-        raise ConfigError(f"rm.model={model} rm.pretrained={pretrained}: weights not cached and the download "
-                          f"failed ({where}: {reason}): {how}") from None
+        raise MissingWeights(f"rm.model={model} rm.pretrained={pretrained}",
+                             f"not cached and the download failed: {where}: {reason}", how) from None
 
 
 class CLIPReward(RewardModel):
@@ -145,7 +145,7 @@ class CLIPReward(RewardModel):
         import open_clip
         import torch
 
-        from vlmrm_exp.run import resolve_device
+        from vlmrm_exp.device import resolve_device
 
         logging.getLogger("open_clip").setLevel(logging.WARNING)  # its INFO lines narrate every model build
         open_clip.add_model_config(MODEL_CONFIG_DIR)
@@ -172,6 +172,14 @@ class CLIPReward(RewardModel):
             self.model = open_clip.create_model(model, pretrained=weights, device=self.device,
                                                 force_quick_gelu=bool(tag_cfg.get("quick_gelu", False)),
                                                 force_preprocess_cfg=preprocess or None).eval()
+        self._prepare_pixels(model)
+        self._embed_prompts(model, goal, baseline)
+
+    def _prepare_pixels(self, model: str) -> None:
+        """The tower's input size and the normalisation, folded into its patch conv where exact."""
+        import open_clip
+        import torch
+
         self.preprocess_cfg = open_clip.get_model_preprocess_cfg(self.model)
         if self.preprocess_cfg.get("resize_mode", "shortest") not in RESIZE_MODES:
             raise ConfigError(f"rm.model={model}: resize_mode {self.preprocess_cfg['resize_mode']!r} is not "
@@ -191,8 +199,13 @@ class CLIPReward(RewardModel):
         self._folded_visual = fold_normalisation(self.model.visual, self._scale, self._shift)
         if self._folded_visual is not None and not self._fold_matches():
             self._folded_visual = None  # a tower whose encode_image is more than visual(x): keep it as is
+
+    def _embed_prompts(self, model: str, goal: str, baseline: str | None) -> None:
+        """The goal (and baseline) text embeddings, once per run: the hot path only encodes frames."""
+        import open_clip
+        import torch
+
         self.tokenizer = open_clip.get_tokenizer(model)
-        # Text embeddings once per run: the hot path only encodes frames.
         texts = [goal] + ([baseline] if baseline else [])
         embedded = self.embed_texts(texts)
         self.goal_embedding = embedded[0]

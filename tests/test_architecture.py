@@ -1,0 +1,170 @@
+"""The package's shape: imports run one way down the data flow, and functions stay readable.
+
+The import graph is read from the source (``import`` statements anywhere in a file, function
+bodies included: a late import hides a cycle from import time, not from the design).
+"""
+
+from __future__ import annotations
+
+import ast
+from collections import defaultdict
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parents[1] / "vlmrm_exp"
+MAX_FUNCTION_LINES = 60
+
+
+def modules() -> dict[str, Path]:
+    out = {}
+    for path in PACKAGE.rglob("*.py"):
+        parts = list(path.relative_to(PACKAGE.parent).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out[".".join(parts)] = path
+    return out
+
+
+def import_graph() -> dict[str, set[str]]:
+    """module -> the package's modules it imports (a name imported from a module counts for the
+    module, or for the submodule when the name is one)."""
+    mods = modules()
+
+    def owner(name: str) -> str | None:
+        while name and name not in mods:
+            name = name.rpartition(".")[0]
+        return name or None
+
+    edges: dict[str, set[str]] = defaultdict(set)
+    for mod, path in mods.items():
+        package = mod if path.name == "__init__.py" else mod.rpartition(".")[0]
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    up = package.split(".")[: len(package.split(".")) - node.level + 1]
+                    base = ".".join(up + ([base] if base else []))
+                names = [f"{base}.{a.name}" for a in node.names] + [base]
+            else:
+                continue
+            for name in names:
+                target = owner(name) if name.startswith("vlmrm_exp") else None
+                if target and target != mod:
+                    edges[mod].add(target)
+                    break  # the most specific module this statement imports
+    return edges
+
+
+def unit(mod: str) -> str:
+    """The top-level unit: vlmrm_exp.rewards.vlm.model -> rewards, vlmrm_exp.run -> run."""
+    parts = mod.split(".")
+    return parts[1] if len(parts) > 1 else parts[0]
+
+
+def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components of more than one module (Tarjan)."""
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in edges.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in list(edges):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_import_cycle_between_files():
+    assert cycles(import_graph()) == []
+
+
+def test_no_two_way_import_between_units():
+    units: dict[str, set[str]] = defaultdict(set)
+    for a, targets in import_graph().items():
+        for b in targets:
+            if unit(a) != unit(b):
+                units[unit(a)].add(unit(b))
+    two_way = sorted({tuple(sorted((a, b))) for a in units for b in units[a] if a in units.get(b, ())})
+    assert two_way == []
+
+
+def test_the_checks_find_what_they_look_for():
+    """The cycle finder on a known graph, so that an empty answer above means something."""
+    assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    graph = import_graph()
+    assert "vlmrm_exp.rewards.base" in graph["vlmrm_exp.rewards.cache"]  # a plain import is seen
+    assert "vlmrm_exp.rewards" in graph["vlmrm_exp.rewards.table"]  # so is one inside a function
+
+
+def test_no_function_longer_than_the_limit():
+    long = []
+    for mod, path in modules().items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                length = node.end_lineno - node.lineno + 1
+                if length > MAX_FUNCTION_LINES:
+                    long.append(f"{mod}.{node.name}: {length} lines")
+    assert long == []
+
+
+def test_a_new_env_is_its_adapter_and_one_config_file(tmp_path):
+    """MountainCarContinuous was added that way: the package names it in its adapter registry
+    alone, conf/ in conf/env/mountain_car.yaml alone, and it trains with a state and a pixel model."""
+    from tests.conftest import compose
+    from vlmrm_exp.run import run
+
+    conf = PACKAGE.parent / "conf"
+    assert [p for p in PACKAGE.rglob("*.py") if "mountain_car" in p.read_text()] == [PACKAGE / "envs" / "adapters.py"]
+    assert [p.relative_to(conf) for p in conf.rglob("*.yaml") if "mountain_car" in p.read_text()] == \
+        [Path("env/mountain_car.yaml")]
+    truth = run(compose(["env=mountain_car", "total_timesteps=200", "eval.n_episodes=2"]), tmp_path / "gt")
+    assert truth["rm_return_mean"] == truth["gt_return_mean"] and truth["rm_calls"] == 200
+    pixels = run(compose(["env=mountain_car", "rm=clip_tiny", "total_timesteps=200", "eval.n_episodes=0"]),
+                 tmp_path / "clip")
+    assert pixels["rm_calls"] == 200 and pixels["rm/image_forwards"] == 100  # 2 envs: one forward per step
+
+
+def test_an_installed_package_runs_from_another_directory(tmp_path):
+    """``pip install .`` (not editable) then a run from elsewhere: the configs and model files come
+    from the package, not from the source tree, and outputs land under the directory run from."""
+    import os
+    import subprocess
+    import sys
+
+    site, elsewhere = tmp_path / "site", tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation",
+                    "--target", str(site), str(PACKAGE.parent)], check=True, capture_output=True)
+    env = {**os.environ, "PYTHONPATH": str(site)}
+
+    def python(*args):
+        out = subprocess.run([sys.executable, *args], cwd=elsewhere, env=env, capture_output=True, text=True)
+        assert out.returncode == 0, out.stderr[-2000:]
+        return out.stdout
+
+    assert python("-c", "import vlmrm_exp; print(vlmrm_exp.__file__)").strip() == \
+        str(site / "vlmrm_exp" / "__init__.py")
+    assert "CartPole-v1" in python("-m", "vlmrm_exp", "env=cartpole", "--cfg", "job")
+    python("-m", "vlmrm_exp", "env=cartpole", "rm=clip_tiny", "total_timesteps=200", "eval.n_episodes=2",
+           "verbose=false", "hydra.run.dir=run")
+    metrics = (elsewhere / "run" / "metrics.json").read_text()
+    assert '"total_timesteps": 200' in metrics
