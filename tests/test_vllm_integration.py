@@ -25,7 +25,7 @@ from vlmrm_exp.rewards.setup import reward_setup
 from vlmrm_exp.rewards.vlm import tiny
 from vlmrm_exp.rewards.vlm.backend import VLMRequest
 from vlmrm_exp.rewards.vlm.prompting import Conversation
-from vlmrm_exp.rewards.vlm.server import REPO_VLLM, VLLMServer
+from vlmrm_exp.rewards.vlm.server import LOCAL_VLLM, VLLMServer
 from vlmrm_exp.rewards.vlm.vllm_backend import VLLMBackend
 from vlmrm_exp.run import run
 
@@ -37,9 +37,9 @@ NUMBER = r"-?[0-9]{1,3}(\.[0-9]{1,2})?"  # bounded, as the prompts' regexes are
 
 @pytest.fixture(scope="session")
 def vllm_server(tmp_path_factory):
-    if not REPO_VLLM.is_file():
+    if not LOCAL_VLLM.is_file():
         pytest.skip(
-            f"no CPU vLLM server: {REPO_VLLM} is missing; run `make vllm-cpu` (scripts/setup_vllm_cpu.sh)"
+            f"no CPU vLLM server: {LOCAL_VLLM} is missing; run `make vllm-cpu` (scripts/setup_vllm_cpu.sh)"
         )
     root = tmp_path_factory.mktemp("vllm")
     cfg = compose(BASE + [f"rm.tiny_dir={root}"])
@@ -52,7 +52,7 @@ def vllm_server(tmp_path_factory):
     )
     # the rm config's own server settings (the CPU flags), on a free port
     settings = dict(
-        OmegaConf.to_container(cfg.rm.vllm.server, resolve=True), port=None, executable=str(REPO_VLLM)
+        OmegaConf.to_container(cfg.rm.vllm.server, resolve=True), port=None, executable=str(LOCAL_VLLM.resolve())
     )
     server = VLLMServer(model, images_per_prompt=images, log_dir=root, **settings)
     started = time.monotonic()
@@ -281,7 +281,7 @@ def test_autostart_run_starts_and_stops_its_own_server(vllm_server, tmp_path):
             f"rm.tiny_dir={vllm_server.root}",
             "rm.vllm.server.autostart=true",
             "rm.vllm.server.port=null",
-            f"rm.vllm.server.executable={REPO_VLLM}",
+            f"rm.vllm.server.executable={LOCAL_VLLM.resolve()}",
             "total_timesteps=16",
             "eval.n_episodes=1",
         ]
