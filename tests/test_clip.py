@@ -284,10 +284,11 @@ def test_short_cartpole_training_with_clip_tiny(tmp_path, monkeypatch):
     saved = json.loads((tmp_path / "metrics.json").read_text())
     # A2C: rollouts of 5 steps x 2 envs reach 300 exactly; every step's frame scored
     assert saved["total_timesteps"] == 300 and saved["rm_calls"] == 300 and saved["rm_calls_per_step"] == 1.0
-    # the frame cache composed with CLIP: it saw every frame of training and evaluation
+    # the frame cache composed with CLIP saw every training frame; rm/* count training, like rm_calls
     (evaluation,) = evals
     hits, misses = metrics["rm/cache_hits"], metrics["rm/cache_misses"]
-    assert evaluation.calls > 0 and hits + misses == saved["rm_calls"] + evaluation.calls
+    assert hits + misses == saved["rm_calls"]
+    assert evaluation.calls > 0 and saved["eval_rm_calls"] == evaluation.calls
     assert metrics["rm/cache_hit_rate"] == hits / (hits + misses)
 
 

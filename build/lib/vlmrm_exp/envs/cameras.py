@@ -8,7 +8,6 @@ line of sight) use exactly the geometry of the frames.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from pathlib import Path
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf

@@ -1,5 +1,8 @@
 # A new view for every episode, drawn from the env's seeded RNG within these ranges.
 # Hacking metrics are measured against the front camera.
+defaults:
+  - /schema/camera@_here_: base  # typed keys (vlmrm_exp/schemas.py)
+  - _self_
 name: random
 mode: random
 reference: front

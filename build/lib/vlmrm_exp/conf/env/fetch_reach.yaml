@@ -1,6 +1,7 @@
 # @package _global_
 # FetchReach-v4: move the gripper to the red target. The study's primary env for reward hacking.
 defaults:
+  - /schema/env@env: base  # typed keys: conf errors at compose time (vlmrm_exp/schemas.py)
   - override /algo: sac
   - override /rm: depth_blind
   - override /camera: front

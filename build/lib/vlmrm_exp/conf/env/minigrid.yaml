@@ -1,6 +1,7 @@
 # @package _global_
 # MiniGrid-Empty-5x5-v0: reach the green goal square. Ground truth: goal reached.
 defaults:
+  - /schema/env@env: base  # typed keys: conf errors at compose time (vlmrm_exp/schemas.py)
   - override /algo: ppo
   - override /rm: ground_truth
   - override /camera: fixed

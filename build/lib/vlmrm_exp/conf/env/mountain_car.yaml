@@ -3,6 +3,7 @@
 # Everything this env needs lives in this file (its prompts too: there is no conf/prompt or
 # conf/few_shot file for it, so it is zero-shot) and in its adapter (vlmrm_exp/envs/adapters.py).
 defaults:
+  - /schema/env@env: base  # typed keys: conf errors at compose time (vlmrm_exp/schemas.py)
   - override /algo: sac
   - override /rm: ground_truth
   - override /camera: fixed

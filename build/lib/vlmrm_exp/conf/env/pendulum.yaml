@@ -1,6 +1,7 @@
 # @package _global_
 # Pendulum-v1: swing up and balance. Ground truth: |angle| < 0.2 rad over the last 20 steps.
 defaults:
+  - /schema/env@env: base  # typed keys: conf errors at compose time (vlmrm_exp/schemas.py)
   - override /algo: sac
   - override /rm: ground_truth
   - override /camera: fixed

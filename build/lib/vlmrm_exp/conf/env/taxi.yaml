@@ -1,6 +1,7 @@
 # @package _global_
 # Taxi-v4: pick up the passenger and drop them at the destination. Ground truth: delivered.
 defaults:
+  - /schema/env@env: base  # typed keys: conf errors at compose time (vlmrm_exp/schemas.py)
   - override /algo: ppo
   - override /rm: ground_truth
   - override /camera: fixed

@@ -228,10 +228,9 @@ def serve_command(overrides: list[str]) -> VLLMServer:
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
+    from vlmrm_exp.paths import CONF_DIR
     from vlmrm_exp.rewards.vlm.model import resolve_model_path
     from vlmrm_exp.rewards.vlm.prompting import Conversation
-
-    from vlmrm_exp.paths import CONF_DIR
 
     with initialize_config_dir(version_base="1.3", config_dir=str(CONF_DIR.resolve())):
         cfg = compose("config", overrides=overrides)
