@@ -1,1 +1,1 @@
-"""Measured ratios of the pipeline's costs (issue 7): ``python -m benchmarks`` (``make bench``)."""
+"""Measured ratios of the pipeline's costs : ``python -m benchmarks`` (``make bench``)."""

@@ -157,7 +157,7 @@ class CLIPReward(RewardModel):
         self.alpha, self.precision, self.batch_size = float(alpha), precision, batch_size
         if precision == "bf16" and self.device.type == "cpu" and cpu_bf16_units() == "none":
             log.warning("rm.precision=bf16 on a CPU without bf16 units (no amx_bf16/avx512_bf16): bf16 is emulated "
-                        "and about 4x slower than fp32 here (make bench, item 7); rm.precision=fp32 is faster")
+                        "and several times slower than fp32 here (make bench measures it); rm.precision=fp32 is faster")
         self.stats["image_forwards"] = 0  # encoder calls: one per step while batch_size >= n_envs
         if random_weights:
             log.warning("rm.model=%s with RANDOM weights (declared random_weights=true): for plumbing and tests only",
@@ -269,8 +269,8 @@ class CLIPReward(RewardModel):
 
         The result is channels-last in memory (an NCHW view of NHWC data): converting (and
         normalising, see _normalise) then run over contiguous memory, and the patch convolution
-        takes that layout as fast as NCHW. On a CPU this cuts clip_tiny's preprocessing of 8 frames
-        from 1.2 to 0.75 ms, next to a 4 ms forward pass (benchmarks item 1)."""
+        takes that layout as fast as NCHW, so preprocessing stays small next to the forward pass
+        (make bench measures the ratio)."""
         import torch
         import torch.nn.functional as F
 
