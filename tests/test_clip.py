@@ -261,7 +261,7 @@ def test_unreachable_hub_fails_at_once_instead_of_retrying(tmp_path, monkeypatch
     (["rm.random_weights=false", "rm.pretrained=/no/such/file.bin"], "neither a file nor a pretrained tag"),
     (["rm.alpha=1.5"], r"rm.alpha=1.5: must lie in \[0, 1\]"),
     (["rm.baseline=null"], "needs a baseline prompt"),
-    (["rm.precision=fp16"], "allowed: fp32, bf16"),
+    (["rm.precision=fp16"], "allowed: auto, fp32, bf16"),
 ])
 def test_bad_settings_are_one_line_config_errors(tmp_path, overrides, match):
     with pytest.raises(ConfigError, match=match):
@@ -300,3 +300,19 @@ def test_bf16_on_a_cpu_without_bf16_units_warns_that_fp32_is_faster(tmp_path, mo
         _, renderer = build(["rm.precision=bf16", "device=cpu"], tmp_path)
     renderer.close()
     assert any("rm.precision=fp32 is faster" in r.message for r in caplog.records) == warned
+
+
+@pytest.mark.parametrize("units,expected", [("none", "fp32"), ("unknown", "fp32"), ("amx_bf16,avx512_bf16", "bf16")])
+def test_precision_auto_takes_bf16_only_where_the_cpu_has_bf16_units(tmp_path, monkeypatch, caplog, units, expected):
+    import logging
+
+    from vlmrm_exp.rewards import clip
+
+    monkeypatch.setattr(clip, "cpu_bf16_units", lambda: units)
+    with caplog.at_level(logging.INFO, logger="vlmrm_exp"):
+        model, renderer = build(["rm.precision=auto", "device=cpu"], tmp_path)
+    renderer.close()
+    assert model.precision == expected
+    assert [r.message for r in caplog.records if r.message.startswith("rm.precision=auto")] == \
+        [f"rm.precision=auto: {expected} (" + (units if expected == "bf16" else f"bf16 units on this CPU: {units}") + ")"]
+
