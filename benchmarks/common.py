@@ -77,7 +77,7 @@ SIZES = {
                   render_frames=5, demo_steps=200, vllm_prompts=32),
     "quick": Size("quick", repeats=3, pipeline_steps=10, big_models=True, train_steps=1000, train_repeats=1, batch_sizes=(8, 16, 32, 64),
                   render_frames=30, demo_steps=1500, vllm_prompts=128),
-    "full": Size("full", repeats=5, pipeline_steps=20, big_models=True, train_steps=3000, train_repeats=2, batch_sizes=(16, 32, 64),
+    "full": Size("full", repeats=5, pipeline_steps=20, big_models=True, train_steps=3000, train_repeats=2, batch_sizes=(8, 16, 32, 64),
                  render_frames=60, demo_steps=3000, vllm_prompts=256),
 }
 
