@@ -35,7 +35,7 @@ def build_callbacks(cfg: DictConfig, reward_env) -> dict:
 
     callbacks = {
         "metrics": RewardMetrics(reward_env, curve_every=cfg.task.curve_every),
-        # Online reward-hacking monitor (issue 5; task.hack_monitor.enabled switches it).
+        # Online reward-hacking monitor (task.hack_monitor.enabled switches it).
         "hack_monitor": HackMonitor.from_config(cfg.task.get("hack_monitor")),
     }
     return {name: cb for name, cb in callbacks.items() if cb is not None}

@@ -26,9 +26,9 @@ eval:
   n_envs: ${n_envs}
 # Where the reward model and training run: auto = cuda when present, else cpu.
 device: auto
-# CPU threads for torch in training. SB3's small networks gain nothing from more; on a loaded
-# 2-core machine 1 thread ran SAC 2.7x faster than the default. null keeps torch's default
-# (raise it for CLIP/VLM inference on CPU).
+# CPU threads for torch in training. SB3's small networks gain nothing from more threads, and
+# on a loaded machine extra threads only contend. null keeps torch's default (raise it for
+# CLIP/VLM inference on CPU).
 torch_threads: 1
 # Print the result table and the run dir at the end.
 verbose: true

@@ -30,10 +30,20 @@ log = logging.getLogger("vlmrm_exp")
 
 # Architectures the project registers with open_clip (vlmrm-tiny: 3.6 M params, random weights).
 MODEL_CONFIG_DIR = Path(__file__).parent / "model_configs"
-PRECISIONS = ("fp32", "bf16")  # bf16 = autocast around the encoders; the weights stay fp32
+# bf16 = autocast around the encoders (the weights stay fp32); auto = bf16 where the hardware has
+# it (CUDA, CPUs with amx_bf16/avx512_bf16), fp32 elsewhere (emulated bf16 is slower than fp32)
+PRECISIONS = ("auto", "fp32", "bf16")
 DEVICES = ("auto", "cpu", "cuda")  # cuda:N is accepted too
 RESIZE_MODES = ("shortest", "squash")  # open_clip preprocess modes this batched resize implements
 CPU_BF16_FLAGS = ("amx_bf16", "avx512_bf16")  # without either, bf16 matmuls are emulated (slower than fp32)
+
+
+def auto_precision(device_type: str) -> str:
+    """``rm.precision=auto``: bf16 where the hardware computes it, fp32 elsewhere; logged once."""
+    units = "CUDA" if device_type == "cuda" else cpu_bf16_units()
+    chosen = "fp32" if units in ("none", "unknown") else "bf16"
+    log.info("rm.precision=auto: %s (%s)", chosen, units if chosen == "bf16" else f"bf16 units on this CPU: {units}")
+    return chosen
 
 
 def cpu_bf16_units() -> str:
@@ -154,10 +164,12 @@ class CLIPReward(RewardModel):
         self.device = torch.device(resolve_device(device))
         if self.device.type == "cuda" and not torch.cuda.is_available():
             raise ConfigError(f"rm.device={device}: CUDA is not available here; allowed: auto, cpu")
+        if precision == "auto":
+            precision = auto_precision(self.device.type)
         self.alpha, self.precision, self.batch_size = float(alpha), precision, batch_size
         if precision == "bf16" and self.device.type == "cpu" and cpu_bf16_units() == "none":
             log.warning("rm.precision=bf16 on a CPU without bf16 units (no amx_bf16/avx512_bf16): bf16 is emulated "
-                        "and about 4x slower than fp32 here (make bench, item 7); rm.precision=fp32 is faster")
+                        "and several times slower than fp32 here (make bench measures it); rm.precision=fp32 is faster")
         self.stats["image_forwards"] = 0  # encoder calls: one per step while batch_size >= n_envs
         if random_weights:
             log.warning("rm.model=%s with RANDOM weights (declared random_weights=true): for plumbing and tests only",
@@ -269,8 +281,8 @@ class CLIPReward(RewardModel):
 
         The result is channels-last in memory (an NCHW view of NHWC data): converting (and
         normalising, see _normalise) then run over contiguous memory, and the patch convolution
-        takes that layout as fast as NCHW. On a CPU this cuts clip_tiny's preprocessing of 8 frames
-        from 1.2 to 0.75 ms, next to a 4 ms forward pass (benchmarks item 1)."""
+        takes that layout as fast as NCHW, so preprocessing stays small next to the forward pass
+        (make bench measures the ratio)."""
         import torch
         import torch.nn.functional as F
 

@@ -68,7 +68,7 @@ def build_table(model: RewardModel, setup: RewardSetup, rm_kwargs: dict, rm_name
         raise ConfigError("rm.precompute=true needs the run's StateRenderer in setup.render_states")
     states = adapter.table_states(renderer.env(0))
     # The key fingerprints the rendering with a spread sample of frames: rendering all of them
-    # just to find a stored table took longer than training (Taxi: 2,000 frames, 12 s).
+    # just to find a stored table could take longer than training with it.
     sample = states[:: max(1, len(states) // KEY_FRAMES)]
     sample_frames, _ = observe(renderer, sample, model.needs_frames)
     key = table_key(rm_kwargs, setup, states, sample_frames)

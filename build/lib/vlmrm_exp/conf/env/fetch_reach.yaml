@@ -16,7 +16,7 @@ env:
   make_kwargs: {}
   n_envs: 4
   # dummy: all envs step in this process; subproc: one process each, so frames render in parallel
-  # (4 envs step+render 1.38x faster on 2 cores, benchmarks item 8; it pays off with spare cores)
+  # (it pays off where spare cores can render in parallel: make bench measures it)
   vec_env: dummy
   total_timesteps: 20000
   max_episode_steps: 50

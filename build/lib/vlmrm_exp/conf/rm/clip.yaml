@@ -15,9 +15,10 @@ goal: ${prompt.clip.goal}
 baseline: ${prompt.clip.baseline}
 # 0 = cosine similarity, 1 = only the component along baseline -> goal. The study found 0.25-0.5 best on CartPole.
 alpha: 0.5
-# auto = cuda when present; bf16 = autocast around the encoders (on AMX CPUs several times faster than fp32).
+# auto = cuda when present. precision: auto = bf16 autocast around the encoders on CUDA and on CPUs
+# with bf16 units (amx_bf16/avx512_bf16), fp32 elsewhere; fp32 or bf16 force one.
 device: ${device}
-precision: fp32
+precision: auto
 # Frames per forward pass; keep >= n_envs so each training step is one forward.
 batch_size: 32
 # Where the HF hub cache lives (null = HF_HOME / ~/.cache/huggingface).

@@ -10,3 +10,5 @@ model: vlmrm-tiny
 pretrained: null
 random_weights: true
 batch_size: 64
+# fp32 everywhere, so that tests compare it with fp32 references on any CPU
+precision: fp32
