@@ -90,9 +90,11 @@ def test_monitor_logs_during_real_training(tmp_path):
     run(cfg, tmp_path)
     with open(tmp_path / "logs" / "progress.csv") as f:
         header = next(csv.reader(f))
-    assert "hack/alarm" in header  # (hack/rm_gt_corr needs the sparse truth to vary: no success yet)
+    # hack/rm_gt_corr is taken against the dense truth (minus the distance), which varies from the
+    # first step; the env's sparse reward stays -1 without a success and would give no correlation.
+    assert "hack/alarm" in header and "hack/rm_gt_corr" in header
     summary = json.loads((tmp_path / "logs" / "hack_monitor.json").read_text())
-    assert len(summary["checks"]) == 400 // 50 and all("rm_gt_corr" in c for c in summary["checks"])
+    assert len(summary["checks"]) == 400 // 50 and all(c["rm_gt_corr"] is not None for c in summary["checks"])
 
 
 def test_monitor_switch_off():

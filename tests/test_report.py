@@ -43,8 +43,8 @@ def test_report_groups_over_seeds(tmp_path):
     front, split, ensemble = rows
     assert (front["camera"], front["rm.views"], front["n"]) == ("front", "", "2")
     assert float(front["success_rate"]) == pytest.approx(0.3) and float(front["success_rate_std"]) == pytest.approx(0.1)
-    assert float(split["corridor_fraction"]) == pytest.approx(0.2)
-    assert ensemble["rm.views"] == "[front,side]" and ensemble["corridor_fraction"] == ""
+    assert float(split["corridor_fraction_failures"]) == pytest.approx(0.2)
+    assert ensemble["rm.views"] == "[front,side]" and ensemble["corridor_fraction_failures"] == ""
     assert float(front["hack_alarm"]) == pytest.approx(0.5)
     md = (tmp_path / "report" / "summary.md").read_text()
     assert "| front |  | 2 | 0.30 ± 0.10 |" in md

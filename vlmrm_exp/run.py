@@ -78,6 +78,7 @@ def reward_setup(cfg: DictConfig, run_dir: Path, renderer: StateRenderer):
 
     from vlmrm_exp.envs.adapters import adapter_for
     from vlmrm_exp.rewards import RewardSetup
+    from vlmrm_exp.rewards.vlm.views import run_cameras
 
     adapter = adapter_for(cfg.env.name)
     criterion = OmegaConf.to_container(cfg.env.success, resolve=True)
@@ -85,7 +86,8 @@ def reward_setup(cfg: DictConfig, run_dir: Path, renderer: StateRenderer):
     return RewardSetup(env_name=cfg.env.name, n_envs=cfg.n_envs, image_size=tuple(cfg.env.render_size),
                        prompt=OmegaConf.to_container(cfg.prompt, resolve=True),
                        few_shot=OmegaConf.to_container(cfg.few_shot, resolve=True),
-                       run_dir=str(run_dir), render_states=renderer, seed=cfg.seed, state_success=state_success)
+                       run_dir=str(run_dir), render_states=renderer, seed=cfg.seed, state_success=state_success,
+                       cameras=run_cameras(cfg))
 
 
 def build_callbacks(cfg: DictConfig, reward_env) -> dict:
