@@ -1,0 +1,1 @@
+../../sweeps/env_rm.yaml

@@ -1,0 +1,112 @@
+"""The study's figures and tables from real multirun dirs (real rendering, tiny step counts):
+Figure 2 (task=landscape_figure), Figure 5 (task=training_curves), Section 5.1.1
+(experiment=env_rm + task=success_table), and their one-line errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from tests.conftest import compose
+from vlmrm_exp.config import ConfigError
+from vlmrm_exp.run import run
+
+ROOT = Path(__file__).resolve().parents[1]
+QUIET = ["task.progress_bar=false", "verbose=false", "++task.video.n_episodes=0"]
+
+
+def _multirun(args: list[str], sweep_dir: Path) -> None:
+    out = subprocess.run([sys.executable, "-m", "vlmrm_exp", "-m", *args, *QUIET, f"hydra.sweep.dir={sweep_dir}"],
+                         capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+
+
+@pytest.fixture(scope="module")
+def env_rm_dir(tmp_path_factory) -> Path:
+    """experiment=env_rm on CartPole with the random-weight CLIP, both few_shot arms, 2 seeds (4 jobs)."""
+    d = tmp_path_factory.mktemp("env_rm") / "sweep"
+    _multirun(["experiment=env_rm", "env=cartpole", "rm=clip_tiny", "seed=0,1", "total_timesteps=320",
+               "task.curve_every=80", "eval.n_episodes=2", "n_envs=4"], d)
+    return d
+
+
+def test_env_rm_preset_sweeps_few_shot_and_the_success_table_reads_it(env_rm_dir, tmp_path):
+    jobs = sorted(p for p in env_rm_dir.iterdir() if (p / "metrics.json").is_file())
+    assert len(jobs) == 4
+    result = run(compose(["task=success_table", f"task.multirun_dir={env_rm_dir}"]), tmp_path)
+    by_shots = {r["few_shot"]: r for r in result["rows"]}
+    assert set(by_shots) == {"zero-shot", "few-shot"}
+    for shots, names in (("zero-shot", {"none"}), ("few-shot", {"cartpole"})):
+        picked = [j for j in jobs if yaml.safe_load((j / "config.yaml").read_text())["few_shot"]["name"] in names]
+        values = [json.loads((j / "metrics.json").read_text())["success_rate"] for j in picked]
+        row = by_shots[shots]
+        assert (row["env"], row["rm"], row["n"]) == ("cartpole", "clip_tiny", 2)
+        assert row["success_rate"] == pytest.approx(np.mean(values))
+        assert row["success_rate_std"] == pytest.approx(np.std(values))
+    md = (tmp_path / "success_table.md").read_text()
+    assert md.splitlines()[0] == "| env | rm | few_shot | n | success | study |"
+
+
+def test_training_curves_are_the_mean_and_spread_over_seeds(env_rm_dir, tmp_path):
+    result = run(compose(["task=training_curves", f"task.multirun_dir={env_rm_dir}"]), tmp_path)
+    assert result["group_keys"] == ["few_shot"]  # env, rm and experiment are equal in every job
+    assert (tmp_path / "training_curves.png").is_file()
+    curves = {}
+    for job in env_rm_dir.iterdir():
+        if (job / "training_curve.json").is_file():
+            shots = "none" if "few_shot=none" in job.name else "env"
+            curves.setdefault(shots, []).append(json.loads((job / "training_curve.json").read_text()))
+    for g in result["groups"]:
+        runs = curves["none" if g["few_shot"] == "none" else "env"]
+        assert g["n_runs"] == len(runs) == 2
+        steps = [p["timesteps"] for p in runs[0]]
+        assert steps == [p["timesteps"] for p in runs[1]] == g["timesteps"]  # same grid: no interpolation
+        for metric in ("gt_success_rate", "rm_episode_return", "gt_episode_return"):
+            values = np.array([[p[metric] for p in c] for c in runs])
+            np.testing.assert_allclose(g[f"{metric}_mean"], values.mean(axis=0))
+            np.testing.assert_allclose(g[f"{metric}_std"], values.std(axis=0))
+
+
+def test_curve_stats_interpolate_inside_each_runs_range_only():
+    from vlmrm_exp.analysis.figures import curve_stats
+
+    a = [{"timesteps": 0, "m": 0.0}, {"timesteps": 10, "m": 1.0}]
+    b = [{"timesteps": 5, "m": 2.0}, {"timesteps": 15, "m": 4.0}]
+    steps, mean, std, n = curve_stats([a, b], "m")
+    assert steps.tolist() == [0, 5, 10, 15]
+    # step 5: a at 0.5, b at 2; step 10: a at 1, b at 3; steps 0 and 15 have one run each
+    np.testing.assert_allclose(mean, [0.0, 1.25, 2.0, 4.0])
+    np.testing.assert_allclose(std, [0.0, 0.75, 1.0, 0.0])
+    assert n.tolist() == [1, 2, 2, 1]
+
+
+def test_landscape_figure_draws_every_job_of_an_alpha_sweep(tmp_path):
+    sweep = tmp_path / "alpha"
+    _multirun(["experiment=alpha_search", "task=landscape", "env=cartpole", "rm=clip_tiny", "task.points=5"], sweep)
+    result = run(compose(["task=landscape_figure", f"task.multirun_dir={sweep}"]), tmp_path / "fig")
+    (panel,) = result["panels"]
+    assert panel["varying"] == ["alpha"] and len(panel["curves"]) == 5
+    alphas = sorted(float(c["label"].split("=")[1]) for c in panel["curves"])
+    assert alphas == [0.0, 0.25, 0.5, 0.75, 1.0]
+    for c in panel["curves"]:
+        r = np.array(c["rewards"])
+        np.testing.assert_allclose(c["shown"], (r - r.min()) / (r.max() - r.min()))
+    assert (tmp_path / "fig" / "landscape_figure.png").is_file()
+
+
+def test_figure_tasks_name_what_is_missing(env_rm_dir, tmp_path):
+    with pytest.raises(ConfigError, match="no job dir there has a landscape.json"):
+        run(compose(["task=landscape_figure", f"task.multirun_dir={env_rm_dir}"]), tmp_path)
+    with pytest.raises(ConfigError, match="no such directory"):
+        run(compose(["task=training_curves", f"task.multirun_dir={tmp_path / 'missing'}"]), tmp_path)
+    out = subprocess.run([sys.executable, "-m", "vlmrm_exp", "task=success_table", f"task.multirun_dir={tmp_path}",
+                          f"hydra.run.dir={tmp_path / 'r'}"], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert out.returncode == 2
+    assert out.stderr.strip().splitlines() == [f"config error: task.multirun_dir={tmp_path}: no job dir there has a "
+                                               "metrics.json (made by python -m vlmrm_exp -m experiment=env_rm)"]
