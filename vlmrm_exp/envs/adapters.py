@@ -354,6 +354,25 @@ class FetchReachAdapter(EnvAdapter):
         renderer.update_scene(u.data, camera=camera.to_mjv())
         return renderer.render()
 
+    def render_with(self, env, camera, size, spheres=()) -> np.ndarray:
+        """``render`` with extra visual-only spheres ((position, radius, rgba), e.g. a second red
+        target for the robustness benchmark's distractor probe) added to the scene; the model and
+        the simulation are untouched."""
+        import mujoco
+
+        self.render(env, camera, size)  # makes the renderer and places the target site
+        renderer = self._renderers[(id(env.unwrapped), size)]
+        renderer.update_scene(env.unwrapped.data, camera=camera.to_mjv())
+        scene = renderer.scene
+        for position, radius, rgba in spheres:
+            if scene.ngeom >= scene.maxgeom:
+                break
+            mujoco.mjv_initGeom(scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_SPHERE,
+                                np.array([radius, 0.0, 0.0]), np.asarray(position, float), np.eye(3).ravel(),
+                                np.asarray(rgba, np.float32))
+            scene.ngeom += 1
+        return renderer.render()
+
     def success(self, history, terminated, truncated, reward, criterion):
         return self.state_success(history[-1], criterion)
 
