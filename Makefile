@@ -8,7 +8,7 @@ export HF_HUB_OFFLINE ?= 1
 export WANDB_MODE ?= offline
 
 .DEFAULT_GOAL := help
-.PHONY: help install system-deps demo ablation test test-full test-integration vllm-cpu vllm-serve vllm-serve-tiny bench bench-gpu lint format clean
+.PHONY: help install system-deps demo ablation figures test test-full test-integration vllm-cpu vllm-serve vllm-serve-tiny bench bench-gpu lint format clean
 
 help: ## show this help
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  \033[36m%-18s\033[0m %s\n", $$1, $$2}'
@@ -32,6 +32,11 @@ ABLATION_DIR ?= outputs/multirun/camera_ablation_cpu
 ablation: install ## the camera ablation at CPU scale: front vs split cameras, 3 seeds (~20 min), then its table
 	$(PY) -m vlmrm_exp --multirun camera=front,split seed=0,1,2 hydra.sweep.dir=$(ABLATION_DIR)
 	$(PY) -m vlmrm_exp task=report task.multirun_dir=$(ABLATION_DIR) hydra.run.dir=$(ABLATION_DIR)/report
+
+FIGURES_DIR ?= outputs/figures
+FIGURES_ARGS ?=
+figures: install ## every CPU-reproducible figure of the study into $(FIGURES_DIR) with index.md (~15-25 min, small step counts)
+	$(PY) -m vlmrm_exp.analysis.make_figures --out $(FIGURES_DIR) $(FIGURES_ARGS)
 
 test: install ## the fast test suite (the one CI runs)
 	$(PY) -m pytest -q

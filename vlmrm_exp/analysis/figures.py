@@ -114,7 +114,8 @@ def landscape_figure(cfg: DictConfig, run_dir: Path) -> dict:
                            "peak_ratio_shifted": r.get("peak_ratio_shifted"), "target_rank": r.get("target_rank")})
         panels.append({"multirun_dir": str(d), "varying": varying, "curves": curves})
     plt = _plt()
-    fig, axes = plt.subplots(1, len(panels), figsize=(7.5 * len(panels), 5), squeeze=False)
+    most = max(len(p["curves"]) for p in panels)  # the legends go below the panels
+    fig, axes = plt.subplots(1, len(panels), figsize=(7.5 * len(panels), 4.5 + 0.16 * most), squeeze=False)
     for ax, panel in zip(axes[0], panels):
         for c in panel["curves"]:
             ratio = c["peak_ratio"] if c["peak_ratio"] is not None else c["peak_ratio_shifted"]
@@ -124,7 +125,7 @@ def landscape_figure(cfg: DictConfig, run_dir: Path) -> dict:
         ax.set(xlabel=first["variable"], ylabel="reward" + (" (min-max per curve)" if cfg.task.normalize == "minmax"
                                                            else ""),
                title=f"varying {', '.join(panel['varying'])}")
-        ax.legend(fontsize=6, loc="lower center")
+        ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.13))
     fig.suptitle(f"Reward landscapes (the study's Figure 2){cfg.task.get('title_note') or ''}", fontsize=10)
     fig.tight_layout()
     fig.savefig(run_dir / "landscape_figure.png", dpi=110)
