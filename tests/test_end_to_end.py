@@ -67,4 +67,5 @@ def test_ddpg_her_ground_truth_baseline_runs(tmp_path):
     metrics = run(compose(["algo=ddpg_her", "rm=ground_truth", "total_timesteps=200"]), tmp_path)
     # with the ground truth as reward model, both returns are the same numbers
     assert metrics["rm_return_mean"] == pytest.approx(metrics["gt_return_mean"])
-    assert metrics["rm_gt_pearson"] == pytest.approx(1.0)
+    # (rm_gt_pearson is taken against the dense truth, minus the distance; the env's own reward is the sparse one)
+    assert metrics["rm_gt_pearson_sparse"] == pytest.approx(1.0)

@@ -87,31 +87,31 @@ def test_rm_gt_pearson_is_against_the_dense_truth_and_the_sparse_one_is_kept():
 
 
 def _dense_after_random_steps(env_name: str, n: int = 6):
-    """(context, the observation) after each of n random steps of a real env."""
+    """(context, the observation, the env, MiniGrid's agent cell) after each of n seeded random steps."""
     cfg = compose([f"env={env_name}"])
     env = make_env(cfg, 0, need_frames=False)
     obs, _ = env.reset(seed=3)
+    env.action_space.seed(3)
     out = []
     for _ in range(n):
         obs, _, term, trunc, info = env.step(env.action_space.sample())
-        out.append((info["rm_context"], obs, env))
+        out.append((info["rm_context"], obs, env, tuple(getattr(env.unwrapped, "agent_pos", ()))))
         if term or trunc:
             break
     return out
 
 
 def test_every_env_puts_its_dense_truth_in_the_context():
-    for ctx, obs, _ in _dense_after_random_steps("fetch_reach"):  # minus the gripper-target distance
+    for ctx, obs, _, _ in _dense_after_random_steps("fetch_reach"):  # minus the gripper-target distance
         assert ctx["dense_reward"] == pytest.approx(-np.linalg.norm(obs["achieved_goal"] - obs["desired_goal"]))
-    for ctx, obs, _ in _dense_after_random_steps("cartpole"):  # margin to failure: 12 degrees, 2.4 track
+    for ctx, obs, _, _ in _dense_after_random_steps("cartpole"):  # margin to failure: 12 degrees, 2.4 track
         assert ctx["dense_reward"] == pytest.approx(min(1 - abs(obs[2]) / (12 * 2 * math.pi / 360),
                                                         1 - abs(obs[0]) / 2.4))
-    for ctx, obs, _ in _dense_after_random_steps("pendulum"):  # obs = cos, sin, angular velocity
+    for ctx, obs, _, _ in _dense_after_random_steps("pendulum"):  # obs = cos, sin, angular velocity
         assert ctx["dense_reward"] == pytest.approx(-(math.atan2(obs[1], obs[0]) ** 2 + 0.1 * obs[2] ** 2))
-    for ctx, _, env in _dense_after_random_steps("minigrid"):  # Empty-5x5: the goal is cell (3, 3)
-        x, y = env.unwrapped.agent_pos
+    for ctx, _, _, (x, y) in _dense_after_random_steps("minigrid", 12):  # Empty-5x5: the goal is cell (3, 3)
         assert ctx["dense_reward"] == -(abs(x - 3) + abs(y - 3))
-    _, _, env = _dense_after_random_steps("taxi", 1)[0]
+    _, _, env, _ = _dense_after_random_steps("taxi", 1)[0]
     u = env.unwrapped
     # taxi at (0, 0), passenger at G (0, 4), destination Y (4, 0): 4 moves, pick up, 4 + 4, drop off
     u.s = u.encode(0, 0, 1, 2)

@@ -57,8 +57,10 @@ def figures(out: Path, fetch_steps: int, cartpole_steps: int, episodes: int) -> 
         d = _load(out / "fig5" / "training_curves.json")
         if not d:
             return None
+        # CartPole's success is surviving all 500 steps: short runs show it in the return first
         return "; ".join(f"{g['label']}: final success {_f(g['gt_success_rate_mean'][-1])} ± "
-                         f"{_f(g['gt_success_rate_std'][-1])}" for g in d["groups"]) + f" ({RANDOM})"
+                         f"{_f(g['gt_success_rate_std'][-1])}, ground-truth return {_f(g['gt_episode_return_mean'][0], 0)}"
+                         f" -> {_f(g['gt_episode_return_mean'][-1], 0)}" for g in d["groups"]) + f" ({RANDOM})"
 
     def ours_fig6():
         d = _load(out / "fig6" / "heatmap.json")
