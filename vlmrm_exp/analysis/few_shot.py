@@ -69,6 +69,7 @@ def describe(conversation, prefix: list[dict]) -> list[dict]:
 def write_few_shot_preview(conversation, run_dir: str | Path) -> dict:
     """Write few_shot.png (when there are examples) and few_shot_messages.json/.md; returns the JSON."""
     run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
     prefixes = view_prefixes(conversation)
     doc = {"mode": conversation.mode, "n_examples": conversation.n_examples,
            "images_per_request": conversation.images_per_request,
