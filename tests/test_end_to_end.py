@@ -187,4 +187,5 @@ def test_ddpg_her_ground_truth_baseline_runs(tmp_path, monkeypatch):
     check_summary(metrics, recorder.episodes(4), "fetch_reach")
     # with the ground truth as reward model, both returns are the same numbers
     assert metrics["rm_return_mean"] == metrics["gt_return_mean"]
-    assert metrics["rm_gt_pearson"] == pytest.approx(1.0)
+    # (rm_gt_pearson is taken against the dense truth, minus the distance; the env's own reward is the sparse one)
+    assert metrics["rm_gt_pearson_sparse"] == pytest.approx(1.0)
