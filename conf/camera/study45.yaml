@@ -4,6 +4,9 @@
 # correlate x with y, as the study's Figure 8c shows (seed 0 with depth_blind, 20k steps:
 # x-y -1.00, x-z 0.97, y-z -0.97; the study: x-y 0.90). Unlike camera=fixed it names the view
 # and sets it as the reference, so the hacking metrics measure the corridor along its axis.
+defaults:
+  - /schema/camera@_here_: base  # typed keys (vlmrm_exp/schemas.py)
+  - _self_
 name: study45
 mode: static
 reference: study45
