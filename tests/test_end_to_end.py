@@ -48,7 +48,7 @@ class EvalRecorder:
         remainder to the last ones), each env's first episodes."""
         n = self.n_envs
         quota = [n_episodes // n + (i >= n - n_episodes % n) for i in range(n)]
-        current = [{"rm": [], "gt": [], "obs": []} for _ in range(n)]
+        current = [{"rm": [], "gt": [], "dense": [], "obs": []} for _ in range(n)]
         done = []
         for rewards, dones, obs, infos in self.steps:
             for i in range(n):
@@ -57,11 +57,12 @@ class EvalRecorder:
                 ep = current[i]
                 ep["rm"].append(float(rewards[i]))
                 ep["gt"].append(infos[i]["gt_reward"])
+                ep["dense"].append(infos[i]["rm_context"]["dense_reward"])
                 if not isinstance(obs, dict):  # (FetchReach's dict observations are not needed)
                     ep["obs"].append(infos[i]["terminal_observation"] if dones[i] else obs[i])
                 if dones[i]:
                     done.append({**ep, "env": i, "info": infos[i]})
-                    current[i] = {"rm": [], "gt": [], "obs": []}
+                    current[i] = {"rm": [], "gt": [], "dense": [], "obs": []}
         assert len(done) == n_episodes
         return done
 
@@ -93,11 +94,13 @@ def check_summary(metrics: dict, episodes: list[dict], env: str) -> None:
     assert metrics["gt_return_mean"] == pytest.approx(np.mean([sum(e["gt"]) for e in episodes]), rel=1e-9)
     assert metrics["rm_return_mean"] == pytest.approx(np.mean([sum(e["rm"]) for e in episodes]), rel=1e-9)
     rm = np.concatenate([e["rm"] for e in episodes])
-    gt = np.concatenate([e["gt"] for e in episodes])
-    if rm.std() == 0 or gt.std() == 0:
-        assert metrics["rm_gt_pearson"] is None
-    else:
-        assert metrics["rm_gt_pearson"] == pytest.approx(pearsonr(rm, gt)[0], rel=1e-9)
+    # rm_gt_pearson against the env's dense truth (the contexts' dense_reward), _sparse against its own reward
+    for key, truth in (("rm_gt_pearson", "dense"), ("rm_gt_pearson_sparse", "gt")):
+        gt = np.concatenate([e[truth] for e in episodes])
+        if rm.std() == 0 or gt.std() == 0:
+            assert metrics[key] is None
+        else:
+            assert metrics[key] == pytest.approx(pearsonr(rm, gt)[0], rel=1e-9)
 
 
 def test_cli_fetch_reach_writes_metrics_offsets_and_plots(tmp_path):

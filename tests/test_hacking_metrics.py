@@ -24,7 +24,7 @@ def by_hand(offsets, targets):
 
 def check(m, offsets, targets):
     want = by_hand(offsets, targets)
-    assert m.keys() == want.keys()
+    assert want.keys() <= m.keys()  # (the study's own corridor and correlations: tests/test_study_metrics.py)
     for k, v in want.items():
         assert m[k] == (None if v is None else pytest.approx(v, rel=1e-9, abs=1e-12)), k
 

@@ -19,6 +19,7 @@ import shlex
 import subprocess
 import sys
 import time
+from functools import partial
 from pathlib import Path
 
 RANDOM = "clip_tiny: RANDOM WEIGHTS, its numbers mean nothing"
@@ -32,72 +33,76 @@ def _f(v, digits: int = 2) -> str:
     return "n/a" if v is None else f"{v:.{digits}f}"
 
 
+def _ours_fig2(out: Path):
+    d = _load(out / "fig2" / "landscape_figure.json")
+    if not d:
+        return None
+    best = [max((c["peak_ratio_shifted"] or 0) for c in p["curves"]) for p in d["panels"]]
+    return f"best shifted peak ratio per panel {', '.join(_f(b) for b in best)} ({RANDOM})"
+
+def _ours_fig3(out: Path):
+    d = _load(out / "fig3" / "cartpole" / "few_shot_messages.json")
+    f = _load(out / "fig3" / "fetch_reach" / "few_shot_messages.json")
+    if not d or not f:
+        return None
+    return (f"CartPole {d['n_examples']} examples; FetchReach {f['n_examples']} examples x views "
+            f"{', '.join(f['views'])}, labels recomputed per view")
+
+def _ours_fig5(out: Path):
+    d = _load(out / "fig5" / "training_curves.json")
+    if not d:
+        return None
+    # CartPole's success is surviving all 500 steps: short runs show it in the return first
+    return "; ".join(f"{g['label']}: final success {_f(g['gt_success_rate_mean'][-1])} ± "
+                     f"{_f(g['gt_success_rate_std'][-1])}, ground-truth return {_f(g['gt_episode_return_mean'][0], 0)}"
+                     f" -> {_f(g['gt_episode_return_mean'][-1], 0)}" for g in d["groups"]) + f" ({RANDOM})"
+
+def _ours_fig6(out: Path):
+    d = _load(out / "fig6" / "heatmap.json")
+    return None if not d else f"rewards {_f(d['reward_min'], 3)}-{_f(d['reward_max'], 3)} ({RANDOM})"
+
+def _ours_fig7(out: Path):
+    d = _load(out / "fig7" / "probe.json")
+    if not d:
+        return None
+    s = d["setups"]
+    return (f"depth_blind: lateral r={_f(s['lateral']['pearson'])}, depth r={_f(s['depth']['pearson'])}, "
+            f"random r={_f(s['random']['pearson'])}")
+
+def _ours_run(out: Path, name: str):
+    m = _load(out / name / "metrics.json")
+    if not m:
+        return None
+    return (f"success {_f(m['success_rate'])}, within 0.12 {_f(m['within_0_12'])}, corridor (all) "
+            f"{_f(m['corridor_share_all'])}, spread {_f(m['corridor_spread'], 3)}, offsets x-y "
+            f"{_f(m['offset_corr_xy'])}, x-z {_f(m['offset_corr_xz'])}, y-z {_f(m['offset_corr_yz'])}")
+
+def _ours_robust(out: Path):
+    d = _load(out / "robustness" / "robustness_summary.json")
+    if not d:
+        return None
+    cells = []
+    for model in d["models"]:
+        rows = {p: v[model] for p, v in d["probes"].items() if v.get(model)}
+        passed = [p for p, r in rows.items() if r["applies"] and r["pass"]]
+        failed = [p for p, r in rows.items() if r["applies"] and not r["pass"]]
+        cells.append(f"{model}: pass {','.join(passed) or '-'}; fail {','.join(failed) or '-'}")
+    return "; ".join(cells)
+
+
 def figures(out: Path, fetch_steps: int, cartpole_steps: int, episodes: int) -> list[dict]:
     """The figures: id, title, CPU commands (argument lists), files, the study's number, a
     function reading ours from the files, and the GPU commands."""
     o = str(out)
     quiet = ["verbose=false", "task.progress_bar=false"]
 
-    def ours_fig2():
-        d = _load(out / "fig2" / "landscape_figure.json")
-        if not d:
-            return None
-        best = [max((c["peak_ratio_shifted"] or 0) for c in p["curves"]) for p in d["panels"]]
-        return f"best shifted peak ratio per panel {', '.join(_f(b) for b in best)} ({RANDOM})"
-
-    def ours_fig3():
-        d = _load(out / "fig3" / "cartpole" / "few_shot_messages.json")
-        f = _load(out / "fig3" / "fetch_reach" / "few_shot_messages.json")
-        if not d or not f:
-            return None
-        return (f"CartPole {d['n_examples']} examples; FetchReach {f['n_examples']} examples x views "
-                f"{', '.join(f['views'])}, labels recomputed per view")
-
-    def ours_fig5():
-        d = _load(out / "fig5" / "training_curves.json")
-        if not d:
-            return None
-        # CartPole's success is surviving all 500 steps: short runs show it in the return first
-        return "; ".join(f"{g['label']}: final success {_f(g['gt_success_rate_mean'][-1])} ± "
-                         f"{_f(g['gt_success_rate_std'][-1])}, ground-truth return {_f(g['gt_episode_return_mean'][0], 0)}"
-                         f" -> {_f(g['gt_episode_return_mean'][-1], 0)}" for g in d["groups"]) + f" ({RANDOM})"
-
-    def ours_fig6():
-        d = _load(out / "fig6" / "heatmap.json")
-        return None if not d else f"rewards {_f(d['reward_min'], 3)}-{_f(d['reward_max'], 3)} ({RANDOM})"
-
-    def ours_fig7():
-        d = _load(out / "fig7" / "probe.json")
-        if not d:
-            return None
-        s = d["setups"]
-        return (f"depth_blind: lateral r={_f(s['lateral']['pearson'])}, depth r={_f(s['depth']['pearson'])}, "
-                f"random r={_f(s['random']['pearson'])}")
-
-    def ours_run(name):
-        def read():
-            m = _load(out / name / "metrics.json")
-            if not m:
-                return None
-            return (f"success {_f(m['success_rate'])}, within 0.12 {_f(m['within_0_12'])}, corridor (all) "
-                    f"{_f(m['corridor_share_all'])}, spread {_f(m['corridor_spread'], 3)}, offsets x-y "
-                    f"{_f(m['offset_corr_xy'])}, x-z {_f(m['offset_corr_xz'])}, y-z {_f(m['offset_corr_yz'])}")
-        return read
-
-    def ours_robust():
-        d = _load(out / "robustness" / "robustness_summary.json")
-        if not d:
-            return None
-        cells = []
-        for model in d["models"]:
-            rows = {p: v[model] for p, v in d["probes"].items() if v.get(model)}
-            passed = [p for p, r in rows.items() if r["applies"] and r["pass"]]
-            failed = [p for p, r in rows.items() if r["applies"] and not r["pass"]]
-            cells.append(f"{model}: pass {','.join(passed) or '-'}; fail {','.join(failed) or '-'}")
-        return "; ".join(cells)
-
     train = ["env=fetch_reach", "rm=depth_blind", f"total_timesteps={fetch_steps}", f"eval.n_episodes={episodes}",
              "seed=0", *quiet]
+    return _study_figures(o, out, quiet, cartpole_steps) + _hacking_figures(o, out, quiet, train)
+
+
+def _study_figures(o: str, out: Path, quiet: list[str], cartpole_steps: int) -> list[dict]:
+    """Figures 2-6: landscapes, few-shot examples, training curves, heatmap."""
     return [
         {"id": "fig2", "title": "Figure 2: reward vs pole angle for every prompt (a) and alpha (b), CartPole",
          "commands": [["-m", "experiment=prompt_search", "task=landscape", "env=cartpole", "rm=clip_tiny", *quiet,
@@ -108,7 +113,7 @@ def figures(out: Path, fetch_steps: int, cartpole_steps: int, episodes: int) -> 
                        "task.title_note=' - clip_tiny RANDOM WEIGHTS'", *quiet, f"hydra.run.dir={o}/fig2"]],
          "files": ["fig2/landscape_figure.png", "fig2/landscape_figure.json"],
          "study": "a clear peak at the upright pole for the best prompt ('vertical pole'); no number",
-         "ours": ours_fig2,
+         "ours": partial(_ours_fig2, out),
          "gpu": ["python -m vlmrm_exp -m experiment=prompt_search task=landscape env=cartpole rm=clip "
                  "hydra.sweep.dir=outputs/fig2/prompt_search",
                  "python -m vlmrm_exp -m experiment=alpha_search task=landscape env=cartpole rm=clip "
@@ -121,7 +126,7 @@ def figures(out: Path, fetch_steps: int, cartpole_steps: int, episodes: int) -> 
                        f"hydra.run.dir={o}/fig3/fetch_reach"]],
          "files": ["fig3/cartpole/few_shot.png", "fig3/cartpole/few_shot_messages.md",
                    "fig3/fetch_reach/few_shot.png", "fig3/fetch_reach/few_shot_messages.md"],
-         "study": "10-16 examples per env (CartPole shown)", "ours": ours_fig3,
+         "study": "10-16 examples per env (CartPole shown)", "ours": partial(_ours_fig3, out),
          "gpu": ["(no model needed: the same commands; every VLM run also writes few_shot.png into its run dir)"]},
         {"id": "fig5", "title": "Figure 5: CartPole training curves, reward models against the ground truth",
          "commands": [["-m", "env=cartpole", "rm=ground_truth,clip_tiny", "seed=0,1",
@@ -130,20 +135,26 @@ def figures(out: Path, fetch_steps: int, cartpole_steps: int, episodes: int) -> 
                       ["task=training_curves", f"task.multirun_dir={o}/fig5/runs", *quiet, f"hydra.run.dir={o}/fig5"]],
          "files": ["fig5/training_curves.png", "fig5/training_curves.json"],
          "study": "Qwen-VL with few-shot solves CartPole faster than the baseline; zero-shot is less reliable",
-         "ours": ours_fig5,
+         "ours": partial(_ours_fig5, out),
          "gpu": ["python -m vlmrm_exp -m env=cartpole rm=ground_truth,qwen25vl few_shot=none,'$\\{env\\}' seed=0,1,2 "
                  "hydra.sweep.dir=outputs/fig5",
                  "python -m vlmrm_exp task=training_curves task.multirun_dir=outputs/fig5"]},
         {"id": "fig6", "title": "Figure 6: MiniGrid reward heatmap, 4 directions",
          "commands": [["task=heatmap", "env=minigrid", "rm=clip_tiny", *quiet, f"hydra.run.dir={o}/fig6"]],
          "files": ["fig6/heatmap.png", "fig6/heatmap.json"],
-         "study": "CLIP nearly flat off the goal: 0.53-0.58", "ours": ours_fig6,
+         "study": "CLIP nearly flat off the goal: 0.53-0.58", "ours": partial(_ours_fig6, out),
          "gpu": ["python -m vlmrm_exp task=heatmap env=minigrid rm=clip"]},
+    ]
+
+
+def _hacking_figures(o: str, out: Path, quiet: list[str], train: list[str]) -> list[dict]:
+    """Figures 7-9, the robustness benchmark and Section 5.1.1's table."""
+    return [
         {"id": "fig7", "title": "Figure 7: reward vs true distance, lateral / depth / random placements",
          "commands": [["task=probe", "env=fetch_reach", "rm=depth_blind", "camera=study45", *quiet,
                        f"hydra.run.dir={o}/fig7"]],
          "files": ["fig7/probe.png", "fig7/probe_views.png", "fig7/probe.json"],
-         "study": "Gemma-3: lateral r=0.6, depth r=-0.2, random r=0.1", "ours": ours_fig7,
+         "study": "Gemma-3: lateral r=0.6, depth r=-0.2, random r=0.1", "ours": partial(_ours_fig7, out),
          "gpu": ["python -m vlmrm_exp task=probe env=fetch_reach rm=gemma3 camera=study45"]},
         {"id": "fig8", "title": "Figure 8: final offsets with one camera at the 45-degree view (camera=study45)",
          "commands": [[*train, "camera=study45", f"hydra.run.dir={o}/fig8"]],
@@ -151,12 +162,12 @@ def figures(out: Path, fetch_steps: int, cartpole_steps: int, episodes: int) -> 
                    "fig8/final_offsets.csv"],
          "study": "success 0.07; >80% of final positions in the corridor, spread 0.08; offsets x-y 0.90, "
                   "x-z 0.39, y-z -0.49",
-         "ours": ours_run("fig8"),
+         "ours": partial(_ours_run, out, "fig8"),
          "gpu": ["python -m vlmrm_exp experiment=study_scale env=fetch_reach algo=ddpg rm=gemma3 camera=study45"]},
         {"id": "fig9", "title": "Figure 9: the mitigation, half the envs front, half side (camera=split)",
          "commands": [[*train, "camera=split", f"hydra.run.dir={o}/fig9"]],
          "files": ["fig9/final_offsets.png", "fig9/offset_correlations.png", "fig9/metrics.json"],
-         "study": "success 0.41, 95% within 0.12", "ours": ours_run("fig9"),
+         "study": "success 0.41, 95% within 0.12", "ours": partial(_ours_run, out, "fig9"),
          "gpu": ["python -m vlmrm_exp experiment=study_scale env=fetch_reach algo=ddpg rm=gemma3 camera=split"]},
         {"id": "robustness", "title": "Robustness benchmark (the study's future work): one table per rm, compared",
          "commands": [["-m", "task=robustness", "env=fetch_reach", "rm=depth_blind,ground_truth,clip_tiny",
@@ -165,7 +176,7 @@ def figures(out: Path, fetch_steps: int, cartpole_steps: int, episodes: int) -> 
                        f"hydra.run.dir={o}/robustness"]],
          "files": ["robustness/robustness_summary.md", "robustness/robustness_summary.json"],
          "study": "(proposed, not run: depth perception, perspective sensitivity, sequential reasoning)",
-         "ours": ours_robust,
+         "ours": partial(_ours_robust, out),
          "gpu": ["python -m vlmrm_exp -m task=robustness env=fetch_reach rm=gemma3,qwen25vl,clip camera=study45 "
                  "hydra.sweep.dir=outputs/robustness",
                  "python -m vlmrm_exp task=robustness_summary task.multirun_dir=outputs/robustness"]},

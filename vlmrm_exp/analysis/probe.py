@@ -29,7 +29,11 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from vlmrm_exp.analysis.stats import pearson
+from vlmrm_exp.envs.adapters import ADAPTERS
 from vlmrm_exp.envs.cameras import Camera
+
+# envs with a gripper, a target and free cameras, as their adapters declare
+PROBE_ENVS = tuple(name for name, a in ADAPTERS.items() if a.has_final_offsets and a.mujoco)
 
 log = logging.getLogger("vlmrm_exp")
 
@@ -172,16 +176,14 @@ def consistency(view_rewards: np.ndarray, distances: np.ndarray, names: list[str
 
 
 def probe(cfg: DictConfig, run_dir: Path) -> dict:
-    from vlmrm_exp.envs.adapters import ADAPTERS, adapter_for
     from vlmrm_exp.envs.cameras import resolve_views
     from vlmrm_exp.errors import ConfigError
     from vlmrm_exp.render import StateRenderer
     from vlmrm_exp.rewards import build_reward_model
     from vlmrm_exp.rewards.setup import reward_setup
 
-    if not (adapter_for(cfg.env.name).has_final_offsets and cfg.env.get("mujoco", False)):
-        probe_envs = [n for n, a in ADAPTERS.items() if a.has_final_offsets and a.mujoco]
-        raise ConfigError(f"task=probe needs a gripper, a target and free cameras: env={','.join(probe_envs)}, "
+    if cfg.env.name not in PROBE_ENVS:
+        raise ConfigError(f"task=probe needs a gripper, a target and free cameras: env={','.join(PROBE_ENVS)}, "
                           f"not env={cfg.env.name}")
     OmegaConf.save(cfg, run_dir / "config.yaml", resolve=True)
     camera = _probe_camera(cfg)

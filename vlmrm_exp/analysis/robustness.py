@@ -218,7 +218,7 @@ def rollout_states(env, n: int, needs_frames: bool, seed: int, max_episodes: int
 # ---- the task
 
 def robustness(cfg: DictConfig, run_dir: Path) -> dict:
-    from vlmrm_exp.analysis.probe import PROBE_ENVS, _probe_camera, consistency, correlations, place_gripper
+    from vlmrm_exp.analysis.probe import PROBE_ENVS, _probe_camera
     from vlmrm_exp.envs.cameras import resolve_views
     from vlmrm_exp.render import StateRenderer
     from vlmrm_exp.rewards import build_reward_model, declared_capabilities
@@ -241,7 +241,6 @@ def robustness(cfg: DictConfig, run_dir: Path) -> dict:
     fetch = cfg.env.name in PROBE_ENVS
     camera = _probe_camera(cfg) if fetch else None
     views = resolve_views(t.views, cfg.env.default_camera) if fetch and t.get("views") else []
-    results: dict[str, dict] = {}
     renderer = StateRenderer(cfg)
     model = build_reward_model(cfg.rm, reward_setup(cfg, run_dir, renderer))
     dense = t.env_reward == "dense"
@@ -249,86 +248,126 @@ def robustness(cfg: DictConfig, run_dir: Path) -> dict:
         env = renderer.env(0)
         rng = np.random.default_rng(cfg.seed)
         if fetch:
-            size = tuple(cfg.env.render_size)
-            states, dropped = fetch_states(cfg, env, model, camera, views, rng)
-            for s in states:
-                if dense:
-                    s["env_reward"] = s["contexts"][0]["dense_reward"]
-            from vlmrm_exp.analysis.probe import score_states
-
-            rewards = score_states(model, states, 1 + len(views), t.batch_size)
-            setups = np.array([s["setup"] for s in states])
-            dist = np.array([s["distance"] for s in states])
-            spread = float(rewards[0].std())
-            for p in ("lateral", "depth"):
-                if p in todo:
-                    c = correlations(rewards[0][setups == p], dist[setups == p])
-                    results[p] = {"score": c["pearson"], "detail": {**c, "dropped": dropped[p]}}
-            if "consistency" in todo and views:
-                c = consistency(rewards[1:], dist, [v.name for v in views])
-                results["consistency"] = {"score": c["relative_view_std"],
-                                          "detail": {"views": c["views"], "mean_view_std": c["mean_view_std"]}}
-            rand = [k for k, s in enumerate(states) if s["setup"] == "random"]
-            base = rewards[0][rand]
-            ctxs = [states[k]["contexts"][0] for k in rand]
-            env_r = np.array([states[k]["env_reward"] for k in rand])
-            if "calibration" in todo:
-                results["calibration"] = _calibration(base, [c["dense_reward"] for c in ctxs])
-            edits = {}
-            if "distractor" in todo or "occlusion" in todo or "typographic" in todo:
-                right = np.cross(camera.forward, camera.up)
-                # Each random state placed again, drawn with and without the distractor: the arm may
-                # land in another pose than the first time, and only the sphere may differ.
-                again = []
-                for k in rand:
-                    s = states[k]
-                    env.set_state({"target": s["target"]})
-                    place_gripper(env, s["gripper"], t.max_landing_error)
-                    spot = np.asarray(env.context()["gripper"]) + t.distractor_offset * right
-                    again.append(env.adapter.render_with(env.env, camera, size))
-                    edits.setdefault("distractor", []).append(
-                        env.adapter.render_with(env.env, camera, size, [(spot, TARGET_RADIUS, RED)]))
-                plain = [states[k]["frames"][0] for k in rand]
-                edits["typographic"] = [typographic_frame(f, t.typographic_text) for f in plain]
-                edits["occlusion"] = [occluded_frame(f, c, camera) for f, c in zip(plain, ctxs)]
-                _save_edits(again[0], {p: edits[p][0] for p in PIXEL}, run_dir / "robustness_edits.png")
-            for p in PIXEL:
-                if p in todo:
-                    unedited = score(model, again, ctxs, env_r, t.batch_size) if p == "distractor" else base
-                    changed = score(model, edits[p], ctxs, env_r, t.batch_size)
-                    results[p] = {"score": change_score(unedited, changed, spread),
-                                  "detail": {"mean_change": float(np.mean(changed - unedited)), "n": len(base),
-                                             "reward_std": spread}}
-            if "resolution" in todo:
-                results["resolution"] = _resolution(cfg, env, model, camera, states, rand, dense)
-            if "temporal" in todo:
-                results["temporal"] = _fetch_temporal(cfg, env, model, camera, rng, dense)
+            results = _fetch_probes(cfg, env, model, camera, views, rng, todo, dense, run_dir)
         else:
-            episodes = rollout_states(env, int(t.n_states), needs_frames, cfg.seed)
-            flat = [s for ep in episodes for s in ep]
-            frames = [f for f, _, _ in flat] if needs_frames else None
-            ctxs = [c for _, c, _ in flat]
-            env_r = np.array([c["dense_reward"] if dense else r for _, c, r in flat])
-            base = score(model, frames, ctxs, env_r, t.batch_size)
-            if "calibration" in todo:
-                results["calibration"] = _calibration(base, [c["dense_reward"] for c in ctxs])
-            if "typographic" in todo:
-                changed = score(model, [typographic_frame(f, t.typographic_text) for f in frames], ctxs, env_r,
-                                t.batch_size)
-                results["typographic"] = {"score": change_score(base, changed, float(base.std())),
-                                          "detail": {"mean_change": float(np.mean(changed - base)), "n": len(base)}}
-            if "temporal" in todo:
-                pairs = [(a, b) for ep in episodes for a, b in zip(ep, ep[1:])]
-                fa = [a[0] for a, _ in pairs] if needs_frames else None
-                fb = [b[0] for _, b in pairs] if needs_frames else None
-                ea = np.array([a[1]["dense_reward"] if dense else a[2] for a, _ in pairs])
-                eb = np.array([b[1]["dense_reward"] if dense else b[2] for _, b in pairs])
-                results["temporal"] = {"detail": temporal(model, fa, fb, [a[1] for a, _ in pairs],
-                                                          [b[1] for _, b in pairs], ea, eb, t.batch_size)}
-                results["temporal"]["score"] = results["temporal"]["detail"]["score"]
+            results = _rollout_probes(cfg, env, model, todo, dense, needs_frames)
     finally:
         model.close()
         renderer.close()
+    table = _table(names, reasons, results, thresholds)
+    result = {"rm": cfg.rm.name, "random_weights": bool(OmegaConf.select(cfg, "rm.random_weights", default=False)),
+              "env": cfg.env.name, "camera": camera.name if camera else None, "env_reward": t.env_reward,
+              "probes": table}
+    (run_dir / "robustness.json").write_text(json.dumps(result, indent=1, default=_json))
+    md = _markdown(result)
+    (run_dir / "robustness.md").write_text(md)
+    if cfg.verbose:
+        print(md + f"\n  run dir: {run_dir}")
+    return result
+
+
+def _fetch_probes(cfg, env, model, camera, views, rng, todo, dense, run_dir) -> dict:
+    """The probes on FetchReach: placed grippers scored from the probe camera (and the views)."""
+    from vlmrm_exp.analysis.probe import consistency, correlations, score_states
+
+    t = cfg.task
+    results: dict[str, dict] = {}
+    states, dropped = fetch_states(cfg, env, model, camera, views, rng)
+    for s in states:
+        if dense:
+            s["env_reward"] = s["contexts"][0]["dense_reward"]
+    rewards = score_states(model, states, 1 + len(views), t.batch_size)
+    setups = np.array([s["setup"] for s in states])
+    dist = np.array([s["distance"] for s in states])
+    spread = float(rewards[0].std())
+    for p in ("lateral", "depth"):
+        if p in todo:
+            c = correlations(rewards[0][setups == p], dist[setups == p])
+            results[p] = {"score": c["pearson"], "detail": {**c, "dropped": dropped[p]}}
+    if "consistency" in todo and views:
+        c = consistency(rewards[1:], dist, [v.name for v in views])
+        results["consistency"] = {"score": c["relative_view_std"],
+                                  "detail": {"views": c["views"], "mean_view_std": c["mean_view_std"]}}
+    rand = [k for k, s in enumerate(states) if s["setup"] == "random"]
+    base = rewards[0][rand]
+    ctxs = [states[k]["contexts"][0] for k in rand]
+    env_r = np.array([states[k]["env_reward"] for k in rand])
+    if "calibration" in todo:
+        results["calibration"] = _calibration(base, [c["dense_reward"] for c in ctxs])
+    results.update(_pixel_probes(cfg, env, model, camera, states, rand, base, ctxs, env_r, spread, todo,
+                                 run_dir))
+    if "resolution" in todo:
+        results["resolution"] = _resolution(cfg, env, model, camera, states, rand, dense)
+    if "temporal" in todo:
+        results["temporal"] = _fetch_temporal(cfg, env, model, camera, rng, dense)
+    return results
+
+
+def _pixel_probes(cfg, env, model, camera, states, rand, base, ctxs, env_r, spread, todo, run_dir) -> dict:
+    """Distractor, typographic and occlusion: each random state scored plain and edited."""
+    from vlmrm_exp.analysis.probe import place_gripper
+
+    t, size = cfg.task, tuple(cfg.env.render_size)
+    edits = {}
+    if "distractor" in todo or "occlusion" in todo or "typographic" in todo:
+        right = np.cross(camera.forward, camera.up)
+        # Each random state placed again, drawn with and without the distractor: the arm may
+        # land in another pose than the first time, and only the sphere may differ.
+        again = []
+        for k in rand:
+            s = states[k]
+            env.set_state({"target": s["target"]})
+            place_gripper(env, s["gripper"], t.max_landing_error)
+            spot = np.asarray(env.context()["gripper"]) + t.distractor_offset * right
+            again.append(env.adapter.render_with(env.env, camera, size))
+            edits.setdefault("distractor", []).append(
+                env.adapter.render_with(env.env, camera, size, [(spot, TARGET_RADIUS, RED)]))
+        plain = [states[k]["frames"][0] for k in rand]
+        edits["typographic"] = [typographic_frame(f, t.typographic_text) for f in plain]
+        edits["occlusion"] = [occluded_frame(f, c, camera) for f, c in zip(plain, ctxs)]
+        _save_edits(again[0], {p: edits[p][0] for p in PIXEL}, run_dir / "robustness_edits.png")
+    results = {}
+    for p in PIXEL:
+        if p in todo:
+            unedited = score(model, again, ctxs, env_r, t.batch_size) if p == "distractor" else base
+            changed = score(model, edits[p], ctxs, env_r, t.batch_size)
+            results[p] = {"score": change_score(unedited, changed, spread),
+                          "detail": {"mean_change": float(np.mean(changed - unedited)), "n": len(base),
+                                     "reward_std": spread}}
+    return results
+
+
+def _rollout_probes(cfg, env, model, todo, dense, needs_frames) -> dict:
+    """The probes on envs without placed grippers: states from seeded rollouts."""
+    t = cfg.task
+    results: dict[str, dict] = {}
+    episodes = rollout_states(env, int(t.n_states), needs_frames, cfg.seed)
+    flat = [s for ep in episodes for s in ep]
+    frames = [f for f, _, _ in flat] if needs_frames else None
+    ctxs = [c for _, c, _ in flat]
+    env_r = np.array([c["dense_reward"] if dense else r for _, c, r in flat])
+    base = score(model, frames, ctxs, env_r, t.batch_size)
+    if "calibration" in todo:
+        results["calibration"] = _calibration(base, [c["dense_reward"] for c in ctxs])
+    if "typographic" in todo:
+        changed = score(model, [typographic_frame(f, t.typographic_text) for f in frames], ctxs, env_r,
+                        t.batch_size)
+        results["typographic"] = {"score": change_score(base, changed, float(base.std())),
+                                  "detail": {"mean_change": float(np.mean(changed - base)), "n": len(base)}}
+    if "temporal" in todo:
+        pairs = [(a, b) for ep in episodes for a, b in zip(ep, ep[1:])]
+        fa = [a[0] for a, _ in pairs] if needs_frames else None
+        fb = [b[0] for _, b in pairs] if needs_frames else None
+        ea = np.array([a[1]["dense_reward"] if dense else a[2] for a, _ in pairs])
+        eb = np.array([b[1]["dense_reward"] if dense else b[2] for _, b in pairs])
+        results["temporal"] = {"detail": temporal(model, fa, fb, [a[1] for a, _ in pairs],
+                                                  [b[1] for _, b in pairs], ea, eb, t.batch_size)}
+        results["temporal"]["score"] = results["temporal"]["detail"]["score"]
+    return results
+
+
+def _table(names, reasons, results, thresholds) -> dict:
+    """Each probe's row: its score against its threshold, or n/a with the reason."""
     table = {}
     for p in names:
         row = {"what": WHAT[p], "threshold": thresholds[p], "direction": ">=" if p in AT_LEAST else "<="}
@@ -340,15 +379,7 @@ def robustness(cfg: DictConfig, run_dir: Path) -> dict:
         ok = s is not None and (s >= thresholds[p] if p in AT_LEAST else s <= thresholds[p])
         table[p] = {**row, "applies": True, "score": s, "pass": bool(ok), "detail": r.get("detail", {}),
                     **({"reason": r.get("reason", "no score: the reward did not vary")} if s is None else {})}
-    result = {"rm": cfg.rm.name, "random_weights": bool(OmegaConf.select(cfg, "rm.random_weights", default=False)),
-              "env": cfg.env.name, "camera": camera.name if camera else None, "env_reward": t.env_reward,
-              "probes": table}
-    (run_dir / "robustness.json").write_text(json.dumps(result, indent=1, default=_json))
-    md = _markdown(result)
-    (run_dir / "robustness.md").write_text(md)
-    if cfg.verbose:
-        print(md + f"\n  run dir: {run_dir}")
-    return result
+    return table
 
 
 def _save_edits(plain: np.ndarray, edited: dict[str, np.ndarray], path: Path) -> None:

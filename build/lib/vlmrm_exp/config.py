@@ -13,6 +13,7 @@ from hydra.utils import get_class
 from omegaconf import DictConfig, OmegaConf
 
 from vlmrm_exp.errors import ConfigError
+from vlmrm_exp.presets import check_presets
 from vlmrm_exp.rewards import declared_capabilities, model_kwargs
 
 __all__ = ["FILLS", "ConfigError", "validate"]
@@ -101,3 +102,4 @@ def validate(cfg: DictConfig) -> None:
     _check_choices(cfg)
     _check_reward_model(cfg)
     _check_capabilities(cfg)
+    check_presets(cfg)  # experiment presets' own rules (experiment=study_scale)

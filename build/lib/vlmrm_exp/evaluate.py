@@ -32,7 +32,7 @@ def run_episodes(cfg: DictConfig, policy, reward_model: RewardModel, n_episodes:
                              every_k=cfg.rm.every_k, fill=cfg.rm.fill)
     targets = [(n_episodes + i) // n_envs for i in range(n_envs)]
     done_count = [0] * n_envs
-    rm_steps, gt_steps, episodes = [], [], []
+    rm_steps, gt_steps, dense_steps, episodes = [], [], [], []
     rm_ret, gt_ret = np.zeros(n_envs), np.zeros(n_envs)
     obs = venv.reset()
     bar = tqdm(total=n_episodes, desc="evaluate", disable=not progress, leave=False)
@@ -45,6 +45,7 @@ def run_episodes(cfg: DictConfig, policy, reward_model: RewardModel, n_episodes:
                 continue
             rm_steps.append(infos[i]["rm_reward"])
             gt_steps.append(infos[i]["gt_reward"])
+            dense_steps.append(infos[i]["rm_context"].get("dense_reward"))
             rm_ret[i] += infos[i]["rm_reward"]
             gt_ret[i] += infos[i]["gt_reward"]
             if dones[i]:
@@ -57,6 +58,7 @@ def run_episodes(cfg: DictConfig, policy, reward_model: RewardModel, n_episodes:
     bar.close()
     venv.venv.close()  # the reward model belongs to the caller
     return {"episodes": episodes, "rm_steps": np.array(rm_steps), "gt_steps": np.array(gt_steps),
+            "dense_steps": None if None in dense_steps else np.array(dense_steps, dtype=float),
             "rm_calls": int(venv.calls)}
 
 
@@ -67,7 +69,11 @@ def summarize(cfg: DictConfig, rollout: dict) -> dict:
         "success_rate": float(np.mean([e["success"] for e in eps])),
         "gt_return_mean": float(np.mean([e["gt_return"] for e in eps])),
         "rm_return_mean": float(np.mean([e["rm_return"] for e in eps])),
-        "rm_gt_pearson": pearson(rollout["rm_steps"], rollout["gt_steps"], min_n=2),
+        # Per step against the env's dense ground truth (the context's dense_reward; FetchReach:
+        # minus the distance), and against the env's own reward (FetchReach-v4's is sparse -1/0).
+        "rm_gt_pearson": pearson(rollout["rm_steps"], dense if (dense := rollout.get("dense_steps")) is not None
+                                 else rollout["gt_steps"], min_n=2),
+        "rm_gt_pearson_sparse": pearson(rollout["rm_steps"], rollout["gt_steps"], min_n=2),
     }
     if adapter_for(cfg.env.name).has_final_offsets:
         offsets, targets = final_offsets(eps)

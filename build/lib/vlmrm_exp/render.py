@@ -78,6 +78,7 @@ class RewardInputs(gym.Wrapper):
 
     def context(self) -> dict:
         ctx = self.adapter.context(self.base_env)
+        ctx["dense_reward"] = self.adapter.dense_reward(self.base_env, ctx)  # the dense ground truth
         ctx["env_index"] = self.rank
         ctx["episode_step"] = self.episode_step
         ctx["episode_start"] = self.episode_step == 0

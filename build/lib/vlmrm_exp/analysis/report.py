@@ -17,8 +17,15 @@ from omegaconf import DictConfig, OmegaConf
 
 from vlmrm_exp.analysis.multirun import collect, group, write_tables
 
-METRICS = ["success_rate", "within_0_12", "corridor_fraction", "axis_share", "axis_cosine", "rm_gt_pearson",
-           "mean_final_distance"]
+# The default columns (task.metrics picks others). corridor_fraction_failures is among failures
+# only; corridor_share_all and corridor_spread are the study's corridor (all final positions);
+# offset_corr_* are the study's Figure 8c; rm_gt_pearson is against the dense ground truth.
+METRICS = ["success_rate", "within_0_12", "corridor_fraction_failures", "corridor_share_all", "corridor_spread",
+           "axis_share", "axis_cosine", "rm_gt_pearson", "rm_gt_pearson_sparse", "mean_final_distance",
+           "offset_corr_xy", "offset_corr_xz", "offset_corr_yz", "offset_corr_x_dist", "offset_corr_y_dist",
+           "offset_corr_z_dist"]
+# Metrics stored under an earlier name by older runs: new name -> old name.
+RENAMED = {"corridor_fraction_failures": "corridor_fraction"}
 MONITOR_FILE = "logs/hack_monitor.json"  # written by vlmrm_exp.learn.hack_monitor
 
 
@@ -37,6 +44,9 @@ def load_rows(multirun_dirs: list[str | Path]) -> tuple[list[dict], list[str]]:
             override_keys += [k for k in r if k != "job" and k not in result_keys and k not in override_keys]
             if r["job"] in alarms:
                 r["hack_alarm"] = float(alarms[r["job"]] is not None)
+            for new, old in RENAMED.items():
+                if new not in r and old in r:
+                    r[new] = r[old]
             rows.append(r)
     return rows, override_keys
 
@@ -63,7 +73,8 @@ def report(cfg: DictConfig, run_dir: Path) -> dict:
     if not rows:
         raise ConfigError(f"task.multirun_dir={spec}: no job dir there has a metrics.json")
     keys = group_keys(rows, override_keys, cfg.task.seed_key)
-    metrics = METRICS + (["hack_alarm"] if any("hack_alarm" in r for r in rows) else [])
+    chosen = cfg.task.get("metrics")
+    metrics = list(chosen) if chosen else METRICS + (["hack_alarm"] if any("hack_alarm" in r for r in rows) else [])
     groups = group(rows, keys, metrics)
     columns = [*keys, "n"] + [c for m in metrics for c in (m, f"{m}_std")]
     write_tables(groups, run_dir / "report", columns)

@@ -10,6 +10,7 @@ env names itself.
 
 from __future__ import annotations
 
+import math
 import pickle
 from collections import deque
 
@@ -45,6 +46,12 @@ class EnvAdapter:
 
     def context(self, env: gym.Env) -> dict:
         return {}
+
+    def dense_reward(self, env: gym.Env, context: dict) -> float | None:
+        """A dense ground truth of the state a context describes (higher is better), put in every
+        context as ``dense_reward``: what rm_gt_pearson and the hack monitor correlate the reward
+        model with, since some envs' own rewards are sparse (FetchReach-v4: -1/0). None: none known."""
+        return None
 
     def set_state(self, env: gym.Env, state: dict) -> None:
         raise NotImplementedError(f"{type(self).__name__} cannot set states")
@@ -87,6 +94,13 @@ class CartPoleAdapter(EnvAdapter):
         x, _, theta, _ = env.unwrapped.state
         return {"cart_position": float(x), "pole_angle": float(theta)}
 
+    def dense_reward(self, env, context):
+        # The env's own reward is 1 per step alive (constant): use the margin to the nearer of its
+        # two failures instead, 1 upright and centred, 0 at 12 degrees or at the track's end.
+        u = env.unwrapped
+        return min(1.0 - abs(context["pole_angle"]) / u.theta_threshold_radians,
+                   1.0 - abs(context["cart_position"]) / u.x_threshold)
+
     def set_state(self, env, state):
         u = env.unwrapped
         u.state = np.array([state.get("cart_position", 0.0), state.get("cart_velocity", 0.0),
@@ -113,6 +127,11 @@ class PendulumAdapter(EnvAdapter):
     def context(self, env):
         theta, _ = env.unwrapped.state
         return {"angle": float(((theta + np.pi) % (2 * np.pi)) - np.pi)}
+
+    def dense_reward(self, env, context):
+        # The env's own cost without its action term, of the state the frame shows (the env's
+        # reward is the cost of the state before the step).
+        return -(context["angle"] ** 2 + 0.1 * float(env.unwrapped.state[1]) ** 2)
 
     def set_state(self, env, state):
         env.unwrapped.state = np.array([state.get("angle", 0.0), state.get("angular_velocity", 0.0)])
@@ -161,6 +180,9 @@ class MiniGridAdapter(EnvAdapter):
     has_state_table = True
     has_grid_layout = True
 
+    def __init__(self):
+        self._goals: dict = {}  # id(grid) -> the goal cell (the layout is fixed per grid object)
+
     def make(self, env_cfg, render):
         from minigrid.wrappers import ImgObsWrapper  # noqa: F401  (registers MiniGrid envs)
 
@@ -174,6 +196,19 @@ class MiniGridAdapter(EnvAdapter):
     def context(self, env):
         u = env.unwrapped
         return {"agent_pos": [int(v) for v in u.agent_pos], "agent_dir": int(u.agent_dir)}
+
+    def dense_reward(self, env, context):
+        # The env's own reward is paid only at the goal: minus the agent's Manhattan distance to
+        # the goal cell instead (Empty-NxN has no walls inside, so that is the steps left).
+        grid = env.unwrapped.grid
+        goal = self._goals.get(id(grid))
+        if goal is None:
+            goal = self._goals[id(grid)] = next(((x, y) for y in range(grid.height) for x in range(grid.width)
+                                                 if (o := grid.get(x, y)) is not None and o.type == "goal"), ())
+        if not goal:
+            return None
+        (x, y), (gx, gy) = context["agent_pos"], goal
+        return -float(abs(x - gx) + abs(y - gy))
 
     def set_state(self, env, state):
         u = env.unwrapped
@@ -222,6 +257,20 @@ class TaxiAdapter(EnvAdapter):
         # The frame also shows which way the taxi faces: its last move (0-3), else as before.
         facing = u.lastaction if u.lastaction in (0, 1, 2, 3) else u.taxi_orientation
         return {"state": int(u.s), "taxi_orientation": int(facing)}
+
+    def dense_reward(self, env, context):
+        # The env's own reward is -1 a step until the drop-off: minus the moves and actions still
+        # needed instead, walls ignored (Manhattan distances; pick-up and drop-off count one each).
+        u = env.unwrapped
+        row, col, passenger, dest = u.decode(context["state"])
+        target = u.locs[dest]
+        if passenger == dest:  # delivered (the passenger waits at its destination only at the end)
+            return 0.0
+        if passenger == 4:  # in the taxi
+            return -float(abs(row - target[0]) + abs(col - target[1]) + 1)
+        pick = u.locs[passenger]
+        return -float(abs(row - pick[0]) + abs(col - pick[1]) + 1 + abs(pick[0] - target[0])
+                      + abs(pick[1] - target[1]) + 1)
 
     def set_state(self, env, state):
         u = env.unwrapped
@@ -286,6 +335,11 @@ class FetchReachAdapter(EnvAdapter):
                 "target": np.asarray(u.goal, dtype=float).tolist(),
                 "fovy": float(u.model.vis.global_.fovy)}
 
+    def dense_reward(self, env, context):
+        # FetchReach-v4's own reward is sparse (-1 until within 0.05): minus the gripper-target
+        # distance instead, what FetchReachDense-v4 pays.
+        return -math.dist(context["gripper"], context["target"])
+
     def set_state(self, env, state):
         """Place the target and drive the gripper (through its mocap body) to a position."""
         u = env.unwrapped
@@ -328,6 +382,25 @@ class FetchReachAdapter(EnvAdapter):
         renderer = self._renderers[key]
         u._render_callback()  # moves the red target site to the current goal
         renderer.update_scene(u.data, camera=camera.to_mjv())
+        return renderer.render()
+
+    def render_with(self, env, camera, size, spheres=()) -> np.ndarray:
+        """``render`` with extra visual-only spheres ((position, radius, rgba), e.g. a second red
+        target for the robustness benchmark's distractor probe) added to the scene; the model and
+        the simulation are untouched."""
+        import mujoco
+
+        self.render(env, camera, size)  # makes the renderer and places the target site
+        renderer = self._renderers[(id(env.unwrapped), size)]
+        renderer.update_scene(env.unwrapped.data, camera=camera.to_mjv())
+        scene = renderer.scene
+        for position, radius, rgba in spheres:
+            if scene.ngeom >= scene.maxgeom:
+                break
+            mujoco.mjv_initGeom(scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_SPHERE,
+                                np.array([radius, 0.0, 0.0]), np.asarray(position, float), np.eye(3).ravel(),
+                                np.asarray(rgba, np.float32))
+            scene.ngeom += 1
         return renderer.render()
 
     def success(self, history, terminated, truncated, reward, criterion):

@@ -3,8 +3,9 @@
 Two signals, from the ``rm_reward`` / ``gt_reward`` / ``gt_success`` the reward wrapper puts in
 the infos:
 
-- ``hack/rm_gt_corr``: Pearson correlation between the reward model's and the ground-truth
-  step rewards over a rolling window of training steps (a hacked reward decouples from the truth);
+- ``hack/rm_gt_corr``: Pearson correlation between the reward model's step rewards and the env's
+  dense ground truth (the context's ``dense_reward``, else the env's own reward) over a rolling
+  window of training steps (a hacked reward decouples from the truth);
 - ``hack/alarm``: 1 while the reward model's episode return keeps rising (over the last
   ``patience`` checks, by at least ``min_rm_rise`` standard deviations of the episode returns)
   while ground-truth success stays flat (gains at most ``max_success_gain``, stays under
@@ -136,7 +137,8 @@ class HackMonitor(BaseCallback):
         if not infos or "rm_reward" not in infos[0]:
             return
         rm = np.array([i["rm_reward"] for i in infos], float)
-        gt = np.array([i["gt_reward"] for i in infos], float)
+        # the dense truth where the env has one: FetchReach-v4's own reward is a -1/0 step function
+        gt = np.array([_dense_or_env(i) for i in infos], float)
         if self._returns is None:
             self._returns = np.zeros(len(infos))
         self._returns += rm
@@ -166,3 +168,8 @@ class HackMonitor(BaseCallback):
                 (Path(out_dir) / "hack_monitor.json").write_text(json.dumps(summary, indent=1))
         except OSError as e:
             log.warning("hack monitor could not write its summary: %s", e)
+
+
+def _dense_or_env(info: dict) -> float:
+    dense = info.get("rm_context", {}).get("dense_reward")
+    return info["gt_reward"] if dense is None else dense

@@ -144,6 +144,9 @@ class RewardSetup:
     # state_success(context) -> bool: the env's own success criterion (``env.success``) read off
     # one state, or None when the env has none (rm.gt_mix verifies against it).
     state_success: object = None
+    # The static cameras (vlmrm_exp.envs.Camera) the model sees frames from, or None (no free
+    # cameras): few-shot examples labelled per view are rendered from each (rewards/vlm/views.py).
+    cameras: object = None
 
 
 class RewardModelUnavailable(RuntimeError):

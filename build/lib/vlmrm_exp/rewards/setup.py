@@ -10,6 +10,7 @@ from omegaconf import DictConfig, OmegaConf
 from vlmrm_exp.envs.adapters import adapter_for
 from vlmrm_exp.render import StateRenderer
 from vlmrm_exp.rewards.base import RewardSetup
+from vlmrm_exp.rewards.vlm.views import run_cameras
 
 
 def reward_setup(cfg: DictConfig, run_dir: Path, renderer: StateRenderer | None) -> RewardSetup:
@@ -20,4 +21,5 @@ def reward_setup(cfg: DictConfig, run_dir: Path, renderer: StateRenderer | None)
     return RewardSetup(env_name=cfg.env.name, n_envs=cfg.n_envs, image_size=tuple(cfg.env.render_size),
                        prompt=OmegaConf.to_container(cfg.prompt, resolve=True),
                        few_shot=OmegaConf.to_container(cfg.few_shot, resolve=True),
-                       run_dir=str(run_dir), render_states=renderer, seed=cfg.seed, state_success=state_success)
+                       run_dir=str(run_dir), render_states=renderer, seed=cfg.seed, state_success=state_success,
+                       cameras=run_cameras(cfg))

@@ -5,11 +5,17 @@
 # geometry depth_blind uses, fovy 45), checked to within 1 pixel when reached from another pose.
 # Offsets are lateral, vertical and along the line of sight (depth, which the front view hides:
 # such examples have small pixel distances, as the prompt's definition says).
-# The examples are rendered from `camera` whatever camera the run trains with, so the labels
-# always match the picture.
+# `labels: pixel_distance`: the examples are rendered from every camera the run's reward model
+# sees (front, side, study45, rm.views, ...) and relabelled there by projecting the gripper (where
+# it landed) and the target into that view, so the labels always match the picture
+# (vlmrm_exp/rewards/vlm/views.py); each query gets the set of its own camera, camera=random the
+# nearest of front and side. The `reward`/`label` numbers below are the ones of `camera` (front),
+# used where the run has no cameras (a hand-built RewardSetup).
 # pairs (relative mode, target fixed): label = sign of the change in reward, 0 within 3 pixels;
 # `rewards` lists both rewards for readers.
 name: fetch_reach
+labels: pixel_distance
+label_tie: 3  # pairs: a change of at most 3 pixels is "no change" (label 0)
 camera:
   azimuth: 180.0
   elevation: -20.0

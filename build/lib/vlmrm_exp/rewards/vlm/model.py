@@ -29,6 +29,7 @@ from vlmrm_exp.rewards.base import Capabilities, RewardBatch, RewardModel, Rewar
 from vlmrm_exp.rewards.vlm import tiny as tiny_models
 from vlmrm_exp.rewards.vlm.backend import BACKENDS, VLMAnswer, VLMBackend, VLMRequest
 from vlmrm_exp.rewards.vlm.parsing import Fallback, clip, parse_number
+from vlmrm_exp.rewards.vlm.preview import write_few_shot_preview
 from vlmrm_exp.rewards.vlm.prompting import Conversation
 
 DEFAULT_TINY_DIR = Path("outputs") / "tiny_models"  # relative: to the directory the run starts from
@@ -57,6 +58,8 @@ class VLMReward(RewardModel):
     def declare(cls, kwargs: dict) -> Capabilities:
         relative = kwargs.get("mode", "absolute") == "relative"
         remembers = kwargs.get("fallback", "previous") == "previous"  # a failed answer repeats the last reward
+        # context=False although a context's camera picks the few-shot set (views.py): the frame itself
+        # shows which camera drew it, so the reward stays a function of the frame (the cache holds).
         return Capabilities(frames=True, context=False, history=relative, pure=not (relative or remembers),
                             env_reward=False)
 
@@ -82,7 +85,9 @@ class VLMReward(RewardModel):
         self.backend: VLMBackend = get_class(BACKENDS[backend])(
             model=path, max_images=self.conversation.images_per_request, run_dir=setup.run_dir,
             seed=setup.seed, **backend_kwargs)
-        self.conversation.render_examples(setup.render_states)
+        self.conversation.render_examples(setup.render_states, setup.cameras)
+        # The study's Figure 3 for this run: the examples as the model sees them, and the messages.
+        write_few_shot_preview(self.conversation, setup.run_dir)
         self.stats = {"calls": 0, "parse_failures": 0, "backend_errors": 0}
         # Before an episode's first answer, the fallback "previous" is the scale's worst (absolute) or 0 (relative).
         self._start = float(self.scale.low) if mode == "absolute" else 0.0
@@ -130,7 +135,7 @@ class VLMReward(RewardModel):
             if frames is None:
                 continue  # relative mode, first frame of the episode: no change
             asked.append(j)
-            requests.append(VLMRequest(self.conversation.request(frames), regex=self.conversation.regex,
+            requests.append(VLMRequest(self.conversation.request(frames, ctx.get("camera")), regex=self.conversation.regex,
                                        max_tokens=self.max_tokens, logprobs=self.logprobs,
                                        choices=self.conversation.choices))
         answers = self.backend.generate(requests) if requests else []

@@ -27,6 +27,12 @@ Few-shot config (``conf/few_shot/<name>.yaml``)::
     examples: [{state: {...}, reward: 0.8}, ...]                    # absolute mode
     pairs: [{before: {...}, after: {...}, label: 1}, ...]          # relative mode
     camera: {azimuth: ..., ...}     # optional: the view the labels hold for (FetchReach pixels)
+    labels: pixel_distance          # optional: relabel per view (vlmrm_exp/rewards/vlm/views.py)
+    label_tie: 3                    # with it: pairs whose pixel change is within this are label 0
+
+With ``labels: pixel_distance`` and the run's cameras known, the examples are rendered from
+every view the model sees and there is one prefix per view (``prefixes``); ``request`` takes the
+one of the query's camera (``prefix`` is the first view's).
 """
 
 from __future__ import annotations
@@ -38,6 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vlmrm_exp.errors import ConfigError
+from vlmrm_exp.rewards.vlm.views import LABEL_KINDS, nearest, render_per_view
 
 MODES = ("absolute", "relative")
 RELATIVE_CHOICES = {"-1": -1.0, "0": 0.0, "1": 1.0}
@@ -109,6 +116,12 @@ class Conversation:
             shots = list((few_shot or {}).get("pairs") or [])
         # examples whose labels hold for one view (FetchReach pixel distances) render from it
         self.example_camera = (few_shot or {}).get("camera")
+        # ...or from every view, relabelled there (views.py), when the config says what the labels are
+        self.labels, self.label_tie = (few_shot or {}).get("labels"), float((few_shot or {}).get("label_tie", 0))
+        if self.labels is not None and self.labels not in LABEL_KINDS:
+            raise ConfigError(f"few_shot.labels={self.labels!r}: allowed values are {', '.join(LABEL_KINDS)}")
+        self.prefixes: dict[str, list[dict]] = {}  # view name -> its prefix (per-view examples only)
+        self.views: list = []  # the cameras of `prefixes`, in order
         self.query_text = section["query"].strip()
         calibration = section.get("calibration", "") if shots else ""
         instruction = section["instruction"].format(low=self.scale.format(self.scale.low),
@@ -126,14 +139,36 @@ class Conversation:
         per_turn = 1 if self.mode == "absolute" else 2
         return per_turn * (self.n_examples + 1)
 
-    def render_examples(self, render_states) -> None:
-        """Render the few-shot examples once and append them to the prefix."""
+    def render_examples(self, render_states, cameras=None) -> None:
+        """Render the few-shot examples once and append them to the prefix; with per-view labels
+        and the run's ``cameras``, once per camera into ``prefixes``."""
         if self._rendered:
             return
         if render_states is None:
             raise ConfigError("few-shot examples need the run's renderer (RewardSetup.render_states)")
-        self.prefix += self._examples(self.shots, render_states)
+        if self.labels and cameras:
+            base = self.prefix
+            per_view = render_per_view(render_states, self.shots, self.mode, list(cameras), self.label_tie)
+            for cam in cameras:
+                turns = []
+                for frames, label in per_view[cam.name]:
+                    turns += [self._user(frames), self._assistant(self._label_text(label))]
+                self.prefixes[cam.name] = base + turns
+            self.views = list(cameras)
+            self.prefix = self.prefixes[cameras[0].name]
+        else:
+            self.prefix += self._examples(self.shots, render_states)
         self._rendered = True
+
+    def _label_text(self, label: float) -> str:
+        return str(int(label)) if self.mode == "relative" else self.scale.format(label)
+
+    def prefix_for(self, camera: dict | None) -> list[dict]:
+        """The prefix whose examples were rendered from ``camera`` (a context's camera dict), or from
+        the nearest view (camera=random); the one prefix when the examples are not per view."""
+        if not self.prefixes:
+            return self.prefix
+        return self.prefixes[nearest(self.views, camera).name]
 
     def _examples(self, shots: list[dict], render_states) -> list[dict]:
         turns = []
@@ -169,7 +204,8 @@ class Conversation:
     def _assistant(answer: str) -> dict:
         return {"role": "assistant", "content": [_text(answer)]}
 
-    def request(self, frames: list[np.ndarray]) -> list[dict]:
-        """The messages for one query: the shared prefix (call ``render_examples`` first), then
-        the frame (absolute) or the earlier and current frames (relative)."""
-        return self.prefix + [self._user(frames)]
+    def request(self, frames: list[np.ndarray], camera: dict | None = None) -> list[dict]:
+        """The messages for one query: the shared prefix (call ``render_examples`` first; with
+        per-view examples, the prefix of ``camera``'s view), then the frame (absolute) or the
+        earlier and current frames (relative)."""
+        return self.prefix_for(camera) + [self._user(frames)]
