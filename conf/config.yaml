@@ -10,6 +10,7 @@ defaults:
   - task: train
   - logger: default
   - hydra: default
+  - slurm: default  # site settings for hydra/launcher=slurm (slurm.partition=..., conf/local/)
   - _self_
   - experiment: null
   - optional local: default

@@ -4,8 +4,11 @@ multi-GPU machines. Launchers themselves are the submitit plugin's (conf/hydra/l
 - ``OutputDirCheck``: an unwritable ``hydra.run.dir`` / ``hydra.sweep.dir`` is one line and
   exit 2, before Hydra tries to create it and fails with a traceback.
 - ``SlurmSiteCheck``: ``hydra/launcher=slurm`` with a site field the cluster needs left unset
-  (``slurm.required`` in conf/local/default.yaml, default partition and account) is one line
-  and exit 2, before any job is submitted.
+  (``slurm.required``, default partition and account; ``slurm.partition=...`` on the command
+  line or in conf/local/default.yaml) is one line and exit 2, before any job is submitted.
+- ``SlurmJobStates``: job states from ``squeue`` where the cluster keeps no accounting. submitit
+  reads them from ``sacct`` only; without accounting every poll warns, and a job that ends
+  without a result (``scancel``, a node failure) stays "UNKNOWN", so the sweep waits forever.
 - ``GpuSplit``: under the submitit local launcher every job is given the same
   ``hydra.launcher.gpus_per_node`` GPUs; this gives job ``n`` its own ``per_job`` of them,
   round robin, through ``CUDA_VISIBLE_DEVICES`` set in the job's process before anything
@@ -21,7 +24,9 @@ from __future__ import annotations
 
 import logging
 import os
+import subprocess
 import sys
+import time
 from pathlib import Path
 
 from hydra.experimental.callback import Callback
@@ -82,9 +87,9 @@ class SlurmSiteCheck(Callback):
         missing = missing_site_fields(launcher, list(required or []))
         if missing:
             print(
-                f"launcher error: hydra/launcher=slurm needs {', '.join(missing)} on this site; set slurm."
-                f"{missing[0]}: ... in conf/local/default.yaml (see conf/local_example.yaml) or pass "
-                f"hydra.launcher.{missing[0]}=...; nothing was submitted",
+                f"launcher error: hydra/launcher=slurm needs {', '.join(missing)} on this site; pass "
+                f"slurm.{missing[0]}=... (or set it in conf/local/default.yaml, see "
+                f"conf/local_example.yaml); nothing was submitted",
                 file=sys.stderr,
             )
             sys.exit(2)
@@ -118,3 +123,82 @@ class GpuSplit(Callback):
         mine = gpus_for_job(int(config.hydra.job.num), pool, self.per_job)
         os.environ["CUDA_VISIBLE_DEVICES"] = ",".join(mine)
         log.info("job %s uses GPU(s) %s of %s", config.hydra.job.num, ",".join(mine), visible)
+
+
+# States in which a job may still write its result: submitit's own list plus the requeue,
+# suspend and staging states squeue reports.
+UNFINISHED_STATES = frozenset(
+    "READY PENDING RUNNING UNKNOWN REQUEUED COMPLETING PREEMPTED REQUEUE_HOLD REQUEUE_FED RESIZING "
+    "SUSPENDED CONFIGURING STOPPED SIGNALING STAGE_OUT RESV_DEL_HOLD".split()
+)
+PURGED = "PURGED"  # no longer known to the controller (finished more than MinJobAge ago)
+
+
+def squeue_states(job_ids: list[str], registered: set[str]) -> str:
+    """``sacct --parsable2``-style text (JobID|State|NodeList) for ``job_ids`` from squeue; a
+    registered job squeue no longer knows is reported as PURGED."""
+    out = subprocess.run(
+        ["squeue", "--noheader", "--states=all", "--format=%i|%T|%N", "--jobs=" + ",".join(job_ids)],
+        capture_output=True, text=True, timeout=60, check=False,
+    )
+    if out.returncode != 0 and "Invalid job id" not in out.stderr:
+        raise subprocess.CalledProcessError(out.returncode, out.args, out.stdout, out.stderr)
+    lines = [line for line in out.stdout.splitlines() if line.strip()]
+    known = {line.split("|", 1)[0].split("_", 1)[0] for line in lines}
+    lines += [f"{j}|{PURGED}|" for j in sorted(registered) if j.split("_", 1)[0] not in known]
+    return "\n".join(["JobID|State|NodeList", *lines])
+
+
+def queue_watcher_class():
+    from submitit.core import logger as submitit_logger
+    from submitit.slurm.slurm import SlurmInfoWatcher
+
+    class QueueWatcher(SlurmInfoWatcher):
+        """sacct while the cluster answers it; squeue once sacct says there is no accounting."""
+
+        no_accounting = False
+
+        def is_done(self, job_id: str, mode: str = "standard") -> bool:
+            return self.get_state(job_id, mode=mode).split()[0].upper() not in UNFINISHED_STATES
+
+        def update(self) -> None:
+            command = self._make_command()
+            if command is None:
+                return
+            self._num_calls += 1
+            ids = [command[i + 1] for i, arg in enumerate(command[:-1]) if arg == "-j"]
+            text = None
+            if not self.no_accounting:
+                out = subprocess.run(command, capture_output=True, text=True, check=False)
+                if out.returncode == 0:
+                    text = out.stdout
+                elif "accounting storage is disabled" in out.stderr.lower():
+                    QueueWatcher.no_accounting = True
+                    log.info("SLURM keeps no job accounting (sacct: %s): job states come from squeue",
+                             out.stderr.strip().splitlines()[0])
+            if text is None:
+                try:
+                    text = squeue_states(ids, {j for j in self._registered - self._finished})
+                except (subprocess.SubprocessError, OSError) as e:
+                    submitit_logger.get_logger().warning("job states unavailable (%s); retrying", e)
+            if text is not None:
+                self._info_dict.update(self.read_info(text))
+            self._last_status_check = time.time()
+            for job_id in self._registered - self._finished:
+                if self.is_done(job_id, mode="cache"):
+                    self._finished.add(job_id)
+
+    return QueueWatcher
+
+
+class SlurmJobStates(Callback):
+    """Installs ``QueueWatcher`` as submitit's SLURM job watcher in the process that submits."""
+
+    def on_multirun_start(self, config, **kwargs) -> None:
+        if not str(config.hydra.launcher.get("_target_", "")).endswith(SLURM_TARGET_SUFFIX):
+            return
+        from submitit.slurm.slurm import SlurmJob
+
+        watcher = SlurmJob.watcher
+        if type(watcher).__name__ != "QueueWatcher":
+            SlurmJob.watcher = queue_watcher_class()(delay_s=watcher._delay_s)

@@ -10,7 +10,8 @@ job:
     override_dirname:
       kv_sep: "="
       item_sep: ","
-      exclude_keys: [seed_dir]
+      # site settings do not name a run: a sweep resumed in another partition finds its dirs
+      exclude_keys: [seed_dir, slurm.partition, slurm.account, slurm.qos, slurm.constraint]
 job_logging:
   formatters:
     simple:
@@ -22,6 +23,8 @@ callbacks:
   slurm_site_check:
     _target_: vlmrm_exp.launchers.SlurmSiteCheck
     required: [partition, account]  # unless the site's slurm.required says otherwise
+  slurm_job_states:  # job states from squeue where SLURM keeps no accounting (no sacct)
+    _target_: vlmrm_exp.launchers.SlurmJobStates
   output_dir_check:
     _target_: vlmrm_exp.launchers.OutputDirCheck
   gpu_split:
