@@ -1,0 +1,25 @@
+"""A test-only reward model: the ground truth, slowed down while a file exists.
+
+SLURM delivers time-limit signals on its own 30-second clock, so a job must still be training
+when one arrives; the tests pace it with this until the signal has been handled, then delete
+the file and the rest of the run goes at full speed. The sleep never touches an RNG or a
+reward, so a paced run ends bitwise equal to an unpaced one.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+from vlmrm_exp.rewards.ground_truth import GroundTruthReward
+
+
+class PacedGroundTruth(GroundTruthReward):
+    def __init__(self, setup=None, pace_file: str = "", step_s: float = 0.05):
+        super().__init__(setup)
+        self.pace_file, self.step_s = pace_file, float(step_s)
+
+    def score(self, batch):
+        if self.pace_file and os.path.exists(self.pace_file):
+            time.sleep(self.step_s)
+        return super().score(batch)
