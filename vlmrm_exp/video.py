@@ -62,6 +62,15 @@ def record_episode(
     return np.stack(frames), camera
 
 
+def pad_to_blocks(frames: np.ndarray, block: int = 16) -> np.ndarray:
+    """(T, H, W, 3) frames padded with black at the bottom and right to multiples of ``block``."""
+    h, w = frames.shape[1:3]
+    pad_h, pad_w = -h % block, -w % block
+    if not (pad_h or pad_w):
+        return frames
+    return np.pad(frames, ((0, 0), (0, pad_h), (0, pad_w), (0, 0)))
+
+
 def record_videos(
     cfg: DictConfig, policy, run_dir: Path, n_episodes: int, obs_normalizer=None, fps: int = 25
 ) -> list[Path]:
@@ -74,7 +83,8 @@ def record_videos(
         frames, camera = record_episode(cfg, policy, k, cfg.seed + EVAL_SEED_OFFSET + k, obs_normalizer)
         out.mkdir(parents=True, exist_ok=True)
         path = out / f"eval_{k}_{camera}.mp4"
-        # Frame sizes that are not multiples of 16 are padded, never resized.
-        imageio.mimwrite(path, frames, fps=fps, macro_block_size=16)
+        # Padded here to whole 16-pixel macro blocks: imageio-ffmpeg would otherwise rescale them
+        # (and warn on every video), e.g. Taxi's 536x456 frames.
+        imageio.mimwrite(path, pad_to_blocks(frames), fps=fps, macro_block_size=16)
         paths.append(path)
     return paths

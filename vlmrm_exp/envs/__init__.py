@@ -8,6 +8,11 @@ import os
 logging.getLogger("OpenGL").setLevel(logging.WARNING)  # PyOpenGL logs a missing accelerator at INFO
 # Headless MuJoCo rendering needs an OpenGL platform chosen before mujoco is imported.
 os.environ.setdefault("MUJOCO_GL", "egl")
+# The pygame envs (CartPole, Pendulum, Taxi) draw frames into memory surfaces, but their
+# pygame.init() makes SDL probe a display (Wayland: "error: XDG_RUNTIME_DIR is invalid or not set
+# in the environment.") and a sound card (ALSA errors) first. SDL's dummy drivers skip both.
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 
 from omegaconf import DictConfig  # noqa: E402
 

@@ -169,9 +169,13 @@ class CLIPReward(RewardModel):
         # Random weights are drawn from the run's seed, so two runs with one seed score alike.
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(setup.seed if setup is not None else 0)
+            # Declared random weights: our warning above says so; open_clip's "No pretrained weights
+            # loaded" would say it again.
+            logging.getLogger("open_clip").setLevel(logging.ERROR if random_weights else logging.WARNING)
             self.model = open_clip.create_model(model, pretrained=weights, device=self.device,
                                                 force_quick_gelu=bool(tag_cfg.get("quick_gelu", False)),
                                                 force_preprocess_cfg=preprocess or None).eval()
+            logging.getLogger("open_clip").setLevel(logging.WARNING)
         self.preprocess_cfg = open_clip.get_model_preprocess_cfg(self.model)
         if self.preprocess_cfg.get("resize_mode", "shortest") not in RESIZE_MODES:
             raise ConfigError(f"rm.model={model}: resize_mode {self.preprocess_cfg['resize_mode']!r} is not "
