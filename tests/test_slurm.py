@@ -298,3 +298,25 @@ def test_missing_site_field_queues_nothing(cluster, tmp_path):
         "(or set it in conf/local/default.yaml, see conf/local_example.yaml); nothing was submitted"
     ], out.stderr
     assert _all_job_ids() == before and not (tmp_path / "s").exists()
+
+
+def test_the_plugins_own_launcher_names_keep_working(cluster, tmp_path):
+    """hydra/launcher=submitit_slurm / submitit_local: the plugin's configs, its own keys."""
+    tiny = ["env=cartpole", "total_timesteps=100", "n_envs=2", "eval.n_episodes=1", "task.video.n_episodes=0",
+            "task.progress_bar=false", "verbose=false", "hydra.sweep.subdir=job${hydra.job.num}"]
+    plugin_slurm = ["hydra/launcher=submitit_slurm", "hydra.launcher.gpus_per_node=0",
+                    "hydra.launcher.cpus_per_task=1", "hydra.launcher.mem_gb=1", "hydra.launcher.account=vlmrm_test"]
+    refused = subprocess.run(_cli("-m", *plugin_slurm, *tiny, f"hydra.sweep.dir={tmp_path / 'none'}"),
+                             cwd=REPO, capture_output=True, text=True, timeout=60, check=False)
+    assert refused.returncode == 2 and refused.stderr.strip().splitlines() == [
+        "launcher error: hydra/launcher=submitit_slurm needs partition on this site; pass "
+        "hydra.launcher.partition=...; nothing was submitted"
+    ], refused.stderr
+    for name, launcher in (("slurm", [*plugin_slurm, "hydra.launcher.partition=debug"]),
+                           ("local", ["hydra/launcher=submitit_local"])):
+        sweep = tmp_path / name
+        done = subprocess.run(_cli("-m", *launcher, *tiny, f"hydra.sweep.dir={sweep}"),
+                              cwd=REPO, capture_output=True, text=True, timeout=300, check=False)
+        assert done.returncode == 0, done.stderr[-3000:]
+        assert json.loads((sweep / "job0" / "metrics.json").read_text())["total_timesteps"] == 100
+        assert _starts(sweep / "job0")[0]["env"]["SUBMITIT_EXECUTOR"] == name

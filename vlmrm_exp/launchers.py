@@ -86,10 +86,15 @@ class SlurmSiteCheck(Callback):
         required = OmegaConf.select(config, "slurm.required", default=self.required)
         missing = missing_site_fields(launcher, list(required or []))
         if missing:
+            choice = OmegaConf.select(config, "hydra.runtime.choices", default={}).get("hydra/launcher", "slurm")
+            if choice == "slurm":  # ours reads the slurm: site block
+                how = (f"pass slurm.{missing[0]}=... (or set it in conf/local/default.yaml, see "
+                       "conf/local_example.yaml)")
+            else:  # the plugin's own config (submitit_slurm) takes its settings directly
+                how = f"pass hydra.launcher.{missing[0]}=..."
             print(
-                f"launcher error: hydra/launcher=slurm needs {', '.join(missing)} on this site; pass "
-                f"slurm.{missing[0]}=... (or set it in conf/local/default.yaml, see "
-                f"conf/local_example.yaml); nothing was submitted",
+                f"launcher error: hydra/launcher={choice} needs {', '.join(missing)} on this site; {how}; "
+                "nothing was submitted",
                 file=sys.stderr,
             )
             sys.exit(2)
