@@ -18,6 +18,7 @@ import numpy as np
 from vlmrm_exp.envs.adapters import EnvAdapter
 from vlmrm_exp.envs.cameras import Camera, CameraSchedule
 
+GOAL_ENV_METHODS = ("compute_reward", "compute_terminated", "compute_truncated")
 SUCCESS_HISTORY = 64  # steps of context kept for success criteria that look back (Pendulum: 20)
 
 # The counters of the wrappers our stacks hold (gymnasium 1.4, SB3 2.9) that later steps read;
@@ -66,6 +67,11 @@ class RewardInputs(gym.Wrapper):
         self.views = list(views or [])  # rm.views: extra cameras the ensemble scores every state from
         self.episode_step = 0
         self.history: deque = deque(maxlen=SUCCESS_HISTORY)
+        # gymnasium 1.x wrappers forward no attributes: what a goal env exposes (SB3's check_env,
+        # HER's env_method("compute_reward")) is forwarded here, only where the env has it.
+        for name in GOAL_ENV_METHODS:
+            if callable(getattr(self.base_env, name, None)):
+                setattr(self, name, getattr(self.base_env, name))
 
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
@@ -113,6 +119,7 @@ class RewardInputs(gym.Wrapper):
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
+        reward = float(reward)  # FetchReach returns a numpy float32; gymnasium's API (and SB3's checker) a float
         ctx = self.context()
         self.history.append(ctx)
         info["rm_context"] = ctx
@@ -121,7 +128,7 @@ class RewardInputs(gym.Wrapper):
             if self.views:
                 info["view_frames"] = np.stack([self.render_frame(v) for v in self.views])
         if terminated or truncated:
-            info["gt_success"] = self.adapter.success(self.history, terminated, truncated, float(reward),
+            info["gt_success"] = self.adapter.success(self.history, terminated, truncated, reward,
                                                       self.success_criterion)
         self.episode_step += 1
         return obs, reward, terminated, truncated, info
