@@ -184,21 +184,30 @@ class _ScriptedServer:
     continuing an assistant message gets ``continuations[<the message so far>]`` as its one
     token's logprob entry (they come concurrently, in no fixed order)."""
 
-    def __init__(self, script: list[tuple[int, dict]], model: str = "m", continuations: dict | None = None):
+    def __init__(self, script: list[tuple[int, dict]], model: str = "m", continuations: dict | None = None,
+                 api_key: str | None = None):
         import asyncio
         import threading
 
         from aiohttp import web
 
-        self.script, self.received = list(script), []
+        self.script, self.received, self.authorization = list(script), [], []
 
         async def health(_):
             return web.Response(text="ok")
 
-        async def models(_):
+        def refused(request) -> bool:  # vLLM's --api-key: /v1 needs "Authorization: Bearer <key>"
+            self.authorization.append(request.headers.get("Authorization"))
+            return api_key is not None and request.headers.get("Authorization") != f"Bearer {api_key}"
+
+        async def models(request):
+            if refused(request):
+                return web.json_response({"error": "Unauthorized"}, status=401)
             return web.json_response({"data": [{"id": model}]})
 
         async def chat(request):
+            if refused(request):
+                return web.json_response({"error": "Unauthorized"}, status=401)
             self.received.append(body := await request.json())
             if body.get("continue_final_message"):
                 return web.json_response(_reply("", [continuations[body["messages"][-1]["content"]]]))
@@ -301,3 +310,28 @@ def test_exact_expected_value_continues_the_answer_one_token_at_a_time():
         assert "structured_outputs" not in body  # the walk keeps to the answers itself
         assert body["messages"][:-1] == server.received[1]["messages"]  # the same conversation
     assert server.received[1]["structured_outputs"] == {"regex": "(-1|0|1)"}
+
+
+def test_api_key_of_a_server_the_user_started(monkeypatch):
+    """rm.vllm.api_key, else $VLLM_API_KEY, goes out as a Bearer token; a wrong one is one clear line."""
+    server = _ScriptedServer([], api_key="user-key")
+    try:
+        monkeypatch.setenv("VLLM_API_KEY", "user-key")
+        backend = VLLMBackend("m", endpoints=[server.url], retries=0)
+        assert backend.generate([_ask()])[0].error is None
+        backend.close()
+        monkeypatch.delenv("VLLM_API_KEY")
+        backend = VLLMBackend("m", endpoints=[server.url], retries=0, api_key="user-key")
+        backend.close()
+        with pytest.raises(RewardModelUnavailable, match="refuses our API key .*rm.vllm.api_key or in VLLM_API_KEY"):
+            VLLMBackend("m", endpoints=[server.url], retries=0)
+    finally:
+        server.close()
+    assert set(server.authorization[:-1]) == {"Bearer user-key"} and server.authorization[-1] is None
+
+
+def test_server_key_reaches_vllm_through_its_environment_only(tmp_path):
+    exe = _script(tmp_path / "vllm", "exit 0\n")
+    server = VLLMServer("m", executable=exe, port=1, api_key="s3cret-key")
+    assert "s3cret-key" not in " ".join(server.args) and "--api-key" not in server.args
+    assert server.process_env()["VLLM_API_KEY"] == "s3cret-key"

@@ -47,6 +47,17 @@ vllm:
   backoff_s: 1.0
   # Start-up check of each endpoint (/health, /v1/models): fail within seconds when unreachable.
   connect_timeout_s: 5.0
+  # Liveness, beside the requests: each endpoint's /health every health_interval_s; one silent for
+  # dead_after_s (killed, hung) is taken as down at once and its requests cut (a run with no
+  # endpoint left checkpoints and exits 3 within ~dead_after_s + 7 s). A slow server that still
+  # answers /health keeps timeout_s.
+  health_interval_s: 2.0
+  dead_after_s: 15.0
+  # The key of a server you started (vllm serve --api-key, or its VLLM_API_KEY), sent as
+  # "Authorization: Bearer"; null: $VLLM_API_KEY if set, else none. Prefer the environment
+  # variable: a key given here is written to the run's config.yaml. An autostarted server gets a
+  # random key of its run instead (never logged): nothing else on the machine can use it.
+  api_key: null
   # Alternatives per position read for the log-probability reward (rm.logprobs=true).
   top_logprobs: 10
   jpeg_quality: 90

@@ -84,6 +84,8 @@ class VLLMServer:
 
     Keyword arguments are the keys of ``rm.vllm.server`` (see conf/rm/*.yaml); ``images_per_prompt``
     comes from the reward model (few-shot images plus the query's), ``log_dir`` is the run dir.
+    ``api_key``: the key clients must send; it reaches ``vllm serve`` as VLLM_API_KEY in its
+    environment, not as ``--api-key``, so no command line, log line or ``ps`` shows it.
     """
 
     def __init__(
@@ -105,6 +107,7 @@ class VLLMServer:
         extra_flags: list[str] | tuple = (),
         env: dict | None = None,
         startup_timeout_s: float = 1800.0,
+        api_key: str | None = None,
     ):
         del autostart  # the caller's switch; accepted so rm.vllm.server passes through whole
         self.model, self.host = model, host
@@ -121,6 +124,7 @@ class VLLMServer:
         self.data_parallel_size = int(data_parallel_size)
         self.startup_timeout_s = float(startup_timeout_s)
         self.env = {k: str(v) for k, v in (env or {}).items()}
+        self.api_key = api_key
         self.args = [
             self.executable,
             "serve",
@@ -168,7 +172,7 @@ class VLLMServer:
                 self.args,
                 stdout=out,
                 stderr=subprocess.STDOUT,
-                env={**os.environ, **self.env},
+                env=self.process_env(),
                 start_new_session=True,
             )
         atexit.register(self.close)
@@ -198,6 +202,12 @@ class VLLMServer:
                 last_note = time.monotonic()
                 log.info("waiting for the vLLM server (%.0f s so far, log: %s)", waited, self.log_path)
             time.sleep(1.0)
+
+    def process_env(self) -> dict:
+        env = {**os.environ, **self.env}
+        if self.api_key:
+            env["VLLM_API_KEY"] = self.api_key
+        return env
 
     def _log_tail(self, lines: int = 15) -> str:
         if not self.log_path or not self.log_path.is_file():
@@ -248,19 +258,23 @@ def serve_command(overrides: list[str]) -> VLLMServer:
     server = dict(rm["vllm"].get("server") or {})
     if not server.get("port"):  # serve where the run's clients look: the first endpoint's port
         server["port"] = urlsplit(rm["vllm"]["endpoints"][0]).port or 8000
-    return VLLMServer(model, images_per_prompt=conversation.images_per_request, **server)
+    # rm.vllm.api_key, else the VLLM_API_KEY the served process inherits anyway
+    return VLLMServer(model, images_per_prompt=conversation.images_per_request, api_key=rm["vllm"].get("api_key"),
+                      **server)
 
 
 def main(argv: list[str]) -> int:
     """Serve in the foreground what ``rm.vllm.server.autostart`` would start (Ctrl-C stops it)."""
     server = serve_command(argv)
     print("+", " ".join(f"{k}={v}" for k, v in server.env.items()), " ".join(server.args), flush=True)
+    env = server.process_env()
+    keyed = " (they send the key of rm.vllm.api_key / VLLM_API_KEY)" if env.get("VLLM_API_KEY") else ""
     print(
         f"serving at {server.url}: runs with rm.vllm.server.autostart=true and rm.vllm.server.port={server.port} "
-        f"use it, as do runs with rm.vllm.endpoints=[{server.url}]",
+        f"use it, as do runs with rm.vllm.endpoints=[{server.url}]{keyed}",
         flush=True,
     )
-    os.execvpe(server.args[0], server.args, {**os.environ, **server.env})
+    os.execvpe(server.args[0], server.args, env)
 
 
 if __name__ == "__main__":

@@ -7,6 +7,18 @@ thread for the backend's lifetime, so HTTP connections stay open between steps. 
 in flight; an endpoint that fails to connect is skipped for a while, and failed requests are
 retried elsewhere with exponential backoff.
 
+Liveness: beside the requests, every endpoint's ``/health`` is polled every ``health_interval_s``
+over its own connection (never queued behind generations). An endpoint that has not answered it
+for ``dead_after_s`` (a killed or a hung server: SIGSTOP, a frozen node) is declared down at once:
+its requests in flight are cut and retried elsewhere, and with no endpoint left the run stops
+cleanly (RewardModelUnavailable) within about ``dead_after_s`` + 7 s instead of after the long
+``timeout_s`` of every retry. A slow server that still answers ``/health`` keeps ``timeout_s``.
+
+API keys: a server this backend starts gets a random key of its own (``vllm serve`` reads it from
+VLLM_API_KEY, so it appears in no command line or log), sent as ``Authorization: Bearer``; other
+programs on the machine cannot use it. A server you started takes ``api_key`` (else the
+VLLM_API_KEY environment variable, else none).
+
 Images travel as base64 JPEG data URLs in ``image_url`` parts. The few-shot images are the same
 in every request, so their encodings are cached by content; the server's prefix cache then
 reuses their KV blocks across requests.
@@ -34,8 +46,10 @@ import hashlib
 import io
 import json
 import logging
+import os
 import random
 import re
+import secrets
 import threading
 import time
 from collections import OrderedDict
@@ -101,11 +115,23 @@ class ImageEncoder:
 
 
 class _Endpoint:
-    """One server: its client, the requests in flight on it, and until when it is skipped."""
+    """One server: its client, the requests in flight on it, until when it is skipped, and its
+    liveness (``dead`` is set while /health has not answered for ``dead_after_s``)."""
 
     def __init__(self, url: str, client):
         self.url, self.client = url, client
         self.in_flight, self.sent, self.down_until = 0, 0, 0.0
+        self.last_alive = time.monotonic()
+        self.dead = asyncio.Event()
+
+    @property
+    def health_url(self) -> str:
+        return self.url[: -len("/v1")] + "/health"
+
+
+def resolve_api_key(api_key: str | None) -> str | None:
+    """The key for a server the user started: ``rm.vllm.api_key``, else $VLLM_API_KEY, else none."""
+    return api_key or os.environ.get("VLLM_API_KEY") or None
 
 
 # How servers spell special tokens in logprobs (<|im_end|>, <end_of_turn>, </s>): the end of the answer.
@@ -142,6 +168,10 @@ class _ServerGone(Exception):
     """A request that could not reach any server (connection refused, timeouts) after all retries."""
 
 
+class _EndpointDown(Exception):
+    """The liveness check declared the endpoint a request was waiting on down."""
+
+
 class VLLMBackend(VLMBackend):
     """Answers conversations with a vLLM server's chat completions API.
 
@@ -152,6 +182,9 @@ class VLLMBackend(VLMBackend):
       timeout_s: per-request timeout; retries/backoff_s: attempts after the first, and the first wait
           (doubling, with jitter) between them.
       connect_timeout_s: the start-up check of each endpoint; jpeg_quality: image encoding.
+      api_key: the key of a server you started (None: $VLLM_API_KEY, else none); an autostarted
+          server gets a random one instead.
+      health_interval_s / dead_after_s: the liveness check (see the module docstring).
       top_logprobs: alternatives per position read for ``VLMAnswer.expected``.
       server: ``rm.vllm.server`` (see server.py); with ``autostart: true`` this backend starts
           ``vllm serve`` for ``model`` and uses it instead of ``endpoints``.
@@ -166,7 +199,7 @@ class VLLMBackend(VLMBackend):
         *,
         endpoints: list[str] | tuple = ("http://127.0.0.1:8000/v1",),
         served_model_name: str | None = None,
-        api_key: str = "EMPTY",
+        api_key: str | None = None,
         concurrency: int = 64,
         timeout_s: float = 120.0,
         retries: int = 4,
@@ -174,10 +207,14 @@ class VLLMBackend(VLMBackend):
         connect_timeout_s: float = 5.0,
         jpeg_quality: int = 90,
         top_logprobs: int = 10,
+        health_interval_s: float = 2.0,
+        dead_after_s: float = 15.0,
         server: dict | None = None,
     ):
         del seed  # greedy decoding: nothing to seed
         self.model_name = served_model_name or model
+        self._api_key = resolve_api_key(api_key)  # never logged
+        self.health_interval_s, self.dead_after_s = float(health_interval_s), float(dead_after_s)
         self.concurrency, self.timeout_s = int(concurrency), float(timeout_s)
         self.retries, self.backoff_s, self.top_logprobs = int(retries), float(backoff_s), int(top_logprobs)
         self.encode = ImageEncoder(jpeg_quality)
@@ -198,7 +235,8 @@ class VLLMBackend(VLMBackend):
         self._loop = asyncio.new_event_loop()
         self._thread = threading.Thread(target=self._loop.run_forever, name="vllm-client", daemon=True)
         self._thread.start()
-        self._endpoints = self._run(self._make_endpoints(api_key))
+        self._endpoints = self._run(self._make_endpoints())
+        self._watchers = self._run(self._start_watchers())
         self._probe(max_images)
 
     def _autostart(
@@ -210,7 +248,7 @@ class VLLMBackend(VLMBackend):
 
         if server.get("port"):
             url = f"http://{server.get('host', '127.0.0.1')}:{server['port']}/v1"
-            try:
+            try:  # a server someone started, with the user's key (rm.vllm.api_key / $VLLM_API_KEY)
                 self._check(url, min(timeout, 2.0))
                 log.info("vLLM server already running at %s with %s: using it", url, self.model_name)
                 return url
@@ -222,13 +260,19 @@ class VLLMBackend(VLMBackend):
                 **server,
                 "extra_flags": [*server.get("extra_flags", []), "--served-model-name", self.model_name],
             }
+        key = secrets.token_urlsafe(32)  # this run's server: only this run can use it
         try:
-            self.server = VLLMServer(model, images_per_prompt=max_images, log_dir=run_dir, **server).start()
+            self.server = VLLMServer(model, images_per_prompt=max_images, log_dir=run_dir, api_key=key,
+                                     **server).start()
+            self._api_key = key
         except (OSError, RuntimeError, TimeoutError) as e:
             raise RewardModelUnavailable(f"could not start the vLLM server for {model}: {e}") from None
         return self.server.url
 
     # ---- start-up check -------------------------------------------------------------------
+    def _headers(self) -> dict:
+        return {"Authorization": f"Bearer {self._api_key}"} if self._api_key else {}
+
     def _check(self, url: str, timeout: float) -> None:
         """The endpoint answers /health and /v1/models within ``timeout`` and serves our model."""
         import httpx
@@ -236,7 +280,12 @@ class VLLMBackend(VLMBackend):
         try:
             health = httpx.get(url[: -len("/v1")] + "/health", timeout=timeout)
             health.raise_for_status()
-            models = httpx.get(url + "/models", timeout=timeout)
+            models = httpx.get(url + "/models", timeout=timeout, headers=self._headers())
+            if models.status_code == 401:
+                raise RewardModelUnavailable(
+                    f"vLLM endpoint {url} refuses our API key (401 Unauthorized); give the key it was started "
+                    "with as rm.vllm.api_key or in VLLM_API_KEY"
+                )
             models.raise_for_status()
             served = [m["id"] for m in models.json().get("data", [])]
         except (httpx.HTTPError, ValueError, KeyError) as e:
@@ -271,12 +320,13 @@ class VLLMBackend(VLMBackend):
     def _run(self, coro):
         return asyncio.run_coroutine_threadsafe(coro, self._loop).result()
 
-    async def _make_endpoints(self, api_key: str) -> list[_Endpoint]:
+    async def _make_endpoints(self) -> list[_Endpoint]:
         import aiohttp
 
         # Our own retries (across endpoints) handle failures; each pool fits all requests in flight.
         self._semaphore = asyncio.Semaphore(self.concurrency)
-        headers = {"Authorization": f"Bearer {api_key}"}
+        self._all_dead = asyncio.Event()
+        headers = self._headers()
         timeout = aiohttp.ClientTimeout(total=self.timeout_s)
         return [
             _Endpoint(
@@ -291,10 +341,68 @@ class VLLMBackend(VLMBackend):
         ]
 
     def _pick(self) -> _Endpoint:
-        """The up endpoint with the fewest requests in flight (all of them if none is up)."""
+        """The up endpoint with the fewest requests in flight (all live ones if none is up)."""
         now = time.monotonic()
-        up = [e for e in self._endpoints if e.down_until <= now] or self._endpoints
+        live = [e for e in self._endpoints if not e.dead.is_set()] or self._endpoints
+        up = [e for e in live if e.down_until <= now] or live
         return min(up, key=lambda e: e.in_flight)
+
+    # ---- liveness ------------------------------------------------------------------------
+    async def _start_watchers(self) -> list[asyncio.Task]:
+        import aiohttp
+
+        # A session of its own: health checks never wait behind the generations' connection pool.
+        probe_timeout = max(1.0, min(5.0, self.dead_after_s / 3))
+        self._health = aiohttp.ClientSession(timeout=aiohttp.ClientTimeout(total=probe_timeout))
+        return [asyncio.ensure_future(self._watch(e)) for e in self._endpoints]
+
+    async def _watch(self, endpoint: _Endpoint) -> None:
+        import aiohttp
+
+        while True:
+            try:
+                async with self._health.get(endpoint.health_url) as resp:
+                    alive = resp.status == 200
+            except (TimeoutError, aiohttp.ClientError, OSError):
+                alive = False
+            now = time.monotonic()
+            if alive:
+                endpoint.last_alive = now
+                if endpoint.dead.is_set():
+                    endpoint.dead.clear()
+                    self._all_dead.clear()
+                    log.warning("vLLM endpoint %s answers /health again", endpoint.url)
+            elif not endpoint.dead.is_set() and now - endpoint.last_alive >= self.dead_after_s:
+                endpoint.dead.set()
+                log.warning("vLLM endpoint %s has not answered /health for %.0f s: taken as down",
+                            endpoint.url, now - endpoint.last_alive)
+                if all(e.dead.is_set() for e in self._endpoints):
+                    self._all_dead.set()
+            await asyncio.sleep(self.health_interval_s)
+
+    def _down_message(self) -> str:
+        now = time.monotonic()
+        return "; ".join(f"{e.url} has not answered /health for {now - e.last_alive:.0f} s (killed or hung)"
+                         for e in self._endpoints)
+
+    async def _post(self, endpoint: _Endpoint, body: dict):
+        """One attempt on ``endpoint``, cut short if the liveness check declares it down meanwhile."""
+        post = asyncio.ensure_future(self._post_once(endpoint, body))
+        down = asyncio.ensure_future(endpoint.dead.wait())
+        try:
+            await asyncio.wait({post, down}, return_when=asyncio.FIRST_COMPLETED)
+        finally:
+            down.cancel()
+        if post.done():
+            return post.result()
+        post.cancel()
+        raise _EndpointDown(f"{endpoint.url} has not answered /health for {self.dead_after_s:.0f} s")
+
+    async def _post_once(self, endpoint: _Endpoint, body: dict):
+        async with endpoint.client.post(endpoint.url + "/chat/completions", json=body) as resp:
+            if resp.status == 200:
+                return await resp.json()
+            return _HTTPError(resp.status, await resp.text())
 
     # ---- requests -------------------------------------------------------------------------
     def generate(self, requests: list[VLMRequest]) -> list[VLMAnswer]:
@@ -323,6 +431,9 @@ class VLLMBackend(VLMBackend):
                     answers[k].expected = value
         self.stats["requests"] += len(requests)
         self.stats["errors"] += sum(a.error is not None for a in answers)
+        if gone and self._all_dead.is_set():
+            where = f" (server log: {self.server.log_path})" if self.server and self.server.log_path else ""
+            raise RewardModelUnavailable(f"vLLM server lost: {self._down_message()}{where}")
         if gone and not self._any_up():
             where = f" (server log: {self.server.log_path})" if self.server and self.server.log_path else ""
             raise RewardModelUnavailable(
@@ -371,25 +482,34 @@ class VLLMBackend(VLMBackend):
                     self.stats["peak_in_flight"], sum(e.in_flight for e in self._endpoints)
                 )
                 try:
-                    async with endpoint.client.post(endpoint.url + "/chat/completions", json=body) as resp:
-                        if resp.status == 200:
-                            return await resp.json()
-                        last = _HTTPError(resp.status, await resp.text())
+                    answer = await self._post(endpoint, body)
+                    if not isinstance(answer, _HTTPError):
+                        return answer
+                    last = answer
                     if last.status in FATAL_STATUS:
                         raise last
                 except (TimeoutError, aiohttp.ClientConnectionError) as e:  # refused, reset, timed out
                     endpoint.down_until = time.monotonic() + self.backoff_s * 2**attempt
                     last = e
+                except _EndpointDown as e:
+                    last = e
                 except aiohttp.ClientError as e:
                     last = e
                 finally:
                     endpoint.in_flight -= 1
+                if self._all_dead.is_set():
+                    break  # no endpoint is alive: no point retrying
                 if attempt < self.retries:
                     self.stats["retries"] += 1
-                    await asyncio.sleep(self.backoff_s * 2**attempt * (0.5 + random.random()))
+                    try:  # the backoff, cut short when the last endpoint is declared down
+                        await asyncio.wait_for(self._all_dead.wait(),
+                                               self.backoff_s * 2**attempt * (0.5 + random.random()))
+                        break
+                    except TimeoutError:
+                        pass
             first_line = str(last).splitlines()[0][:300] if str(last) else ""
             raise _ServerGone(
-                f"{type(last).__name__} from {endpoint.url} after {self.retries} retries: {first_line}"
+                f"{type(last).__name__} from {endpoint.url} after {attempt} retries: {first_line}"
             )
 
     def _answer(self, req: VLMRequest, response: dict) -> VLMAnswer:
@@ -460,8 +580,12 @@ class VLLMBackend(VLMBackend):
         if loop is not None and loop.is_running():
 
             async def _close_clients():
+                for task in getattr(self, "_watchers", []):
+                    task.cancel()
                 for e in getattr(self, "_endpoints", []):
                     await e.client.close()
+                if getattr(self, "_health", None) is not None:
+                    await self._health.close()
 
             try:
                 self._run(_close_clients())
