@@ -1,6 +1,7 @@
 """Launchers with real submitit and real subprocesses: a 2-job local multirun with one GPU each,
-SLURM submission (through a stand-in sbatch, since no cluster is reachable here), the site
-check, an unwritable output dir, and a preempted job that submitit requeues and that resumes."""
+the sbatch flags rendered from a site config (a stand-in sbatch records the script: the flags
+themselves are what is checked), the site check, an unwritable output dir, and a preempted job
+that submitit requeues and that resumes. On a real SLURM cluster: tests/test_slurm.py."""
 
 from __future__ import annotations
 
