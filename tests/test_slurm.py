@@ -6,9 +6,9 @@ Each interrupted run is compared with an uninterrupted run of the same config: t
 steps, the same policy tensors (torch.equal), metrics.json bar its wall times, training curve,
 hack-monitor checks and checkpoint meta.
 
-Two things the tests do to SLURM that a user would not: they shorten a running job's time limit
-(`scontrol update TimeLimit=`), so the time-limit signal comes when the run is known to be
-training, and they shorten the two-minute hold SLURM puts on every requeued job (`StartTime=now+3`).
+Two things the tests do to SLURM that a user would not: they move a running job's end closer
+(`scontrol update EndTime=`, its time limit to the second), so the time-limit signal comes when
+the run is known to be training, and they shorten the two-minute hold SLURM puts on every requeued job (`StartTime=now+3`).
 slurmctld checks time limits on its own 30-second clock, so the first part of an interrupted run
 is paced (tests/paced_reward.py) until its signal has been handled.
 """
@@ -16,7 +16,6 @@ is paced (tests/paced_reward.py) until its signal has been handled.
 from __future__ import annotations
 
 import json
-import math
 import os
 import re
 import subprocess
@@ -55,7 +54,7 @@ LAUNCHER = [
     "hydra.launcher.mem_gb=1",
     "hydra.sweep.subdir=job${hydra.job.num}",
 ]
-SIGNAL_DELAY_S = 90
+SIGNAL_DELAY_S = 30
 
 
 def _slurm(*args: str, check: bool = True) -> str:
@@ -111,7 +110,7 @@ def _paced(pace_file: Path) -> list[str]:
     return [
         "rm._target_=tests.paced_reward.PacedGroundTruth",
         f"+rm.pace_file={pace_file}",
-        "+rm.step_s=0.05",
+        "+rm.step_s=0.1",
     ]
 
 
@@ -214,13 +213,9 @@ def test_time_limit_signal_checkpoints_requeues_and_resumes_exactly(cluster, tmp
                    f"hydra.launcher.signal_delay_s={SIGNAL_DELAY_S}")
     run_dir = sweep / "job0"
     job_id = _training(run_dir, proc)
-    # A short time limit from now on: the end comes 61-120 s from now, so slurmctld's next time
-    # check (at most 30 s away) finds it within signal_delay_s (+ its 30 s resolution) of the end.
-    job = _job(job_id)
-    started = datetime.fromisoformat(job["StartTime"])
-    elapsed = (datetime.now() - started).total_seconds()
-    limit_min = math.ceil((elapsed + 61) / 60)
-    _slurm("scontrol", "update", f"JobId={job_id}", f"TimeLimit={limit_min}")
+    # The job's end moved to 2 s past what slurmctld's signal check looks ahead (signal_delay_s
+    # plus its 30 s period): its next checks send the signal, within 30 s.
+    _slurm("scontrol", "update", f"JobId={job_id}", f"EndTime=now+{SIGNAL_DELAY_S + 32}")
     end = datetime.fromisoformat(_job(job_id)["EndTime"])
     _release_when_requeued(job_id, proc, pace)
     _finished(proc, sweep, job_id)
@@ -229,8 +224,8 @@ def test_time_limit_signal_checkpoints_requeues_and_resumes_exactly(cluster, tmp
     got = re.search(r"^\[([\d\- :,]+)\]\[vlmrm_exp\]\[WARNING\] received SIGUSR2", log, re.M)
     assert got, log[-3000:]
     received = datetime.strptime(got.group(1), "%Y-%m-%d %H:%M:%S,%f")
-    # SLURM sends it signal_delay_s before the end, up to its 30 s check period early (plus rounding)
-    assert SIGNAL_DELAY_S - 2 <= (end - received).total_seconds() <= SIGNAL_DELAY_S + 32, (end, received)
+    # SLURM sends it signal_delay_s before the end, up to its 30 s check period early
+    assert SIGNAL_DELAY_S - 1 <= (end - received).total_seconds() <= SIGNAL_DELAY_S + 31, (end, received)
     assert "this job is timed-out" in log and f"Requeued job {job_id}" in log  # submitit's own lines
     stopped = re.search(r"interrupted by SIGUSR2 at step (\d+)/1200: checkpoint saved", log)
     assert stopped, log[-3000:]
