@@ -15,6 +15,9 @@ multi-GPU machines. Launchers themselves are the submitit plugin's (conf/hydra/l
   imports torch (a VLM job's vLLM server then runs data parallel over exactly those). On SLURM
   every job is its own allocation and SLURM sets ``CUDA_VISIBLE_DEVICES`` itself.
 
+- ``SubmititLogOnce``: in a submitit job, submitit's logger writes through its own handlers and
+  also propagates to the root handler Hydra installs: every line of it twice in the job's log.
+
 Requeue: the submitit plugin's ``checkpoint()`` resubmits the same call, so a requeued job
 composes the same sweep dir (Hydra copies the resolved ``${now:}`` into every job) and job
 subdir, finds the checkpoint there and resumes (vlmrm_exp/learn/checkpoint.py).
@@ -207,3 +210,9 @@ class SlurmJobStates(Callback):
         watcher = SlurmJob.watcher
         if type(watcher).__name__ != "QueueWatcher":
             SlurmJob.watcher = queue_watcher_class()(delay_s=watcher._delay_s)
+
+
+class SubmititLogOnce(Callback):
+    def on_job_start(self, config, **kwargs) -> None:
+        if os.environ.get("SUBMITIT_EXECUTOR"):
+            logging.getLogger("submitit").propagate = False  # its own handlers already print it

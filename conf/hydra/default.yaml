@@ -25,6 +25,8 @@ callbacks:
     required: [partition, account]  # unless the site's slurm.required says otherwise
   slurm_job_states:  # job states from squeue where SLURM keeps no accounting (no sacct)
     _target_: vlmrm_exp.launchers.SlurmJobStates
+  submitit_log_once:  # submitit's lines once in a job's log, not also through Hydra's root handler
+    _target_: vlmrm_exp.launchers.SubmititLogOnce
   output_dir_check:
     _target_: vlmrm_exp.launchers.OutputDirCheck
   gpu_split:
