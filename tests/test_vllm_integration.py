@@ -116,7 +116,8 @@ def test_absolute_mode_training_run(vllm_server, tmp_path):
     assert metrics["rm/backend_errors"] == 0 and metrics["rm/parse_failures"] == 0
     regex, (low, high) = cfg.prompt.vlm.absolute.regex, cfg.prompt.vlm.absolute.scale
     answers = _answers(tmp_path)
-    assert len(answers) == metrics["rm/calls"]
+    # the log has every answer, evaluation's too; rm/* count training (like rm_calls)
+    assert len(answers) == metrics["rm/calls"] + metrics["eval_rm_calls"]
     for a in answers:
         assert re.fullmatch(regex, a["answer"]), a
         assert a["read"] and low <= a["reward"] <= high
