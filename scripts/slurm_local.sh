@@ -47,10 +47,10 @@ install_packages() {
     if [[ ! -e "$policy" ]]; then
         printf '#!/bin/sh\nexit 101\n' >"$policy" && chmod 755 "$policy" && added_policy=1
     fi
-    local ok=0
-    DEBIAN_FRONTEND=noninteractive apt-get install -y -q slurmctld slurmd slurm-client munge >"$DIR/apt.log" 2>&1 \
+    local ok=0  # --no-install-recommends: the daemons need none of the -dev and database plugins
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends slurmctld slurmd slurm-client munge >"$DIR/apt.log" 2>&1 \
         || { DEBIAN_FRONTEND=noninteractive apt-get update -q >>"$DIR/apt.log" 2>&1 \
-             && DEBIAN_FRONTEND=noninteractive apt-get install -y -q slurmctld slurmd slurm-client munge \
+             && DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends slurmctld slurmd slurm-client munge \
                 >>"$DIR/apt.log" 2>&1; } || ok=1
     [[ "$added_policy" == 1 ]] && rm -f "$policy"
     [[ "$ok" == 0 ]] || fail "apt-get install failed (log: $DIR/apt.log)"
