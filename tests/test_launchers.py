@@ -208,3 +208,29 @@ def test_preempted_local_job_is_requeued_and_resumes(tmp_path):
         and 0 < starts[1]["resumed_from_step"] < steps
     )
     assert starts[1]["pid"] != pid
+
+
+def test_site_settings_from_the_command_line_or_the_site_file(tmp_path):
+    """slurm.partition=... / slurm.account=... work without conf/local/default.yaml; with one, it
+    fills in and the command line still wins."""
+    import shutil
+
+    from hydra import compose, initialize_config_dir
+
+    conf = tmp_path / "conf"
+    shutil.copytree(REPO / "conf", conf, ignore=shutil.ignore_patterns("local"))
+    (conf / "local").mkdir()
+
+    def launcher(*overrides):
+        with initialize_config_dir(version_base="1.3", config_dir=str(conf)):
+            cfg = compose("config", overrides=["hydra/launcher=slurm", *overrides], return_hydra_config=True)
+        return cfg.hydra.launcher
+
+    bare = launcher("slurm.partition=debug", "slurm.account=lab")
+    assert (bare.partition, bare.account, bare.qos, bare.setup) == ("debug", "lab", None, None)
+    assert launcher().partition is None  # nothing set: the site check refuses it (above)
+    (conf / "local" / "default.yaml").write_text((REPO / "conf" / "local_example.yaml").read_text())
+    assert (launcher().partition, launcher().account) == ("gpu", "my_lab")
+    site = launcher("slurm.partition=debug")
+    assert (site.partition, site.account) == ("debug", "my_lab")
+    assert list(site.setup) == ["source ~/vlmrm_exp/.venv/bin/activate"]
