@@ -29,8 +29,8 @@ demo: install ## the main job: FetchReach + depth_blind reward, front camera, SA
 	$(PY) -m vlmrm_exp
 
 ABLATION_DIR ?= outputs/multirun/camera_ablation_cpu
-ablation: install ## the camera ablation at CPU scale: front vs split cameras, 3 seeds (~20 min), then its table
-	$(PY) -m vlmrm_exp --multirun camera=front,split seed=0,1,2 hydra.sweep.dir=$(ABLATION_DIR)
+ablation: install ## the camera ablation at CPU scale: the study's 45-degree camera, front, and split, 3 seeds (~30-45 min), then its table
+	$(PY) -m vlmrm_exp --multirun camera=study45,front,split seed=0,1,2 hydra.sweep.dir=$(ABLATION_DIR)
 	$(PY) -m vlmrm_exp task=report task.multirun_dir=$(ABLATION_DIR) hydra.run.dir=$(ABLATION_DIR)/report
 
 FIGURES_DIR ?= outputs/figures
