@@ -1,1 +1,0 @@
-"""Analysis of what agents learned: hacking metrics, plots, reports."""

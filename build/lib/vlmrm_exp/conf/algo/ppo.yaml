@@ -1,6 +1,0 @@
-# The study's MiniGrid and Taxi baseline (learning rate 5e-4).
-name: ppo
-_target_: stable_baselines3.PPO
-action_spaces: [discrete, continuous]
-policy: auto
-kwargs: {learning_rate: 5.0e-4}

@@ -1,3 +1,0 @@
-# Zero-shot: no examples before the query.
-name: none
-examples: []
