@@ -115,7 +115,7 @@ def test_composers_build_from_the_rm_config():
     cfg = compose(["rm.views=[front,side]", "rm.combine=min", "rm.gt_mix=0.5", "rm.gt_scale=20"])
     model = build_reward_model(cfg.rm, SETUP)
     assert isinstance(model, GroundTruthMix) and model.gt_scale == 20.0 and model.check is _reached
-    assert isinstance(model.model, MultiViewEnsemble) and model.model.combine == "min"
+    assert isinstance(model.inner, MultiViewEnsemble) and model.inner.combine == "min"
     assert [c.name for c in ensemble_views(cfg)] == ["front", "side"]
     plain = compose([])
     assert isinstance(build_reward_model(plain.rm, SETUP), DepthBlindReward) and ensemble_views(plain) is None

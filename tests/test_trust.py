@@ -129,3 +129,31 @@ def test_missing_weights_are_one_error_for_clip_and_vlm(tmp_path):
         assert out.returncode == 3, out.stderr
         assert len(lines) == 1 and lines[0].startswith("reward model unavailable: cannot load weights for rm.model="), \
             out.stderr
+
+
+def test_composed_models_resume_the_inner_models_counters():
+    """A checkpoint restores the outermost model's stats and state: under rm.views and rm.gt_mix
+    the inner model's own counters must come back too (they used to restart at 0)."""
+    from vlmrm_exp.rewards.ensemble import MultiViewEnsemble
+    from vlmrm_exp.rewards.gt_mix import GroundTruthMix
+
+    def build():
+        return GroundTruthMix(MultiViewEnsemble(FlakyFrameMean()), 0.5, lambda ctx: ctx["env_index"] == 0)
+
+    def batch(step):
+        views = np.stack([np.stack([frame(i, j, step) for j in range(2)]) for i in range(2)])
+        ctxs = [{"env_index": i, "episode_step": step, "episode_start": step == 0, "views": VIEWS} for i in range(2)]
+        return RewardBatch(views[:, 0], ctxs, np.zeros(2), {"view_frames": views})
+
+    straight = build()
+    expected = [straight.score(batch(t)).tolist() for t in range(6)]
+    first = build()
+    got = [first.score(batch(t)).tolist() for t in range(3)]
+    saved_stats, saved_state = dict(first.stats), first.state()
+    resumed = build()
+    resumed.stats.update(saved_stats)  # what run_state.restore does
+    resumed.load_state(saved_state)
+    resumed.inner.inner.calls = first.inner.inner.calls  # (the test model's own call count, not a stat)
+    got += [resumed.score(batch(t)).tolist() for t in range(3, 6)]
+    assert got == expected
+    assert resumed.stats == straight.stats and straight.stats["backend_errors"] == 4  # 2 envs x 2 views, once

@@ -122,6 +122,35 @@ class RewardModel:
         """Optional: restore what ``state()`` returned, on resume, before training continues."""
 
 
+class ComposedReward(RewardModel):
+    """A composer around an inner model. It shares the inner model's ``stats`` dict, so the
+    counters a checkpoint restores reach both, and delegates ``state`` and ``close``; a subclass
+    adds its own keys to ``stats`` and its own ``own_state`` / ``load_own_state``."""
+
+    def __init__(self, inner: RewardModel):
+        super().__init__()
+        self.inner = inner
+        self.stats = inner.stats
+        self.needs_frames = inner.needs_frames
+
+    def own_state(self) -> dict:
+        return {}
+
+    def load_own_state(self, state: dict) -> None:
+        pass
+
+    def state(self) -> dict:
+        return {"own": self.own_state(), "inner": self.inner.state()}
+
+    def load_state(self, state: dict) -> None:
+        self.load_own_state(state["own"])
+        if state["inner"] is not None:
+            self.inner.load_state(state["inner"])
+
+    def close(self) -> None:
+        self.inner.close()
+
+
 @dataclass
 class RewardSetup:
     """What the pipeline knows at run time and hands to every reward model's constructor.

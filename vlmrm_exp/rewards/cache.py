@@ -16,7 +16,14 @@ from collections import OrderedDict
 import numpy as np
 
 from vlmrm_exp.errors import ConfigError
-from vlmrm_exp.rewards.base import TRANSIENT_ERRORS, Capabilities, RewardBatch, RewardModel, RewardSetup
+from vlmrm_exp.rewards.base import (
+    TRANSIENT_ERRORS,
+    Capabilities,
+    ComposedReward,
+    RewardBatch,
+    RewardModel,
+    RewardSetup,
+)
 
 
 def frame_key(frame: np.ndarray) -> tuple:
@@ -24,13 +31,11 @@ def frame_key(frame: np.ndarray) -> tuple:
     return frame.shape, hashlib.blake2b(frame.data, digest_size=16).digest()
 
 
-class CachedReward(RewardModel):
+class CachedReward(ComposedReward):
     def __init__(self, inner: RewardModel, max_size: int):
-        super().__init__()
+        super().__init__(inner)
         self.caps = check(inner.caps, max_size)
-        self.needs_frames = inner.needs_frames
-        self.inner, self.max_size = inner, max_size
-        self.stats = inner.stats  # one dict: the inner model's counters and the cache's
+        self.max_size = max_size
         self.stats.update(cache_hits=0, cache_misses=0, cache_hit_rate=0.0)
         self._rewards: OrderedDict[tuple, float] = OrderedDict()
 
@@ -62,17 +67,12 @@ class CachedReward(RewardModel):
                                                                      + self.stats["cache_misses"], 1)
         return out
 
-    def state(self) -> dict:
+    def own_state(self) -> dict:
         # The entries decide future hits (and the logged hit rate): an exact resume keeps them.
-        return {"rewards": list(self._rewards.items()), "inner": self.inner.state()}
+        return {"rewards": list(self._rewards.items())}
 
-    def load_state(self, state: dict) -> None:
+    def load_own_state(self, state: dict) -> None:
         self._rewards = OrderedDict((tuple(k), v) for k, v in state["rewards"])
-        if state["inner"] is not None:
-            self.inner.load_state(state["inner"])
-
-    def close(self) -> None:
-        self.inner.close()
 
 
 def check(caps: Capabilities, value, rm_cfg=None, adapter=None) -> Capabilities:

@@ -15,57 +15,57 @@ from __future__ import annotations
 import numpy as np
 
 from vlmrm_exp.errors import ConfigError
-from vlmrm_exp.rewards.base import Capabilities, RewardBatch, RewardModel, RewardSetup, stream_of
+from vlmrm_exp.rewards.base import (
+    Capabilities,
+    ComposedReward,
+    RewardBatch,
+    RewardModel,
+    RewardSetup,
+    stream_of,
+)
 
 COMBINE = {"mean": np.mean, "min": np.min}
 
 
-class MultiViewEnsemble(RewardModel):
+class MultiViewEnsemble(ComposedReward):
     """Scores each state from every camera in its context's ``views`` and combines the scores."""
 
     def __init__(self, model: RewardModel, combine: str = "mean"):
-        super().__init__()
+        super().__init__(model)
         _check_combine(combine)
         self.caps = model.caps.but(context=True)
-        self.model, self.combine = model, combine
-        self.needs_frames = model.needs_frames
+        self.combine = combine
         self._std_sum, self._std_n = 0.0, 0
 
     def score(self, batch: RewardBatch) -> np.ndarray:
         n = len(batch)
         if any("views" not in c for c in batch.contexts):
             raise RuntimeError("rm.views is set but the env put no views in its contexts "
-                               "(build envs with vlmrm_exp.envs.make_env)")
+                               "(build envs with vlmrm_exp.render.make_env)")
         k = len(batch.contexts[0]["views"])
         # View-major order: all envs from view 0, then from view 1, ... (one call for k*N views).
         contexts = [{**{key: v for key, v in c.items() if key != "views"}, "camera": c["views"][j],
                      "stream": (stream_of(c), j)} for j in range(k) for c in batch.contexts]
         frames = None
-        if self.model.needs_frames:
+        if self.inner.needs_frames:
             view_frames = batch.extras.get("view_frames")  # (N, k, H, W, 3)
             if view_frames is None:
                 raise RuntimeError("rm.views with a pixel model needs the views' frames in batch.extras")
             frames = np.concatenate([view_frames[:, j] for j in range(k)])
-        scores = np.asarray(self.model.score(RewardBatch(frames, contexts, np.tile(batch.env_rewards, k))),
+        scores = np.asarray(self.inner.score(RewardBatch(frames, contexts, np.tile(batch.env_rewards, k))),
                             dtype=np.float32).reshape(k, n)
         spread = scores.std(axis=0)
         self._std_sum += float(spread.sum())
         self._std_n += n
-        self.stats.update(self.model.stats)
         self.stats["view_std"] = float(spread.mean())  # this batch
         self.stats["view_std_mean"] = self._std_sum / self._std_n  # whole run
         return COMBINE[self.combine](scores, axis=0).astype(np.float32)
 
-    def state(self) -> dict:
-        return {"std": (self._std_sum, self._std_n), "inner": self.model.state()}
+    def own_state(self) -> dict:
+        return {"std": (self._std_sum, self._std_n)}
 
-    def load_state(self, state: dict) -> None:
+    def load_own_state(self, state: dict) -> None:
         self._std_sum, self._std_n = state["std"]
-        if state["inner"] is not None:
-            self.model.load_state(state["inner"])
-
-    def close(self) -> None:
-        self.model.close()
 
 
 def _check_combine(combine) -> None:

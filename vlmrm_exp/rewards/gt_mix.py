@@ -15,39 +15,32 @@ import numpy as np
 
 from vlmrm_exp.envs.adapters import ADAPTERS
 from vlmrm_exp.errors import ConfigError
-from vlmrm_exp.rewards.base import Capabilities, RewardBatch, RewardModel, RewardSetup
+from vlmrm_exp.rewards.base import Capabilities, ComposedReward, RewardBatch, RewardModel, RewardSetup
 
 
-class GroundTruthMix(RewardModel):
+class GroundTruthMix(ComposedReward):
     """``(1 - weight) * model + weight * gt_scale * (check - 1)``, the check read from state."""
 
     def __init__(self, model: RewardModel, weight: float, state_success, gt_scale: float = 1.0):
-        super().__init__()
+        super().__init__(model)
         self.caps = model.caps.but(context=True, equals_env_reward=False)
-        self.model, self.weight, self.gt_scale = model, float(weight), float(gt_scale)
+        self.weight, self.gt_scale = float(weight), float(gt_scale)
         self.check = state_success
-        self.needs_frames = model.needs_frames
         self._passed, self._seen = 0, 0
 
     def score(self, batch: RewardBatch) -> np.ndarray:
-        model_reward = np.asarray(self.model.score(batch), dtype=np.float64)
+        model_reward = np.asarray(self.inner.score(batch), dtype=np.float64)
         passed = np.array([self.check(c) for c in batch.contexts], dtype=np.float64)
         self._passed += int(passed.sum())
         self._seen += len(passed)
-        self.stats.update(self.model.stats)
         self.stats["gt_check_rate"] = self._passed / self._seen
         return ((1 - self.weight) * model_reward + self.weight * self.gt_scale * (passed - 1.0)).astype(np.float32)
 
-    def state(self) -> dict:
-        return {"passed": (self._passed, self._seen), "inner": self.model.state()}
+    def own_state(self) -> dict:
+        return {"passed": (self._passed, self._seen)}
 
-    def load_state(self, state: dict) -> None:
+    def load_own_state(self, state: dict) -> None:
         self._passed, self._seen = state["passed"]
-        if state["inner"] is not None:
-            self.model.load_state(state["inner"])
-
-    def close(self) -> None:
-        self.model.close()
 
 
 def check(caps: Capabilities, weight, rm_cfg, adapter) -> Capabilities:
