@@ -158,6 +158,11 @@ def test_checkpoint_of_another_config_is_refused(tmp_path):
     run(compose(FAST + ["total_timesteps=20", "eval.n_episodes=0"]), tmp_path)
     with pytest.raises(ConfigError, match="n_envs=4"):
         run(compose(FAST + ["total_timesteps=40", "n_envs=4"]), tmp_path)
+    # a key that changes what the reward means is refused too: one metrics.json, one reward
+    with pytest.raises(ConfigError, match=r"rm.every_k=2: the run dir's checkpoint .* rm.every_k=1"):
+        run(compose(FAST + ["total_timesteps=40", "rm.every_k=2"]), tmp_path)
+    with pytest.raises(ConfigError, match=r"env.success=\{'threshold': 0.1\}"):
+        run(compose(FAST + ["total_timesteps=40", "env.success.threshold=0.1"]), tmp_path)
     with pytest.raises(ConfigError, match="resume=never"):
         run(compose(FAST + ["total_timesteps=40", "task.checkpoint.resume=never"]), tmp_path)
     # A finished run asked for more steps continues from its final checkpoint.

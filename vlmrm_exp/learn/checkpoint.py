@@ -49,8 +49,13 @@ log = logging.getLogger("vlmrm_exp")
 
 CHECKPOINT_NAME = "checkpoint.zip"
 FORMAT_VERSION = 2  # 2: sub-envs, SB3 collection state and callbacks saved mid-episode
-# The config keys a checkpoint must agree with to be resumed (anything else may change).
-COMPATIBILITY_KEYS = ("env.id", "algo.name", "rm.name", "camera.name", "n_envs", "seed", "env.normalize_obs")
+# The config keys a checkpoint must agree with to be resumed (anything else may change): the
+# run's identity and every key that changes what the reward means, so that one metrics.json
+# never mixes two rewards.
+COMPATIBILITY_KEYS = ("env.id", "algo.name", "rm.name", "camera.name", "n_envs", "seed", "env.normalize_obs",
+                      "env.success", "rm.model", "rm.mode", "rm.offset", "rm.fallback", "rm.alpha", "rm.goal",
+                      "rm.baseline", "rm.every_k", "rm.fill", "rm.views", "rm.combine", "rm.gt_mix", "rm.gt_scale",
+                      "rm.precompute", "rm.scale")
 EXIT_RM_UNAVAILABLE = 3
 EXIT_CORRUPT = 2
 
@@ -127,9 +132,11 @@ class SignalCatcher:
 
 
 def _select(cfg, key: str):
+    """The key's value as plain data (lists and dicts too, as meta.json stores them)."""
     from omegaconf import OmegaConf
 
-    return OmegaConf.select(cfg, key)
+    value = OmegaConf.select(cfg, key)
+    return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
 
 
 class Checkpoint:
