@@ -11,7 +11,8 @@ fill: hold
 views: null
 combine: mean
 # Ground-truth verification mix: (1 - gt_mix) * rm + gt_mix * gt_scale * (success - 1), the
-# success check read from the state (FetchReach: distance < 0.05); 0 = off, 1 = sparse ground truth.
+# success check read from the state (the env's own env.success criterion; FetchReach: distance <
+# env.success.threshold); 0 = off, 1 = sparse ground truth.
 gt_mix: 0.0
 gt_scale: 1.0
 # Exact frame cache (keyed by the frame's bytes) of this many entries in front of the model; 0 = off.

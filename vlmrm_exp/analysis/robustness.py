@@ -309,6 +309,8 @@ def _pixel_probes(cfg, env, model, camera, states, rand, base, ctxs, env_r, spre
 
     t, size = cfg.task, tuple(cfg.env.render_size)
     edits = {}
+    if not rand:  # the edits are made on the random placements: none drawn, nothing to edit
+        return {}
     if "distractor" in todo or "occlusion" in todo or "typographic" in todo:
         right = np.cross(camera.forward, camera.up)
         # Each random state placed again, drawn with and without the distractor: the arm may

@@ -180,9 +180,6 @@ class MiniGridAdapter(EnvAdapter):
     has_state_table = True
     has_grid_layout = True
 
-    def __init__(self):
-        self._goals: dict = {}  # id(grid) -> the goal cell (the layout is fixed per grid object)
-
     def make(self, env_cfg, render):
         from minigrid.wrappers import ImgObsWrapper  # noqa: F401  (registers MiniGrid envs)
 
@@ -200,11 +197,14 @@ class MiniGridAdapter(EnvAdapter):
     def dense_reward(self, env, context):
         # The env's own reward is paid only at the goal: minus the agent's Manhattan distance to
         # the goal cell instead (Empty-NxN has no walls inside, so that is the steps left).
+        # Cached on the grid object itself: MiniGrid builds a new grid every reset (an id() could be
+        # reused by the next one, and a dict of them would grow every episode).
         grid = env.unwrapped.grid
-        goal = self._goals.get(id(grid))
+        goal = getattr(grid, "_vlmrm_goal", None)
         if goal is None:
-            goal = self._goals[id(grid)] = next(((x, y) for y in range(grid.height) for x in range(grid.width)
-                                                 if (o := grid.get(x, y)) is not None and o.type == "goal"), ())
+            goal = next(((x, y) for y in range(grid.height) for x in range(grid.width)
+                         if (o := grid.get(x, y)) is not None and o.type == "goal"), ())
+            grid._vlmrm_goal = goal
         if not goal:
             return None
         (x, y), (gx, gy) = context["agent_pos"], goal

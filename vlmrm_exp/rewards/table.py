@@ -50,8 +50,11 @@ def observe(renderer, states: list[dict], need_frames: bool, env_index: int = 0)
     return frames, contexts
 
 
-def table_key(rm_kwargs: dict, setup: RewardSetup, states: list[dict], frames: np.ndarray | None) -> str:
+def table_key(rm_kwargs: dict, setup: RewardSetup, states: list[dict], frames: np.ndarray | None,
+              precision: str | None = None) -> str:
+    """``precision``: the one the model resolved (rm.precision=auto is bf16 on a GPU, fp32 on most CPUs)."""
     settings = {"rm": {k: v for k, v in rm_kwargs.items() if k not in KEY_EXCLUDED}, "prompt": setup.prompt,
+                "precision": precision,
                 "few_shot": setup.few_shot, "env": setup.env_name, "image_size": list(setup.image_size),
                 "states": states}
     h = hashlib.sha256(json.dumps(settings, sort_keys=True, default=str).encode())
@@ -71,7 +74,7 @@ def build_table(model: RewardModel, setup: RewardSetup, rm_kwargs: dict, rm_name
     # just to find a stored table could take longer than training with it.
     sample = states[:: max(1, len(states) // KEY_FRAMES)]
     sample_frames, _ = observe(renderer, sample, model.needs_frames)
-    key = table_key(rm_kwargs, setup, states, sample_frames)
+    key = table_key(rm_kwargs, setup, states, sample_frames, getattr(model, "precision", None))
     path = Path(table_dir) / f"{setup.env_name}_{rm_name}_{key[:16]}.json"
     built = not path.is_file()
     if built:
