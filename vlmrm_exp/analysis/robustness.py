@@ -188,13 +188,6 @@ def occluded_frame(frame: np.ndarray, ctx: dict, camera) -> np.ndarray:
 
 # ---- state sources
 
-def fetch_states(cfg, env, model, camera, views, rng):
-    from vlmrm_exp.analysis.probe import sample_states
-
-    states, dropped = sample_states(cfg, env, model, camera, views, rng)
-    return states, dropped
-
-
 def rollout_states(env, n: int, needs_frames: bool, seed: int, max_episodes: int = 200) -> list[list[tuple]]:
     """Episodes of random actions: lists of (frame or None, context, env reward), n steps in all."""
     episodes, total = [], 0
@@ -268,11 +261,11 @@ def robustness(cfg: DictConfig, run_dir: Path) -> dict:
 
 def _fetch_probes(cfg, env, model, camera, views, rng, todo, dense, run_dir) -> dict:
     """The probes on FetchReach: placed grippers scored from the probe camera (and the views)."""
-    from vlmrm_exp.analysis.probe import consistency, correlations, score_states
+    from vlmrm_exp.analysis.probe import consistency, correlations, sample_states, score_states
 
     t = cfg.task
     results: dict[str, dict] = {}
-    states, dropped = fetch_states(cfg, env, model, camera, views, rng)
+    states, dropped = sample_states(cfg, env, model, camera, views, rng)
     for s in states:
         if dense:
             s["env_reward"] = s["contexts"][0]["dense_reward"]
