@@ -144,7 +144,6 @@ def make_env(cfg: DictConfig, rank: int = 0, need_frames: bool = True, render: b
     """One env wrapped in Monitor (the env's own returns) and RewardInputs."""
     from stable_baselines3.common.monitor import Monitor
 
-
     adapter = adapter_for(cfg.env.name)
     env = adapter.make(cfg.env, render=need_frames if render is None else render)
     env = Monitor(env)
