@@ -144,16 +144,15 @@ def test_cli_fetch_reach_writes_metrics_offsets_and_plots(tmp_path):
 
 
 def test_subproc_envs_render_frames_in_their_own_processes_and_train(tmp_path, monkeypatch):
-    from stable_baselines3.common.vec_env import SubprocVecEnv
-
     from vlmrm_exp.render import make_vec_env
+    from vlmrm_exp.vec_env import GroupedSubprocVecEnv
 
     cfg = compose(["env=fetch_reach", "env.vec_env=subproc", "rm=clip_tiny", "total_timesteps=200",
                    "eval.n_episodes=2"])
     in_process = make_vec_env(compose(["env=fetch_reach", "rm=clip_tiny", "n_envs=2"]), need_frames=True)
     vec = make_vec_env(cfg, need_frames=True)
     try:
-        assert isinstance(vec, SubprocVecEnv)
+        assert isinstance(vec, GroupedSubprocVecEnv) and vec.workers == cfg.n_envs  # one process per env
         vec.reset()
         in_process.reset()
         actions = np.zeros((cfg.n_envs, 4), dtype=np.float32)

@@ -55,6 +55,11 @@ def _check_choices(cfg: DictConfig) -> None:
                           f"{env.action_space} actions; try algo={env.default_algo}")
     if env.get("vec_env", "dummy") not in ("dummy", "subproc"):
         raise ConfigError(f"env.vec_env={env.get('vec_env')!r}: allowed values are dummy, subproc")
+    workers = env.get("workers")
+    if workers is not None and env.get("vec_env", "dummy") != "subproc":
+        raise ConfigError(f"env.workers={workers}: needs env.vec_env=subproc (dummy steps every env in this process)")
+    if workers is not None and not 1 <= workers <= cfg.n_envs:
+        raise ConfigError(f"env.workers={workers}: allowed values are 1 to n_envs={cfg.n_envs}")
     if rm.get("fill") not in FILLS:
         raise ConfigError(f"rm.fill={rm.get('fill')!r}: allowed values are {', '.join(FILLS)}")
     if rm.get("views"):

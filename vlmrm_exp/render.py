@@ -18,6 +18,7 @@ from omegaconf import DictConfig
 
 from vlmrm_exp.envs.adapters import EnvAdapter, adapter_for
 from vlmrm_exp.envs.cameras import Camera, CameraSchedule, camera_schedule, ensemble_views
+from vlmrm_exp.vec_env import GroupedSubprocVecEnv, dummy_vec_env
 
 GOAL_ENV_METHODS = ("compute_reward", "compute_terminated", "compute_truncated")
 SUCCESS_HISTORY = 64  # steps of context kept for success criteria that look back (Pendulum: 20)
@@ -152,27 +153,16 @@ def make_env(cfg: DictConfig, rank: int = 0, need_frames: bool = True, render: b
                         views=ensemble_views(cfg))
 
 
-class FreshInfos(list):
-    """DummyVecEnv's info list. SB3 deep-copies it every step; our sub-envs return new info
-    dicts each step, so a shallow copy is as safe and skips copying every frame and context
-    (about 45% of a CartPole step in the benchmark)."""
-
-    def __deepcopy__(self, memo):
-        return list(self)
-
-
 def make_vec_env(cfg: DictConfig, need_frames: bool, n_envs: int | None = None, seed: int | None = None,
                  render: bool | None = None):
-    """The vectorized env; SubprocVecEnv when ``env.vec_env=subproc`` (rendering in parallel)."""
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
-
+    """The vectorized env: all in this process (``env.vec_env=dummy``), or in worker processes
+    (``subproc``), one per env or ``env.workers`` of them, each stepping a group of envs."""
     n = n_envs or cfg.n_envs
     fns = [(lambda r=r: make_env(cfg, r, need_frames, render)) for r in range(n)]
     if cfg.env.get("vec_env", "dummy") == "subproc":
-        vec = SubprocVecEnv(fns)
+        vec = GroupedSubprocVecEnv(fns, workers=min(cfg.env.get("workers") or n, n))
     else:
-        vec = DummyVecEnv(fns)
-        vec.buf_infos = FreshInfos(vec.buf_infos)
+        vec = dummy_vec_env(fns)
     vec.seed(cfg.seed if seed is None else seed)
     return vec
 

@@ -33,6 +33,7 @@ class EnvSchema:
     make_kwargs: dict[str, Any] = field(default_factory=dict)
     n_envs: int = 1
     vec_env: str = "dummy"  # dummy | subproc
+    workers: int | None = None  # subproc: processes, each stepping n_envs/workers envs (None: one per env)
     total_timesteps: int = MISSING
     max_episode_steps: int | None = None
     render_size: list[int] = MISSING  # (H, W) frames are rendered at

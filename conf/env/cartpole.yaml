@@ -14,7 +14,7 @@ env:
   default_algo: a2c
   make_kwargs: {}
   n_envs: 8
-  vec_env: dummy  # or subproc: one process per env (pays off only where rendering dominates)
+  vec_env: dummy  # or subproc: worker processes, one per env or env.workers=W (pays off where rendering dominates)
   total_timesteps: 100000
   render_size: [224, 224]
   normalize_obs: false

@@ -17,7 +17,7 @@ env:
   n_envs: 4
   # dummy: all envs step in this process; subproc: one process each, so frames render in parallel
   # (it pays off where spare cores can render in parallel: make bench measures it)
-  vec_env: dummy
+  vec_env: dummy  # or subproc: worker processes, one per env or env.workers=W (pays off where rendering dominates)
   total_timesteps: 20000
   max_episode_steps: 50
   # Frames for the reward model are rendered at this size, never larger and resized.

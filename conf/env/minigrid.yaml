@@ -14,7 +14,7 @@ env:
   default_algo: ppo
   make_kwargs: {}
   n_envs: 8
-  vec_env: dummy  # or subproc: one process per env (pays off only where rendering dominates)
+  vec_env: dummy  # or subproc: worker processes, one per env or env.workers=W (pays off where rendering dominates)
   total_timesteps: 50000
   # 5 cells x 45-pixel tiles = 225 pixels (MiniGrid draws whole tiles).
   grid_size: 5

@@ -14,7 +14,7 @@ env:
   default_algo: sac
   make_kwargs: {}
   n_envs: 4
-  vec_env: dummy  # or subproc: one process per env (pays off only where rendering dominates)
+  vec_env: dummy  # or subproc: worker processes, one per env or env.workers=W (pays off where rendering dominates)
   total_timesteps: 20000
   render_size: [224, 224]
   normalize_obs: false

@@ -5,7 +5,7 @@ A snapshot holds:
 - the RNG states: python, numpy, torch (and CUDA), the action space's;
 - every sub-env mid-episode, ``RewardInputs.state()`` (simulator, goal, ``np_random``, the
   gymnasium / Monitor wrappers' counters, episode step, history, camera), read through
-  ``env_method`` so that a SubprocVecEnv's envs answer from their processes;
+  ``env_method`` so that envs in worker processes answer from there;
 - the reward wrapper's ``state()`` and the reward model's ``stats`` and ``state()``;
 - VecNormalize (pickled: statistics; plus its per-env discounted returns, which its pickle drops);
 - the ``state()`` of every callback that has one;
