@@ -77,8 +77,9 @@ bench: install ## benchmark suite of measured ratios -> benchmarks/results/*.jso
 bench-gpu: ## GPU checks, one H100, < 10 min: ViT-H-14 bf16 throughput, EGL FetchReach rendering, pipeline ratio 1
 	bash benchmarks/gpu.sh
 
-lint: install ## ruff
+lint: install ## ruff check and ruff format --check
 	$(VENV)/bin/ruff check vlmrm_exp tests benchmarks
+	$(VENV)/bin/ruff format --check vlmrm_exp tests benchmarks
 
 format: install ## ruff format
 	$(VENV)/bin/ruff format vlmrm_exp tests benchmarks

@@ -15,6 +15,8 @@ from vlmrm_exp.rewards.base import RewardBatch
 from vlmrm_exp.rewards.clip import auto_precision, cpu_bf16_units
 
 TITLE = "CLIP bf16 autocast vs fp32 (CPU)"
+
+
 def measure(size: Size, work_dir: Path) -> list[Row]:
     model_overrides = vitb32_overrides() if size.big_models else ["rm=clip_tiny"]
     label = "ViT-B-32" if size.big_models else "clip_tiny (smoke size)"
@@ -29,12 +31,21 @@ def measure(size: Size, work_dir: Path) -> list[Row]:
         batch = RewardBatch(frames, [{} for _ in range(batch_size)], np.zeros(batch_size, dtype=np.float32))
         times = side_by_side({p: (lambda m=m, b=batch: m.score(b)) for p, m in models.items()}, size.repeats)
         diff = float(np.abs(models["fp32"].score(batch) - models["bf16"].score(batch)).max())
-        rows.append(Row(f"{label}, batch {batch_size} (rm.precision=auto: {auto_precision('cpu')})", "fp32 / bf16 time",
-                        ratio(times, "fp32", "bf16"), ">= 3",
-                        details={"fp32_img_s": batch_size / float(np.median(times["fp32"])),
-                                 "bf16_img_s": batch_size / float(np.median(times["bf16"])),
-                                 "max_reward_diff": diff, "cpu_bf16_flags": cpu_bf16_units(),
-                                 "auto_takes": auto_precision("cpu")}))
+        rows.append(
+            Row(
+                f"{label}, batch {batch_size} (rm.precision=auto: {auto_precision('cpu')})",
+                "fp32 / bf16 time",
+                ratio(times, "fp32", "bf16"),
+                ">= 3",
+                details={
+                    "fp32_img_s": batch_size / float(np.median(times["fp32"])),
+                    "bf16_img_s": batch_size / float(np.median(times["bf16"])),
+                    "max_reward_diff": diff,
+                    "cpu_bf16_flags": cpu_bf16_units(),
+                    "auto_takes": auto_precision("cpu"),
+                },
+            )
+        )
     for m in models.values():
         m.close()
     return rows

@@ -73,12 +73,42 @@ class Size:
 
 
 SIZES = {
-    "smoke": Size("smoke", repeats=1, pipeline_steps=3, big_models=False, train_steps=200, train_repeats=1, batch_sizes=(4,),
-                  render_frames=5, demo_steps=200, vllm_prompts=32),
-    "quick": Size("quick", repeats=3, pipeline_steps=10, big_models=True, train_steps=1000, train_repeats=1, batch_sizes=(8, 16, 32, 64),
-                  render_frames=30, demo_steps=1500, vllm_prompts=128),
-    "full": Size("full", repeats=5, pipeline_steps=20, big_models=True, train_steps=3000, train_repeats=2, batch_sizes=(8, 16, 32, 64),
-                 render_frames=60, demo_steps=3000, vllm_prompts=256),
+    "smoke": Size(
+        "smoke",
+        repeats=1,
+        pipeline_steps=3,
+        big_models=False,
+        train_steps=200,
+        train_repeats=1,
+        batch_sizes=(4,),
+        render_frames=5,
+        demo_steps=200,
+        vllm_prompts=32,
+    ),
+    "quick": Size(
+        "quick",
+        repeats=3,
+        pipeline_steps=10,
+        big_models=True,
+        train_steps=1000,
+        train_repeats=1,
+        batch_sizes=(8, 16, 32, 64),
+        render_frames=30,
+        demo_steps=1500,
+        vllm_prompts=128,
+    ),
+    "full": Size(
+        "full",
+        repeats=5,
+        pipeline_steps=20,
+        big_models=True,
+        train_steps=3000,
+        train_repeats=2,
+        batch_sizes=(8, 16, 32, 64),
+        render_frames=60,
+        demo_steps=3000,
+        vllm_prompts=256,
+    ),
 }
 
 
@@ -116,6 +146,7 @@ def compose(overrides: list[str]):
 
 # ---- model and pipeline pieces -------------------------------------------------------------------------
 
+
 def vitb32_overrides() -> list[str]:
     """ViT-B-32 with random weights: the real architecture and cost, nothing to download."""
     return ["rm=clip_tiny", "rm.model=ViT-B-32", "rm.batch_size=64"]
@@ -147,6 +178,7 @@ class Stopwatch:
             finally:
                 self.seconds += time.perf_counter() - start
                 self.calls += 1
+
         return timed
 
     def reset(self) -> None:

@@ -31,13 +31,28 @@ def measure(size: Size, work_dir: Path) -> list[Row]:
     for name, overrides in cases.items():
         (k1, r1), (k4, r4) = _pipeline(1, overrides, work_dir), _pipeline(4, overrides, work_dir)
         actions = random_actions(k1, steps)
-        times = side_by_side({"k1": lambda e=k1, a=actions: roll(e, a), "k4": lambda e=k4, a=actions: roll(e, a)},
-                             size.repeats)
+        times = side_by_side(
+            {"k1": lambda e=k1, a=actions: roll(e, a), "k4": lambda e=k4, a=actions: roll(e, a)}, size.repeats
+        )
         calls = {"k1": k1.calls / k1.steps, "k4": k4.calls / k4.steps}
         for env, r in ((k1, r1), (k4, r4)):
             env.close(), r.close()
-        rows.append(Row(f"FetchReach 4 envs, {name}", "every_k=4 / every_k=1 wall time", ratio(times, "k4", "k1"),
-                        None, details={"calls_per_step_k1": calls["k1"], "calls_per_step_k4": calls["k4"]}))
-        rows.append(Row(f"FetchReach 4 envs, {name}", "model calls per step, every_k=4", calls["k4"], "<= 0.3",
-                        details={"expected": 14 / 50}))
+        rows.append(
+            Row(
+                f"FetchReach 4 envs, {name}",
+                "every_k=4 / every_k=1 wall time",
+                ratio(times, "k4", "k1"),
+                None,
+                details={"calls_per_step_k1": calls["k1"], "calls_per_step_k4": calls["k4"]},
+            )
+        )
+        rows.append(
+            Row(
+                f"FetchReach 4 envs, {name}",
+                "model calls per step, every_k=4",
+                calls["k4"],
+                "<= 0.3",
+                details={"expected": 14 / 50},
+            )
+        )
     return rows

@@ -35,7 +35,10 @@ def clip_throughput() -> dict:
     for precision, sizes in (("bf16", BATCH_SIZES), ("fp32", (32,))):
         for b in sizes:
             x = torch.randn(b, 3, 224, 224, device="cuda")
-            with torch.inference_mode(), torch.autocast("cuda", dtype=torch.bfloat16, enabled=precision == "bf16"):
+            with (
+                torch.inference_mode(),
+                torch.autocast("cuda", dtype=torch.bfloat16, enabled=precision == "bf16"),
+            ):
                 for _ in range(3):
                     model.encode_image(x)
                 torch.cuda.synchronize()
@@ -85,14 +88,22 @@ def pipeline_ratio_gpu() -> dict:
 
     rows = {}
     for n_envs in (8, 32):
-        r = pipeline_ratio(["rm=clip_tiny", "rm.model=ViT-H-14", "rm.precision=bf16", "rm.batch_size=64"],
-                           SIZES["quick"], Path(tempfile.mkdtemp()), device="cuda", n_envs=n_envs)
+        r = pipeline_ratio(
+            ["rm=clip_tiny", "rm.model=ViT-H-14", "rm.precision=bf16", "rm.batch_size=64"],
+            SIZES["quick"],
+            Path(tempfile.mkdtemp()),
+            device="cuda",
+            n_envs=n_envs,
+        )
         rows[f"ViT-H-14 bf16, batch {n_envs}"] = {k: round(v, 3) for k, v in r.items()}
     return {"goal": ">= 0.9", "cases": rows}
 
 
-CHECKS = {"clip_vit_h_14_throughput": clip_throughput, "egl_rendering_fetch_reach": egl_rendering,
-          "pipeline_ratio_1": pipeline_ratio_gpu}
+CHECKS = {
+    "clip_vit_h_14_throughput": clip_throughput,
+    "egl_rendering_fetch_reach": egl_rendering,
+    "pipeline_ratio_1": pipeline_ratio_gpu,
+}
 
 
 def main(out_dir: str) -> int:
@@ -104,8 +115,10 @@ def main(out_dir: str) -> int:
         except ImportError as e:
             results[name] = {"skipped": f"missing package: {e}"}
         except Exception as e:  # noqa: BLE001 - report and go on to the next check
-            results[name] = {"error": f"{type(e).__name__}: {e}".splitlines()[0][:300],
-                             "trace": traceback.format_exc().splitlines()[-4:]}
+            results[name] = {
+                "error": f"{type(e).__name__}: {e}".splitlines()[0][:300],
+                "trace": traceback.format_exc().splitlines()[-4:],
+            }
         results[name]["wall_s"] = round(time.perf_counter() - start, 1)
         print(f"[gpu] {name}: {json.dumps(results[name])}", flush=True)
     Path(out_dir).mkdir(parents=True, exist_ok=True)

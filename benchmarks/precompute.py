@@ -46,6 +46,13 @@ def measure(size: Size, work_dir: Path) -> list[Row]:
             t = train_once(common + table, work_dir)
             g = train_once(common + ["rm=ground_truth"], work_dir)
             ratios.append(t["total_s"] / g["total_s"]), tab_s.append(t["total_s"]), gt_s.append(g["total_s"])
-        rows.append(Row(f"{env} PPO 8 envs, clip_tiny table", "table / gt training time", median(ratios), "<= 1.2",
-                        details={"table_train_s": median(tab_s), "gt_train_s": median(gt_s), **cost}))
+        rows.append(
+            Row(
+                f"{env} PPO 8 envs, clip_tiny table",
+                "table / gt training time",
+                median(ratios),
+                "<= 1.2",
+                details={"table_train_s": median(tab_s), "gt_train_s": median(gt_s), **cost},
+            )
+        )
     return rows

@@ -39,28 +39,52 @@ def measure(size: Size, work_dir: Path) -> list[Row]:
     own.reset(seed=0)
     rng = np.random.default_rng(0)
     actions = [rng.uniform(-1, 1, 4) for _ in range(size.render_frames)]
-    times = side_by_side({"224": lambda: _renders(envs[224], actions, envs[224].render_frame),
-                          "480": lambda: _renders(envs[480], actions, envs[480].render_frame),
-                          "gym480": lambda: _renders(own, actions, own.render)}, size.repeats)
+    times = side_by_side(
+        {
+            "224": lambda: _renders(envs[224], actions, envs[224].render_frame),
+            "480": lambda: _renders(envs[480], actions, envs[480].render_frame),
+            "gym480": lambda: _renders(own, actions, own.render),
+        },
+        size.repeats,
+    )
     shape = envs[224].render_frame().shape
     for env in (*envs.values(), own):
         env.close()
     fps = {k: size.render_frames / float(np.median(v)) for k, v in times.items()}
-    details = {"step_render_fps_224": fps["224"], "step_render_fps_480": fps["480"],
-               "step_render_fps_gym_480": fps["gym480"], "frame_shape": "x".join(map(str, shape))}
-    return [Row("FetchReach step+render, pipeline renderer", "480 / 224 time", ratio(times, "480", "224"), None,
-                details=details),
-            Row("FetchReach step+render, gym env.render() 480 vs pipeline 224", "gym480 / 224 time",
-                ratio(times, "gym480", "224"), None),
-            _subproc_row(size)]
+    details = {
+        "step_render_fps_224": fps["224"],
+        "step_render_fps_480": fps["480"],
+        "step_render_fps_gym_480": fps["gym480"],
+        "frame_shape": "x".join(map(str, shape)),
+    }
+    return [
+        Row(
+            "FetchReach step+render, pipeline renderer",
+            "480 / 224 time",
+            ratio(times, "480", "224"),
+            None,
+            details=details,
+        ),
+        Row(
+            "FetchReach step+render, gym env.render() 480 vs pipeline 224",
+            "gym480 / 224 time",
+            ratio(times, "gym480", "224"),
+            None,
+        ),
+        _subproc_row(size),
+    ]
 
 
 def _subproc_row(size: Size) -> Row:
     from vlmrm_exp.render import make_vec_env
 
     n_envs = 4
-    envs = {kind: make_vec_env(compose(["env=fetch_reach", f"n_envs={n_envs}", f"env.vec_env={kind}"]),
-                               need_frames=True) for kind in ("dummy", "subproc")}
+    envs = {
+        kind: make_vec_env(
+            compose(["env=fetch_reach", f"n_envs={n_envs}", f"env.vec_env={kind}"]), need_frames=True
+        )
+        for kind in ("dummy", "subproc")
+    }
     for vec in envs.values():
         vec.reset()
     actions = random_actions(envs["dummy"], max(2, size.render_frames // 2))
@@ -68,7 +92,14 @@ def _subproc_row(size: Size) -> Row:
     for vec in envs.values():
         vec.close()
     steps_s = {kind: len(actions) / float(np.median(v)) for kind, v in times.items()}
-    return Row(f"FetchReach {n_envs} envs step+render 224, DummyVecEnv vs SubprocVecEnv", "dummy / subproc time",
-               ratio(times, "dummy", "subproc"), None,
-               details={"dummy_steps_s": steps_s["dummy"], "subproc_steps_s": steps_s["subproc"],
-                        "cpus": os.cpu_count()})
+    return Row(
+        f"FetchReach {n_envs} envs step+render 224, DummyVecEnv vs SubprocVecEnv",
+        "dummy / subproc time",
+        ratio(times, "dummy", "subproc"),
+        None,
+        details={
+            "dummy_steps_s": steps_s["dummy"],
+            "subproc_steps_s": steps_s["subproc"],
+            "cpus": os.cpu_count(),
+        },
+    )

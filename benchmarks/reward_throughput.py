@@ -29,8 +29,9 @@ TITLE = "Reward throughput in the pipeline vs raw forward"
 N_ENVS = 8
 
 
-def pipeline_ratio(overrides: list[str], size: Size, work_dir: Path, device: str = "cpu",
-                   n_envs: int = N_ENVS) -> dict:
+def pipeline_ratio(
+    overrides: list[str], size: Size, work_dir: Path, device: str = "cpu", n_envs: int = N_ENVS
+) -> dict:
     """Median raw/pipeline time ratio and the throughputs behind it, CartPole with ``n_envs`` envs."""
     import time
 
@@ -49,7 +50,9 @@ def pipeline_ratio(overrides: list[str], size: Size, work_dir: Path, device: str
     reward_env.reset()
     actions = random_actions(reward_env, size.pipeline_steps)
     x = torch.randn(n_envs, 3, *cfg.env.render_size, device=device)
-    autocast = torch.autocast(torch.device(device).type, dtype=torch.bfloat16, enabled=cfg.rm.precision == "bf16")
+    autocast = torch.autocast(
+        torch.device(device).type, dtype=torch.bfloat16, enabled=cfg.rm.precision == "bf16"
+    )
 
     def raw() -> float:
         start = time.perf_counter()
@@ -77,8 +80,12 @@ def pipeline_ratio(overrides: list[str], size: Size, work_dir: Path, device: str
     reward_env.close()
     renderer.close()
     frames = size.pipeline_steps * n_envs
-    return {"ratio": median(ratios), "pipeline_img_s": frames / median(pipe_s), "raw_img_s": frames / median(raw_s),
-            "score_share_of_pipeline": median(score_s) / median(pipe_s)}
+    return {
+        "ratio": median(ratios),
+        "pipeline_img_s": frames / median(pipe_s),
+        "raw_img_s": frames / median(raw_s),
+        "score_share_of_pipeline": median(score_s) / median(pipe_s),
+    }
 
 
 def measure(size: Size, work_dir: Path) -> list[Row]:
@@ -91,6 +98,13 @@ def measure(size: Size, work_dir: Path) -> list[Row]:
     rows = []
     for name, (overrides, more) in cases.items():
         r = pipeline_ratio(overrides, replace(size, pipeline_steps=size.pipeline_steps * more), work_dir)
-        rows.append(Row(f"{name}, batch {N_ENVS} (CartPole)", "pipeline / raw throughput", r.pop("ratio"),
-                        ">= 0.9", details=r))
+        rows.append(
+            Row(
+                f"{name}, batch {N_ENVS} (CartPole)",
+                "pipeline / raw throughput",
+                r.pop("ratio"),
+                ">= 0.9",
+                details=r,
+            )
+        )
     return rows

@@ -37,10 +37,21 @@ BENCHMARKS = {
 
 def run_one(name: str, size_name: str, out_dir: Path, threads: int | None) -> dict:
     module = importlib.import_module(f"benchmarks.{name}")
-    record = {"name": name, "item": BENCHMARKS[name], "title": module.TITLE, "size": size_name,
-              "repeats": SIZES[size_name].repeats, "torch_threads": threads, "cpus": os.cpu_count(),
-              "machine": platform.machine(), "started": time.strftime("%Y-%m-%dT%H:%M:%S"), "wall_s": None,
-              "skipped": None, "error": None, "rows": []}
+    record = {
+        "name": name,
+        "item": BENCHMARKS[name],
+        "title": module.TITLE,
+        "size": size_name,
+        "repeats": SIZES[size_name].repeats,
+        "torch_threads": threads,
+        "cpus": os.cpu_count(),
+        "machine": platform.machine(),
+        "started": time.strftime("%Y-%m-%dT%H:%M:%S"),
+        "wall_s": None,
+        "skipped": None,
+        "error": None,
+        "rows": [],
+    }
     work_dir = Path(tempfile.mkdtemp(prefix=f"bench_{name}_"))
     start = time.perf_counter()
     try:
@@ -69,12 +80,20 @@ def _fmt(value) -> str:
 
 def markdown(records: list[dict]) -> str:
     r0 = records[0] if records else {}
-    lines = [(f"# Benchmarks ({r0.get('size')} size, from {r0.get('started')}, {r0.get('cpus')} CPUs, "
-              f"torch threads: {r0.get('torch_threads') or 'default'})"), "",
-             ("Ratios measured side by side in one run (median of interleaved repetitions); the absolute "
-              "numbers in the details are context only, not comparable between runs."), "",
-             "| # | benchmark | case | metric | value | goal | met | details |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        (
+            f"# Benchmarks ({r0.get('size')} size, from {r0.get('started')}, {r0.get('cpus')} CPUs, "
+            f"torch threads: {r0.get('torch_threads') or 'default'})"
+        ),
+        "",
+        (
+            "Ratios measured side by side in one run (median of interleaved repetitions); the absolute "
+            "numbers in the details are context only, not comparable between runs."
+        ),
+        "",
+        "| # | benchmark | case | metric | value | goal | met | details |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     notes = []
     for rec in records:
         if rec["skipped"] or rec["error"]:
@@ -83,8 +102,10 @@ def markdown(records: list[dict]) -> str:
             continue
         for row in rec["rows"]:
             details = ", ".join(f"{k}={_fmt(v)}" for k, v in row["details"].items())
-            lines.append(f"| {rec['item']} | {rec['title']} | {row['case']} | {row['metric']} | "
-                         f"{_fmt(row['value'])} | {row['goal'] or ''} | {_fmt(row['met'])} | {details} |")
+            lines.append(
+                f"| {rec['item']} | {rec['title']} | {row['case']} | {row['metric']} | "
+                f"{_fmt(row['value'])} | {row['goal'] or ''} | {_fmt(row['met'])} | {details} |"
+            )
         notes.append(f"{rec['name']}: {rec['wall_s']} s")
     lines += ["", "Wall time per benchmark: " + "; ".join(notes) + "."]
     return "\n".join(lines) + "\n"
@@ -96,8 +117,12 @@ def main(argv: list[str] | None = None) -> int:
     group.add_argument("--quick", action="store_true", help="smaller sizes (a few minutes)")
     group.add_argument("--smoke", action="store_true", help="smallest sizes, numbers meaningless (the tests)")
     parser.add_argument("--only", default="", help=f"comma-separated subset of: {', '.join(BENCHMARKS)}")
-    parser.add_argument("--threads", type=int, default=None,
-                        help="torch intra-op threads (default: torch's own; 1 is steadier on a shared machine)")
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="torch intra-op threads (default: torch's own; 1 is steadier on a shared machine)",
+    )
     parser.add_argument("--out", type=Path, default=RESULTS_DIR, help="results directory")
     args = parser.parse_args(argv)
     names = [n.strip() for n in args.only.split(",") if n.strip()] or list(BENCHMARKS)
@@ -113,9 +138,13 @@ def main(argv: list[str] | None = None) -> int:
     for name in names:
         print(f"[bench] {name} ({size}) ...", file=sys.stderr, flush=True)
         records.append(run_one(name, size, args.out, args.threads))
-        print(f"[bench] {name}: {records[-1]['wall_s']} s"
-              + (f", skipped: {records[-1]['skipped']}" if records[-1]["skipped"] else "")
-              + (f", ERROR: {records[-1]['error']}" if records[-1]["error"] else ""), file=sys.stderr, flush=True)
+        print(
+            f"[bench] {name}: {records[-1]['wall_s']} s"
+            + (f", skipped: {records[-1]['skipped']}" if records[-1]["skipped"] else "")
+            + (f", ERROR: {records[-1]['error']}" if records[-1]["error"] else ""),
+            file=sys.stderr,
+            flush=True,
+        )
     # The table lists every benchmark with a result in --out (each row's ratio is from one run).
     ran = {r["name"] for r in records}
     for name in BENCHMARKS:

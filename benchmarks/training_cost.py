@@ -34,7 +34,11 @@ def train_once(overrides: list[str], work_dir: Path) -> dict:
     env_step = time_method(vec, "step_wait")
     model_time = time_method(reward_model, "score")
     reward_env = RewardModelVecEnv(vec, reward_model, every_k=cfg.rm.every_k, fill=cfg.rm.fill)
-    env = VecNormalize(reward_env, norm_obs=True, norm_reward=False) if cfg.env.get("normalize_obs") else reward_env
+    env = (
+        VecNormalize(reward_env, norm_obs=True, norm_reward=False)
+        if cfg.env.get("normalize_obs")
+        else reward_env
+    )
     learner = build_model(cfg, env, "cpu")
     callbacks = build_callbacks(cfg, reward_env)
     start = time.perf_counter()
@@ -42,10 +46,14 @@ def train_once(overrides: list[str], work_dir: Path) -> dict:
     total = time.perf_counter() - start
     env.close()
     renderer.close()
-    return {"total_s": total, "render_s": render.seconds, "model_s": model_time.seconds,
-            "env_s": env_step.seconds - render.seconds,
-            "rest_s": total - env_step.seconds - model_time.seconds,
-            "rm_calls_per_step": reward_env.calls / max(reward_env.steps, 1)}
+    return {
+        "total_s": total,
+        "render_s": render.seconds,
+        "model_s": model_time.seconds,
+        "env_s": env_step.seconds - render.seconds,
+        "rest_s": total - env_step.seconds - model_time.seconds,
+        "rm_calls_per_step": reward_env.calls / max(reward_env.steps, 1),
+    }
 
 
 def compare(common: list[str], rm: list[str], repeats: int, work_dir: Path) -> tuple[dict, dict]:
@@ -62,15 +70,25 @@ def compare(common: list[str], rm: list[str], repeats: int, work_dir: Path) -> t
 
 def cases(size: Size) -> dict[str, tuple[list[str], list[str]]]:
     steps = size.train_steps
-    fetch = ["env=fetch_reach", "n_envs=4", f"total_timesteps={steps}",
-             # gradient steps start within the run, as they do in a real one
-             f"env.algo_kwargs.sac.learning_starts={steps // 2}"]
-    out = {"CartPole A2C 8 envs, clip_tiny": (["env=cartpole", "n_envs=8", f"total_timesteps={steps}"],
-                                             ["rm=clip_tiny"]),
-           "FetchReach SAC 4 envs, clip_tiny": (fetch, ["rm=clip_tiny"])}
+    fetch = [
+        "env=fetch_reach",
+        "n_envs=4",
+        f"total_timesteps={steps}",
+        # gradient steps start within the run, as they do in a real one
+        f"env.algo_kwargs.sac.learning_starts={steps // 2}",
+    ]
+    out = {
+        "CartPole A2C 8 envs, clip_tiny": (
+            ["env=cartpole", "n_envs=8", f"total_timesteps={steps}"],
+            ["rm=clip_tiny"],
+        ),
+        "FetchReach SAC 4 envs, clip_tiny": (fetch, ["rm=clip_tiny"]),
+    }
     if size.big_models:
         out["CartPole A2C 8 envs, vlm_tiny (transformers, zero-shot)"] = (
-            ["env=cartpole", "n_envs=8", f"total_timesteps={steps // 2}"], ["rm=vlm_tiny", "few_shot=none"])
+            ["env=cartpole", "n_envs=8", f"total_timesteps={steps // 2}"],
+            ["rm=vlm_tiny", "few_shot=none"],
+        )
     return out
 
 
@@ -79,11 +97,26 @@ def measure(size: Size, work_dir: Path) -> list[Row]:
     for name, (common, rm) in cases(size).items():
         r, gt = compare(common, rm, size.train_repeats, work_dir)
         framework = (r["total_s"] - r["render_s"] - r["model_s"]) / gt["total_s"]
-        details = {"rm_total_s": r["total_s"], "render_s": r["render_s"], "model_s": r["model_s"],
-                   "env_s": r["env_s"], "rest_s": r["rest_s"], "gt_total_s": gt["total_s"],
-                   "render_share": r["render_s"] / r["total_s"], "model_share": r["model_s"] / r["total_s"],
-                   "rm_calls_per_step": r["rm_calls_per_step"], "compare": STUDY}
+        details = {
+            "rm_total_s": r["total_s"],
+            "render_s": r["render_s"],
+            "model_s": r["model_s"],
+            "env_s": r["env_s"],
+            "rest_s": r["rest_s"],
+            "gt_total_s": gt["total_s"],
+            "render_share": r["render_s"] / r["total_s"],
+            "model_share": r["model_s"] / r["total_s"],
+            "rm_calls_per_step": r["rm_calls_per_step"],
+            "compare": STUDY,
+        }
         rows.append(Row(name, "rm / gt training time", r["ratio"], None, details=details))
-        rows.append(Row(name, "(rm - render - model) / gt time", framework, None,
-                        details={"what": "the framework's cost beyond rendering and the model; 1.0 = none"}))
+        rows.append(
+            Row(
+                name,
+                "(rm - render - model) / gt time",
+                framework,
+                None,
+                details={"what": "the framework's cost beyond rendering and the model; 1.0 = none"},
+            )
+        )
     return rows

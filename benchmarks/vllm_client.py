@@ -30,16 +30,28 @@ OUTPUT_TOKENS = 4
 FEW_SHOT = 8
 SERVER_ENV = {"VLLM_CPU_KVCACHE_SPACE": 2, "VLLM_CPU_OMP_THREADS_BIND": "auto", "HF_HUB_OFFLINE": 1}
 # ~60 tokens of text with the image: a short prompt, as the tiny model's vocabulary spells it
-QUERY = ("You are a reward model for reinforcement learning. Keep the pole balanced upright and the cart "
-         "centered. Answer with the reward only: a number from 0 to 1. Reward for this frame:")
+QUERY = (
+    "You are a reward model for reinforcement learning. Keep the pole balanced upright and the cart "
+    "centered. Answer with the reward only: a number from 0 to 1. Reward for this frame:"
+)
 
 
 def _server(model_dir: str, prefix_caching: bool, work_dir: Path):
     from vlmrm_exp.rewards.vlm.server import VLLMServer
 
-    return VLLMServer(model_dir, images_per_prompt=FEW_SHOT + 1, log_dir=work_dir, port=None, dtype="float32",
-                      max_model_len=4096, max_num_seqs=CONCURRENCY, prefix_caching=prefix_caching,
-                      env=SERVER_ENV, extra_flags=["--enforce-eager"], startup_timeout_s=300).start()
+    return VLLMServer(
+        model_dir,
+        images_per_prompt=FEW_SHOT + 1,
+        log_dir=work_dir,
+        port=None,
+        dtype="float32",
+        max_model_len=4096,
+        max_num_seqs=CONCURRENCY,
+        prefix_caching=prefix_caching,
+        env=SERVER_ENV,
+        extra_flags=["--enforce-eager"],
+        startup_timeout_s=300,
+    ).start()
 
 
 def _client(model_dir: str, url: str):
@@ -52,47 +64,101 @@ def _frames(renderer, n: int, seed: int = 0) -> np.ndarray:
     """Distinct rendered CartPole frames, as training sends them (the client caches image encodings
     by content, and JPEG encoding of rendered scenes costs what it costs in training, not noise's)."""
     rng = np.random.default_rng(seed)
-    return renderer([{"cart_position": float(x), "pole_angle": float(a)}
-                     for x, a in zip(rng.uniform(-2, 2, n), rng.uniform(-0.2, 0.2, n))])
+    return renderer(
+        [
+            {"cart_position": float(x), "pole_angle": float(a)}
+            for x, a in zip(rng.uniform(-2, 2, n), rng.uniform(-0.2, 0.2, n))
+        ]
+    )
 
 
 def client_throughput(backend, renderer, n: int) -> dict:
     from vlmrm_exp.rewards.vlm.backend import VLMRequest
 
     frames = _frames(renderer, n)
-    requests = [VLMRequest([{"role": "user", "content": [{"type": "image", "image": f},
-                                                          {"type": "text", "text": QUERY}]}],
-                           max_tokens=OUTPUT_TOKENS) for f in frames]
+    requests = [
+        VLMRequest(
+            [{"role": "user", "content": [{"type": "image", "image": f}, {"type": "text", "text": QUERY}]}],
+            max_tokens=OUTPUT_TOKENS,
+        )
+        for f in frames
+    ]
     backend.generate(requests[:CONCURRENCY])  # warm-up
     start = time.perf_counter()
     answers = []
     for i in range(0, n, CONCURRENCY):  # one generate per vectorized step, as the pipeline calls it
-        answers += backend.generate(requests[i:i + CONCURRENCY])
+        answers += backend.generate(requests[i : i + CONCURRENCY])
     seconds = time.perf_counter() - start
     errors = sum(a.error is not None for a in answers)
-    return {"req_s": n / seconds, "errors": errors, "answer_chars": float(np.mean([len(a.text) for a in answers]))}
+    return {
+        "req_s": n / seconds,
+        "errors": errors,
+        "answer_chars": float(np.mean([len(a.text) for a in answers])),
+    }
 
 
 def vllm_bench(model_dir: str, url: str, n: int, input_tokens: int, work_dir: Path) -> dict:
     base = url[: -len("/v1")]
-    cmd = [str(VLLM), "bench", "serve", "--backend", "openai-chat", "--base-url", base,
-           "--endpoint", "/v1/chat/completions", "--model", model_dir, "--tokenizer", model_dir,
-           "--dataset-name", "random-mm", "--random-input-len", str(input_tokens),
-           "--random-output-len", str(OUTPUT_TOKENS), "--random-mm-base-items-per-request", "1",
-           "--random-mm-limit-mm-per-prompt", '{"image": 1, "video": 0}',
-           "--random-mm-bucket-config", "{(224, 224, 1): 1.0}", "--num-prompts", str(n),
-           "--max-concurrency", str(CONCURRENCY), "--ignore-eos", "--num-warmups", str(CONCURRENCY),
-           "--save-result", "--result-dir", str(work_dir), "--result-filename", "vllm_bench.json",
-           "--disable-tqdm", "--seed", "0"]
-    out = subprocess.run(cmd, check=False, capture_output=True, text=True, env={"HF_HUB_OFFLINE": "1", "PATH": "/usr/bin:/bin"},
-                         timeout=600)
+    cmd = [
+        str(VLLM),
+        "bench",
+        "serve",
+        "--backend",
+        "openai-chat",
+        "--base-url",
+        base,
+        "--endpoint",
+        "/v1/chat/completions",
+        "--model",
+        model_dir,
+        "--tokenizer",
+        model_dir,
+        "--dataset-name",
+        "random-mm",
+        "--random-input-len",
+        str(input_tokens),
+        "--random-output-len",
+        str(OUTPUT_TOKENS),
+        "--random-mm-base-items-per-request",
+        "1",
+        "--random-mm-limit-mm-per-prompt",
+        '{"image": 1, "video": 0}',
+        "--random-mm-bucket-config",
+        "{(224, 224, 1): 1.0}",
+        "--num-prompts",
+        str(n),
+        "--max-concurrency",
+        str(CONCURRENCY),
+        "--ignore-eos",
+        "--num-warmups",
+        str(CONCURRENCY),
+        "--save-result",
+        "--result-dir",
+        str(work_dir),
+        "--result-filename",
+        "vllm_bench.json",
+        "--disable-tqdm",
+        "--seed",
+        "0",
+    ]
+    out = subprocess.run(
+        cmd,
+        check=False,
+        capture_output=True,
+        text=True,
+        env={"HF_HUB_OFFLINE": "1", "PATH": "/usr/bin:/bin"},
+        timeout=600,
+    )
     path = work_dir / "vllm_bench.json"
     if out.returncode != 0 or not path.is_file():
         tail = (out.stderr or out.stdout).strip().splitlines()[-3:]
         raise RuntimeError(f"vllm bench serve failed ({out.returncode}): {' | '.join(tail)}")
     result = json.loads(path.read_text())
-    return {"req_s": float(result["request_throughput"]), "completed": result.get("completed"),
-            "mean_output_tokens": result.get("total_output_tokens", 0) / max(result.get("completed") or 1, 1)}
+    return {
+        "req_s": float(result["request_throughput"]),
+        "completed": result.get("completed"),
+        "mean_output_tokens": result.get("total_output_tokens", 0) / max(result.get("completed") or 1, 1),
+    }
 
 
 def few_shot_latency(backend, renderer, n: int) -> dict:
@@ -105,7 +171,9 @@ def few_shot_latency(backend, renderer, n: int) -> dict:
     cfg = renderer.cfg
     few_shot = OmegaConf.to_container(cfg.few_shot, resolve=True)
     few_shot["examples"] = few_shot["examples"][:FEW_SHOT]
-    conv = Conversation(OmegaConf.to_container(cfg.prompt.vlm, resolve=True), "absolute", few_shot, "cartpole")
+    conv = Conversation(
+        OmegaConf.to_container(cfg.prompt.vlm, resolve=True), "absolute", few_shot, "cartpole"
+    )
     conv.render_examples(renderer)
     frames = _frames(renderer, n, seed=1)
     requests = [VLMRequest(conv.request([f]), regex=conv.regex, max_tokens=8) for f in frames]
@@ -116,7 +184,7 @@ def few_shot_latency(backend, renderer, n: int) -> dict:
     single = (time.perf_counter() - start) / max(4, n // 8)
     start = time.perf_counter()
     for i in range(0, n, CONCURRENCY):
-        backend.generate(requests[i:i + CONCURRENCY])
+        backend.generate(requests[i : i + CONCURRENCY])
     batched = (time.perf_counter() - start) / n
     return {"single_s": single, "batched_s": batched}
 
@@ -141,13 +209,23 @@ def measure(size: Size, work_dir: Path) -> list[Row]:
             if caching:
                 ours = client_throughput(backend, renderer, size.vllm_prompts)
                 theirs = vllm_bench(model_dir, server.url, size.vllm_prompts, input_tokens, work_dir)
-                rows.append(Row(f"tiny Qwen2-VL, 1 image 224x224, concurrency {CONCURRENCY}",
-                                "client / vllm bench serve req/s", ours["req_s"] / theirs["req_s"], ">= 0.9",
-                                details={"client_req_s": ours["req_s"], "vllm_bench_req_s": theirs["req_s"],
-                                         "client_errors": ours["errors"], "text_tokens": input_tokens,
-                                         "output_tokens": OUTPUT_TOKENS,
-                                         "bench_mean_output_tokens": theirs["mean_output_tokens"],
-                                         "client_answer_chars": ours["answer_chars"]}))
+                rows.append(
+                    Row(
+                        f"tiny Qwen2-VL, 1 image 224x224, concurrency {CONCURRENCY}",
+                        "client / vllm bench serve req/s",
+                        ours["req_s"] / theirs["req_s"],
+                        ">= 0.9",
+                        details={
+                            "client_req_s": ours["req_s"],
+                            "vllm_bench_req_s": theirs["req_s"],
+                            "client_errors": ours["errors"],
+                            "text_tokens": input_tokens,
+                            "output_tokens": OUTPUT_TOKENS,
+                            "bench_mean_output_tokens": theirs["mean_output_tokens"],
+                            "client_answer_chars": ours["answer_chars"],
+                        },
+                    )
+                )
             latency[caching] = few_shot_latency(backend, renderer, size.vllm_prompts)
         finally:
             if backend is not None:
@@ -156,7 +234,13 @@ def measure(size: Size, work_dir: Path) -> list[Row]:
     renderer.close()
     for mode in ("single", "batched"):
         on, off = latency[True][f"{mode}_s"], latency[False][f"{mode}_s"]
-        rows.append(Row(f"{FEW_SHOT} few-shot images + query, {'1 at a time' if mode == 'single' else '32 at once'}",
-                        "time per request, cache off / on", off / on, None,
-                        details={"cache_on_ms": on * 1000, "cache_off_ms": off * 1000}))
+        rows.append(
+            Row(
+                f"{FEW_SHOT} few-shot images + query, {'1 at a time' if mode == 'single' else '32 at once'}",
+                "time per request, cache off / on",
+                off / on,
+                None,
+                details={"cache_on_ms": on * 1000, "cache_off_ms": off * 1000},
+            )
+        )
     return rows

@@ -46,8 +46,11 @@ def _case(env: str, n_envs: int, steps: int, repeats: int) -> dict:
     from vlmrm_exp.wrappers import RewardModelVecEnv
 
     cfg = compose([f"env={env}", f"n_envs={n_envs}"])
-    envs = {"bare": _bare_vec_env(cfg, n_envs), "inputs": make_vec_env(cfg, need_frames=False),
-            "wrapped": RewardModelVecEnv(make_vec_env(cfg, need_frames=False), ZeroReward())}
+    envs = {
+        "bare": _bare_vec_env(cfg, n_envs),
+        "inputs": make_vec_env(cfg, need_frames=False),
+        "wrapped": RewardModelVecEnv(make_vec_env(cfg, need_frames=False), ZeroReward()),
+    }
     for vec in envs.values():
         vec.reset()
     actions = random_actions(envs["bare"], steps)
@@ -55,10 +58,14 @@ def _case(env: str, n_envs: int, steps: int, repeats: int) -> dict:
     for vec in envs.values():
         vec.close()
     per_step = {k: median(v) / steps * 1e6 for k, v in times.items()}
-    return {"overhead": ratio(times, "wrapped", "inputs") - 1, "framework": ratio(times, "wrapped", "bare") - 1,
-            "bare_us_per_step": per_step["bare"], "inputs_us_per_step": per_step["inputs"],
-            "wrapped_us_per_step": per_step["wrapped"],
-            "wrapper_us_per_env_step": (per_step["wrapped"] - per_step["inputs"]) / n_envs}
+    return {
+        "overhead": ratio(times, "wrapped", "inputs") - 1,
+        "framework": ratio(times, "wrapped", "bare") - 1,
+        "bare_us_per_step": per_step["bare"],
+        "inputs_us_per_step": per_step["inputs"],
+        "wrapped_us_per_step": per_step["wrapped"],
+        "wrapper_us_per_env_step": (per_step["wrapped"] - per_step["inputs"]) / n_envs,
+    }
 
 
 def measure(size: Size, work_dir: Path) -> list[Row]:
@@ -66,7 +73,15 @@ def measure(size: Size, work_dir: Path) -> list[Row]:
     for env, n, steps in (("cartpole", 8, 50), ("cartpole", 32, 20), ("fetch_reach", 4, 10)):
         r = _case(env, n, steps * size.pipeline_steps, size.repeats)
         framework = r.pop("framework")
-        rows.append(Row(f"{env}, {n} envs", "wrapped / inputs time - 1", r.pop("overhead"), "<= 0.05", details=r))
-        rows.append(Row(f"{env}, {n} envs", "wrapped / bare SB3 time - 1", framework,
-                        details={"what": "RewardInputs + wrapper vs DummyVecEnv(Monitor(env))"}))
+        rows.append(
+            Row(f"{env}, {n} envs", "wrapped / inputs time - 1", r.pop("overhead"), "<= 0.05", details=r)
+        )
+        rows.append(
+            Row(
+                f"{env}, {n} envs",
+                "wrapped / bare SB3 time - 1",
+                framework,
+                details={"what": "RewardInputs + wrapper vs DummyVecEnv(Monitor(env))"},
+            )
+        )
     return rows

@@ -15,8 +15,14 @@ CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
 
 # Small enough for seconds on 2 cores; tests that need more say so in their own overrides.
 # Videos are off (++: the key exists only in the train task); tests of videos turn them on.
-SHRINK = ["total_timesteps=300", "eval.n_episodes=4", "n_envs=2", "task.progress_bar=false", "verbose=false",
-          "++task.video.n_episodes=0"]
+SHRINK = [
+    "total_timesteps=300",
+    "eval.n_episodes=4",
+    "n_envs=2",
+    "task.progress_bar=false",
+    "verbose=false",
+    "++task.video.n_episodes=0",
+]
 
 
 def compose(overrides: list[str] | None = None, shrink: bool = True):

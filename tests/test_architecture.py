@@ -133,13 +133,18 @@ def test_a_new_env_is_its_adapter_and_one_config_file(tmp_path):
     from vlmrm_exp.run import run
 
     conf = PACKAGE.parent / "conf"
-    assert [p for p in PACKAGE.rglob("*.py") if "mountain_car" in p.read_text()] == [PACKAGE / "envs" / "adapters.py"]
-    assert [p.relative_to(conf) for p in conf.rglob("*.yaml") if "mountain_car" in p.read_text()] == \
-        [Path("env/mountain_car.yaml")]
+    assert [p for p in PACKAGE.rglob("*.py") if "mountain_car" in p.read_text()] == [
+        PACKAGE / "envs" / "adapters.py"
+    ]
+    assert [p.relative_to(conf) for p in conf.rglob("*.yaml") if "mountain_car" in p.read_text()] == [
+        Path("env/mountain_car.yaml")
+    ]
     truth = run(compose(["env=mountain_car", "total_timesteps=200", "eval.n_episodes=2"]), tmp_path / "gt")
     assert truth["rm_return_mean"] == truth["gt_return_mean"] and truth["rm_calls"] == 200
-    pixels = run(compose(["env=mountain_car", "rm=clip_tiny", "total_timesteps=200", "eval.n_episodes=0"]),
-                 tmp_path / "clip")
+    pixels = run(
+        compose(["env=mountain_car", "rm=clip_tiny", "total_timesteps=200", "eval.n_episodes=0"]),
+        tmp_path / "clip",
+    )
     assert pixels["rm_calls"] == 200 and pixels["rm/image_forwards"] == 100  # 2 envs: one forward per step
 
 
@@ -152,8 +157,22 @@ def test_an_installed_package_runs_from_another_directory(tmp_path):
 
     site, elsewhere = tmp_path / "site", tmp_path / "elsewhere"
     elsewhere.mkdir()
-    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation",
-                    "--target", str(site), str(PACKAGE.parent)], check=True, capture_output=True)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "-q",
+            "--no-deps",
+            "--no-build-isolation",
+            "--target",
+            str(site),
+            str(PACKAGE.parent),
+        ],
+        check=True,
+        capture_output=True,
+    )
     env = {**os.environ, "PYTHONPATH": str(site)}
 
     def python(*args):
@@ -161,10 +180,19 @@ def test_an_installed_package_runs_from_another_directory(tmp_path):
         assert out.returncode == 0, out.stderr[-2000:]
         return out.stdout
 
-    assert python("-c", "import vlmrm_exp; print(vlmrm_exp.__file__)").strip() == \
-        str(site / "vlmrm_exp" / "__init__.py")
+    assert python("-c", "import vlmrm_exp; print(vlmrm_exp.__file__)").strip() == str(
+        site / "vlmrm_exp" / "__init__.py"
+    )
     assert "CartPole-v1" in python("-m", "vlmrm_exp", "env=cartpole", "--cfg", "job")
-    python("-m", "vlmrm_exp", "env=cartpole", "rm=clip_tiny", "total_timesteps=200", "eval.n_episodes=2",
-           "verbose=false", "hydra.run.dir=run")
+    python(
+        "-m",
+        "vlmrm_exp",
+        "env=cartpole",
+        "rm=clip_tiny",
+        "total_timesteps=200",
+        "eval.n_episodes=2",
+        "verbose=false",
+        "hydra.run.dir=run",
+    )
     metrics = (elsewhere / "run" / "metrics.json").read_text()
     assert '"total_timesteps": 200' in metrics

@@ -10,8 +10,21 @@ import pytest
 from benchmarks.run import BENCHMARKS, main, markdown, run_one
 
 ROW_KEYS = {"case", "metric", "value", "goal", "met", "details"}
-RECORD_KEYS = {"name", "item", "title", "size", "repeats", "torch_threads", "cpus", "machine", "started", "wall_s",
-               "skipped", "error", "rows"}
+RECORD_KEYS = {
+    "name",
+    "item",
+    "title",
+    "size",
+    "repeats",
+    "torch_threads",
+    "cpus",
+    "machine",
+    "started",
+    "wall_s",
+    "skipped",
+    "error",
+    "rows",
+}
 # Minutes of work at any size (training runs, a demo subprocess, a vLLM server): run with the slow tests.
 SLOW = {"training_cost", "precompute", "memory"}
 
@@ -35,12 +48,18 @@ def test_benchmark_smoke_run_writes_its_schema(name, tmp_path):
     assert saved["rows"]
     for row in saved["rows"]:
         assert set(row) == ROW_KEYS
-        assert isinstance(row["case"], str) and isinstance(row["metric"], str) and isinstance(row["details"], dict)
+        assert (
+            isinstance(row["case"], str)
+            and isinstance(row["metric"], str)
+            and isinstance(row["details"], dict)
+        )
         assert isinstance(row["value"], float)
         if row["goal"] is not None:
             op, threshold = row["goal"].split()
             assert op in (">=", "<=") and float(threshold) >= 0
-            assert row["met"] == (row["value"] >= float(threshold) if op == ">=" else row["value"] <= float(threshold))
+            assert row["met"] == (
+                row["value"] >= float(threshold) if op == ">=" else row["value"] <= float(threshold)
+            )
     assert record["title"] in markdown([record])
 
 
@@ -60,8 +79,13 @@ def test_gpu_script_on_a_machine_without_gpu_skips_the_cuda_checks_and_renders(t
     from pathlib import Path
 
     script = Path(__file__).resolve().parents[1] / "benchmarks" / "gpu.sh"
-    out = subprocess.run(["bash", str(script)], env={**os.environ, "OUT": str(tmp_path)},
-                         capture_output=True, text=True, timeout=600)
+    out = subprocess.run(
+        ["bash", str(script)],
+        env={**os.environ, "OUT": str(tmp_path)},
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     results = json.loads((tmp_path / "gpu.json").read_text())
     for name in ("clip_vit_h_14_throughput", "pipeline_ratio_1"):

@@ -96,7 +96,9 @@ def test_sigterm_then_resume_trains_exactly_the_target(tmp_path):
     steps = _logged_steps(run_dir)
     assert steps[: len(steps_before)] == steps_before and steps == sorted(set(steps))  # appended, no repeats
     assert max(steps) > stopped["num_timesteps"]
-    assert len(list((run_dir / "logs").glob("events.out.tfevents.*"))) == 2  # TensorBoard: one file per segment
+    assert (
+        len(list((run_dir / "logs").glob("events.out.tfevents.*"))) == 2
+    )  # TensorBoard: one file per segment
     manifest = json.loads((run_dir / "manifest.json").read_text())
     assert [s["resumed_from_step"] for s in manifest["starts"]] == [None, stopped["num_timesteps"]]
 
@@ -199,7 +201,6 @@ def test_failed_write_keeps_the_good_checkpoint(tmp_path):
     assert np.isfinite(model.replay_buffer.size())
 
 
-
 def _same(a, b) -> bool:
     """Equal down to the last bit: arrays, dicts, lists and plain values."""
     if isinstance(a, dict):
@@ -212,8 +213,13 @@ def _same(a, b) -> bool:
 
 
 # Steps before the save, and after it: past at least one episode end (resets draw from np_random).
-SUB_ENV_STEPS = {"cartpole": (10, 40), "pendulum": (150, 70), "minigrid": (60, 110), "taxi": (150, 70),
-                 "fetch_reach": (30, 40)}
+SUB_ENV_STEPS = {
+    "cartpole": (10, 40),
+    "pendulum": (150, 70),
+    "minigrid": (60, 110),
+    "taxi": (150, 70),
+    "fetch_reach": (30, 40),
+}
 
 
 @pytest.mark.parametrize("env_name", list(SUB_ENV_STEPS))
@@ -254,12 +260,31 @@ def test_a_sub_env_goes_on_bitwise_from_its_saved_state(env_name):
 
 TIMING_KEYS = ("train_time_s", "wall_time_s")  # wall time: the only outputs allowed to differ
 # Hack monitor with small windows, so that its checks, points and alarm logic all run.
-MONITOR = ["task.hack_monitor.check_every=50", "task.hack_monitor.episode_window=4", "task.hack_monitor.patience=2"]
-SAC_RESUME = [*FAST, *MONITOR, "total_timesteps=400", "env.algo_kwargs.sac.learning_starts=200", "task.curve_every=50",
-              "task.checkpoint.every=0"]
+MONITOR = [
+    "task.hack_monitor.check_every=50",
+    "task.hack_monitor.episode_window=4",
+    "task.hack_monitor.patience=2",
+]
+SAC_RESUME = [
+    *FAST,
+    *MONITOR,
+    "total_timesteps=400",
+    "env.algo_kwargs.sac.learning_starts=200",
+    "task.curve_every=50",
+    "task.checkpoint.every=0",
+]
 # A2C's rollout is 5 steps of every env (20 timesteps with 4 envs); CartPole episodes last ~10-60 steps.
-CARTPOLE = ["env=cartpole", "n_envs=4", "eval.n_episodes=4", "task.curve_every=100", "task.checkpoint.every=0",
-            *MONITOR, "task.progress_bar=false", "task.video.n_episodes=0", "verbose=false"]
+CARTPOLE = [
+    "env=cartpole",
+    "n_envs=4",
+    "eval.n_episodes=4",
+    "task.curve_every=100",
+    "task.checkpoint.every=0",
+    *MONITOR,
+    "task.progress_bar=false",
+    "task.video.n_episodes=0",
+    "verbose=false",
+]
 
 
 class SignalAt(BaseCallback):
@@ -277,7 +302,9 @@ class SignalAt(BaseCallback):
         return True
 
 
-def _run(overrides: list[str], run_dir: Path, monkeypatch=None, stop_at: int | None = None, signum=signal.SIGTERM):
+def _run(
+    overrides: list[str], run_dir: Path, monkeypatch=None, stop_at: int | None = None, signum=signal.SIGTERM
+):
     """``run`` in this process; with ``stop_at``, a signal at that step must stop it (exit 128 + signal)."""
     import vlmrm_exp.run as pipeline
     from vlmrm_exp.learn.checkpoint import RunInterrupted
@@ -285,8 +312,9 @@ def _run(overrides: list[str], run_dir: Path, monkeypatch=None, stop_at: int | N
     if stop_at is None:
         return pipeline.run(compose(overrides), run_dir)
     build = pipeline.build_callbacks
-    monkeypatch.setattr(pipeline, "build_callbacks", lambda cfg, env: {**build(cfg, env), "signal": SignalAt(stop_at,
-                                                                                                          signum)})
+    monkeypatch.setattr(
+        pipeline, "build_callbacks", lambda cfg, env: {**build(cfg, env), "signal": SignalAt(stop_at, signum)}
+    )
     with pytest.raises(RunInterrupted) as stop:
         pipeline.run(compose(overrides), run_dir)
     monkeypatch.undo()
@@ -347,21 +375,29 @@ def test_sac_fetch_reach_resumed_mid_episode_is_bitwise_the_uninterrupted_run(tm
     stopped = _interrupted_then_resumed(SAC_RESUME, tmp_path / "resumed", monkeypatch, stop_at=290)
     assert _mid_episode(stopped) and stopped["callbacks"]["metrics"]["curve"]
     straight, resumed = _outcome(tmp_path / "straight", "SAC"), _outcome(tmp_path / "resumed", "SAC")
-    assert {"actor.latent_pi.0.weight", "critic.qf0.0.weight", "critic_target.qf0.0.weight"} <= straight["policy"].keys()
+    assert {"actor.latent_pi.0.weight", "critic.qf0.0.weight", "critic_target.qf0.0.weight"} <= straight[
+        "policy"
+    ].keys()
     _assert_same(resumed, straight)
     import stable_baselines3
 
-    ent = [stable_baselines3.SAC.load(tmp_path / d / "model.zip", device="cpu").log_ent_coef for d in ("straight",
-                                                                                                       "resumed")]
+    ent = [
+        stable_baselines3.SAC.load(tmp_path / d / "model.zip", device="cpu").log_ent_coef
+        for d in ("straight", "resumed")
+    ]
     assert ent[0].item() != 0.0 and ent[0].equal(ent[1])  # the entropy coefficient trained, identically
 
 
 @pytest.mark.parametrize(("algo", "signum"), [("a2c", signal.SIGUSR1), ("ppo", signal.SIGTERM)])
-def test_on_policy_cartpole_resumed_mid_rollout_is_bitwise_the_uninterrupted_run(tmp_path, monkeypatch, algo,
-                                                                                   signum):
+def test_on_policy_cartpole_resumed_mid_rollout_is_bitwise_the_uninterrupted_run(
+    tmp_path, monkeypatch, algo, signum
+):
     # PPO: 16-step rollouts (64 timesteps) and minibatches drawn from numpy's RNG.
-    algo_args = ["+algo.kwargs.n_steps=16", "+algo.kwargs.batch_size=32", "+algo.kwargs.n_epochs=2"] \
-        if algo == "ppo" else []
+    algo_args = (
+        ["+algo.kwargs.n_steps=16", "+algo.kwargs.batch_size=32", "+algo.kwargs.n_epochs=2"]
+        if algo == "ppo"
+        else []
+    )
     overrides = [*CARTPOLE, f"algo={algo}", *algo_args, "rm=ground_truth", "total_timesteps=1200"]
     rollout = 16 * 4 if algo == "ppo" else 5 * 4
     _run(overrides, tmp_path / "straight")
@@ -371,15 +407,25 @@ def test_on_policy_cartpole_resumed_mid_rollout_is_bitwise_the_uninterrupted_run
     meta = _meta(tmp_path / "resumed")
     # The checkpoint went back to the cut rollout's start, with every env mid-episode there.
     assert stop_at - rollout < stopped["reward_env"]["steps"] < stop_at and _mid_episode(stopped)
-    straight, resumed = _outcome(tmp_path / "straight", algo.upper()), _outcome(tmp_path / "resumed", algo.upper())
+    straight, resumed = (
+        _outcome(tmp_path / "straight", algo.upper()),
+        _outcome(tmp_path / "resumed", algo.upper()),
+    )
     _assert_same(resumed, straight)
     assert meta["num_timesteps"] >= 1200 and meta["envs_saved"]
 
 
 def test_clip_tiny_cartpole_resumes_exactly(tmp_path, monkeypatch):
     """Rendered frames scored by a (random-weight) CLIP: the frames after resume are the same."""
-    overrides = [*CARTPOLE, "algo=a2c", "rm=clip_tiny", "n_envs=2", "total_timesteps=400", "eval.n_episodes=2",
-                 "task.curve_every=50"]
+    overrides = [
+        *CARTPOLE,
+        "algo=a2c",
+        "rm=clip_tiny",
+        "n_envs=2",
+        "total_timesteps=400",
+        "eval.n_episodes=2",
+        "task.curve_every=50",
+    ]
     _run(overrides, tmp_path / "straight")
     stopped = _interrupted_then_resumed(overrides, tmp_path / "resumed", monkeypatch, stop_at=216)
     assert _mid_episode(stopped) and stopped["reward_model"]["stats"]["image_forwards"] > 0
@@ -388,10 +434,20 @@ def test_clip_tiny_cartpole_resumes_exactly(tmp_path, monkeypatch):
 
 def test_subproc_vec_env_resumes_exactly(tmp_path, monkeypatch):
     """env.vec_env=subproc: the sub-envs live in worker processes and answer state() from there."""
-    overrides = [*CARTPOLE, "algo=a2c", "rm=ground_truth", "n_envs=2", "env.vec_env=subproc", "total_timesteps=400",
-                 "eval.n_episodes=2", "task.curve_every=50"]
+    overrides = [
+        *CARTPOLE,
+        "algo=a2c",
+        "rm=ground_truth",
+        "n_envs=2",
+        "env.vec_env=subproc",
+        "total_timesteps=400",
+        "eval.n_episodes=2",
+        "task.curve_every=50",
+    ]
     _run(overrides, tmp_path / "straight")
-    stopped = _interrupted_then_resumed(overrides, tmp_path / "resumed", monkeypatch, stop_at=216, signum=signal.SIGUSR1)
+    stopped = _interrupted_then_resumed(
+        overrides, tmp_path / "resumed", monkeypatch, stop_at=216, signum=signal.SIGUSR1
+    )
     assert _mid_episode(stopped)
     _assert_same(_outcome(tmp_path / "resumed", "A2C"), _outcome(tmp_path / "straight", "A2C"))
 
@@ -405,4 +461,7 @@ def test_checkpoint_of_the_old_format_is_refused_in_one_line(tmp_path, capsys):
         _run(FAST, tmp_path)
     assert refused.value.code == 2
     lines = capsys.readouterr().err.strip().splitlines()
-    assert len(lines) == 1 and f"format version {FORMAT_VERSION - 1}, this code reads version {FORMAT_VERSION}" in lines[0]
+    assert (
+        len(lines) == 1
+        and f"format version {FORMAT_VERSION - 1}, this code reads version {FORMAT_VERSION}" in lines[0]
+    )

@@ -58,8 +58,10 @@ def by_hand(model, frames, texts):
         images = model.model.encode_image(torch.stack([preprocess(Image.fromarray(f)) for f in frames]))
         words = model.model.encode_text(open_clip.get_tokenizer("vlmrm-tiny")(texts))
     images, words = images.double().numpy(), words.double().numpy()
-    return (images / np.linalg.norm(images, axis=1, keepdims=True),
-            words / np.linalg.norm(words, axis=1, keepdims=True))
+    return (
+        images / np.linalg.norm(images, axis=1, keepdims=True),
+        words / np.linalg.norm(words, axis=1, keepdims=True),
+    )
 
 
 def paper_reward(s, g, b, alpha):
@@ -108,8 +110,9 @@ def test_the_goal_embedding_scores_highest(tiny, alpha):
 
     model, frames = tiny
     g, b = model.goal_embedding, model.baseline_embedding
-    others = torch.nn.functional.normalize(torch.randn(50, g.shape[0], generator=torch.Generator().manual_seed(0)),
-                                           dim=-1)
+    others = torch.nn.functional.normalize(
+        torch.randn(50, g.shape[0], generator=torch.Generator().manual_seed(0)), dim=-1
+    )
     states = torch.cat([g[None], b[None], model.embed_images(frames), others])
     rewards = clip_reward(states, g, goal_baseline_matrix(g, b, alpha)).numpy()
     assert rewards[0] == pytest.approx(1.0, abs=1e-6)
@@ -136,7 +139,7 @@ def test_alpha_one_ignores_directions_orthogonal_to_baseline_goal(tiny):
 def test_batch_order_is_kept_across_envs_and_chunks(tmp_path, tiny):
     model, frames = tiny
     together = model.score(batch(frames))
-    one_by_one = np.concatenate([model.score(batch(frames[i:i + 1])) for i in range(len(frames))])
+    one_by_one = np.concatenate([model.score(batch(frames[i : i + 1])) for i in range(len(frames))])
     np.testing.assert_allclose(together, one_by_one, atol=1e-5)
     np.testing.assert_allclose(model.score(batch(frames[::-1])), together[::-1], atol=1e-5)
     assert len(np.unique(together.round(6))) == len(frames)  # distinct frames, so order matters
@@ -156,7 +159,10 @@ def test_one_forward_per_step_for_all_envs(tiny):
     "env, states",
     [
         ("taxi", [{"state": s} for s in (0, 123, 499)]),  # 456x536 frames: resize and centre crop both happen
-        ("cartpole", [{"cart_position": x, "pole_angle": 0.1} for x in (-1.0, 0.0, 1.5)]),  # model size: neither
+        (
+            "cartpole",
+            [{"cart_position": x, "pole_angle": 0.1} for x in (-1.0, 0.0, 1.5)],
+        ),  # model size: neither
     ],
 )
 def test_batched_preprocessing_matches_open_clip_transforms(tmp_path, env, states):
@@ -193,7 +199,9 @@ def test_fold_is_not_used_where_encode_image_is_more_than_the_tower(tmp_path, ti
     model, frames = tiny
     # as in CoCa-like models: encode_image post-processes what the tower returns (here in a way
     # the embedding's normalisation does not undo)
-    monkeypatch.setattr(open_clip.CLIP, "encode_image", lambda self, x, normalize=False: self.visual(x).flip(-1))
+    monkeypatch.setattr(
+        open_clip.CLIP, "encode_image", lambda self, x, normalize=False: self.visual(x).flip(-1)
+    )
     plain, renderer = build([], tmp_path)
     renderer.close()
     assert plain._folded_visual is None
@@ -234,8 +242,12 @@ def test_missing_weights_fail_fast_with_one_clear_line(tmp_path, monkeypatch):
         run(cfg, tmp_path / "run")
     message = str(err.value)
     assert "\n" not in message
-    for part in ("rm.model=ViT-B-32", "rm.pretrained=laion2b_s34b_b79k", "rm.pretrained=/path/to",
-                 "laion/CLIP-ViT-B-32-laion2B-s34B-b79K"):
+    for part in (
+        "rm.model=ViT-B-32",
+        "rm.pretrained=laion2b_s34b_b79k",
+        "rm.pretrained=/path/to",
+        "laion/CLIP-ViT-B-32-laion2B-s34B-b79K",
+    ):
         assert part in message
     assert time.time() - start < 20  # before any env, learner or model weights are built
     assert not (tmp_path / "run" / "metrics.json").exists()
@@ -245,24 +257,39 @@ def test_unreachable_hub_fails_at_once_instead_of_retrying(tmp_path, monkeypatch
     from huggingface_hub import constants
 
     monkeypatch.setattr(constants, "HF_HUB_OFFLINE", False)
-    monkeypatch.setattr(constants, "ENDPOINT", "https://127.0.0.1:9")  # nothing listens there: refused at once
+    monkeypatch.setattr(
+        constants, "ENDPOINT", "https://127.0.0.1:9"
+    )  # nothing listens there: refused at once
     for proxy in ("HTTPS_PROXY", "https_proxy", "ALL_PROXY", "all_proxy"):
         monkeypatch.delenv(proxy, raising=False)
     start = time.time()
     with pytest.raises(MissingWeights, match=r"rm.pretrained=laion2b_s34b_b79k \(.*127.0.0.1 is unreachable"):
-        build(["rm.random_weights=false", "rm.model=ViT-B-32", "rm.pretrained=laion2b_s34b_b79k",
-               f"rm.cache_dir={tmp_path}"], tmp_path)
+        build(
+            [
+                "rm.random_weights=false",
+                "rm.model=ViT-B-32",
+                "rm.pretrained=laion2b_s34b_b79k",
+                f"rm.cache_dir={tmp_path}",
+            ],
+            tmp_path,
+        )
     assert time.time() - start < 10
 
 
-@pytest.mark.parametrize("overrides, match", [
-    (["rm.random_weights=false"], "rm.pretrained is null"),
-    (["rm.pretrained=/no/such/file.bin"], "rm.random_weights=true with rm.pretrained"),
-    (["rm.random_weights=false", "rm.pretrained=/no/such/file.bin"], "neither a file nor a pretrained tag"),
-    (["rm.alpha=1.5"], r"rm.alpha=1.5: must lie in \[0, 1\]"),
-    (["rm.baseline=null"], "needs a baseline prompt"),
-    (["rm.precision=fp16"], "allowed: auto, fp32, bf16"),
-])
+@pytest.mark.parametrize(
+    "overrides, match",
+    [
+        (["rm.random_weights=false"], "rm.pretrained is null"),
+        (["rm.pretrained=/no/such/file.bin"], "rm.random_weights=true with rm.pretrained"),
+        (
+            ["rm.random_weights=false", "rm.pretrained=/no/such/file.bin"],
+            "neither a file nor a pretrained tag",
+        ),
+        (["rm.alpha=1.5"], r"rm.alpha=1.5: must lie in \[0, 1\]"),
+        (["rm.baseline=null"], "needs a baseline prompt"),
+        (["rm.precision=fp16"], "allowed: auto, fp32, bf16"),
+    ],
+)
 def test_bad_settings_are_one_line_config_errors(tmp_path, overrides, match):
     with pytest.raises(ConfigError, match=match):
         build(overrides, tmp_path)
@@ -293,7 +320,9 @@ def test_short_cartpole_training_with_clip_tiny(tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize("units, warned", [("none", True), ("amx_bf16", False)])
-def test_bf16_on_a_cpu_without_bf16_units_warns_that_fp32_is_faster(tmp_path, monkeypatch, caplog, units, warned):
+def test_bf16_on_a_cpu_without_bf16_units_warns_that_fp32_is_faster(
+    tmp_path, monkeypatch, caplog, units, warned
+):
     from vlmrm_exp.rewards import clip
 
     monkeypatch.setattr(clip, "cpu_bf16_units", lambda: units)
@@ -303,8 +332,12 @@ def test_bf16_on_a_cpu_without_bf16_units_warns_that_fp32_is_faster(tmp_path, mo
     assert any("rm.precision=fp32 is faster" in r.message for r in caplog.records) == warned
 
 
-@pytest.mark.parametrize("units,expected", [("none", "fp32"), ("unknown", "fp32"), ("amx_bf16,avx512_bf16", "bf16")])
-def test_precision_auto_takes_bf16_only_where_the_cpu_has_bf16_units(tmp_path, monkeypatch, caplog, units, expected):
+@pytest.mark.parametrize(
+    "units,expected", [("none", "fp32"), ("unknown", "fp32"), ("amx_bf16,avx512_bf16", "bf16")]
+)
+def test_precision_auto_takes_bf16_only_where_the_cpu_has_bf16_units(
+    tmp_path, monkeypatch, caplog, units, expected
+):
     import logging
 
     from vlmrm_exp.rewards import clip
@@ -314,6 +347,8 @@ def test_precision_auto_takes_bf16_only_where_the_cpu_has_bf16_units(tmp_path, m
         model, renderer = build(["rm.precision=auto", "device=cpu"], tmp_path)
     renderer.close()
     assert model.precision == expected
-    assert [r.message for r in caplog.records if r.message.startswith("rm.precision=auto")] == \
-        [f"rm.precision=auto: {expected} (" + (units if expected == "bf16" else f"bf16 units on this CPU: {units}") + ")"]
-
+    assert [r.message for r in caplog.records if r.message.startswith("rm.precision=auto")] == [
+        f"rm.precision=auto: {expected} ("
+        + (units if expected == "bf16" else f"bf16 units on this CPU: {units}")
+        + ")"
+    ]

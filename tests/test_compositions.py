@@ -81,15 +81,37 @@ def compositions(draw) -> dict:
 
 def composition(env: str, rm: str, **changes) -> dict:
     """A composition with every composer off unless named."""
-    return {"env": env, "rm": rm, "every_k": 1, "fill": "hold", "views": None, "combine": "mean", "cache_size": 0,
-            "gt_mix": 0.0, "precompute": False, "n_envs": 2, "vec_env": "dummy", **changes}
+    return {
+        "env": env,
+        "rm": rm,
+        "every_k": 1,
+        "fill": "hold",
+        "views": None,
+        "combine": "mean",
+        "cache_size": 0,
+        "gt_mix": 0.0,
+        "precompute": False,
+        "n_envs": 2,
+        "vec_env": "dummy",
+        **changes,
+    }
 
 
 # Always tried, beside what hypothesis draws: the compositions that were once silently wrong.
 KNOWN = [
-    composition("fetch_reach", "vlm_relative", views="[front,side]", n_envs=1),  # one history per env *and view*
-    composition("fetch_reach", "depth_blind", views="[front,side]", combine="min", gt_mix=0.5, every_k=3,
-                fill="extrapolate", n_envs=3),
+    composition(
+        "fetch_reach", "vlm_relative", views="[front,side]", n_envs=1
+    ),  # one history per env *and view*
+    composition(
+        "fetch_reach",
+        "depth_blind",
+        views="[front,side]",
+        combine="min",
+        gt_mix=0.5,
+        every_k=3,
+        fill="extrapolate",
+        n_envs=3,
+    ),
     composition("cartpole", "clip_tiny", cache_size=64, every_k=3, fill="extrapolate"),
     composition("minigrid", "clip_tiny", precompute=True, n_envs=3),
     composition("cartpole", "ground_truth", n_envs=3, vec_env="subproc", every_k=3, fill="extrapolate"),
@@ -99,13 +121,25 @@ KNOWN = [
 
 
 def overrides(c: dict, composers: bool = True) -> list[str]:
-    out = [f"env={c['env']}", *RMS[c["rm"]], f"n_envs={c['n_envs']}", f"env.vec_env={c['vec_env']}",
-           f"rm.every_k={c['every_k']}", f"rm.fill={c['fill']}", "device=cpu"]
+    out = [
+        f"env={c['env']}",
+        *RMS[c["rm"]],
+        f"n_envs={c['n_envs']}",
+        f"env.vec_env={c['vec_env']}",
+        f"rm.every_k={c['every_k']}",
+        f"rm.fill={c['fill']}",
+        "device=cpu",
+    ]
     if c["env"] == "fetch_reach":
         out.append("camera=split")  # two cameras in one run: each env's own camera matters
     if composers:
-        out += [f"rm.cache_size={c['cache_size']}", f"rm.gt_mix={c['gt_mix']}", "rm.gt_scale=2.0",
-                f"rm.precompute={str(c['precompute']).lower()}", f"rm.combine={c['combine']}"]
+        out += [
+            f"rm.cache_size={c['cache_size']}",
+            f"rm.gt_mix={c['gt_mix']}",
+            "rm.gt_scale=2.0",
+            f"rm.precompute={str(c['precompute']).lower()}",
+            f"rm.combine={c['combine']}",
+        ]
         if c["views"]:
             out.append(f"rm.views={c['views']}")
     return out
@@ -123,10 +157,15 @@ class Recorder(VecEnvWrapper):
 
     def step_wait(self):
         obs, rewards, dones, infos = self.venv.step_wait()
-        self.steps.append({"rewards": rewards.copy(), "dones": dones.copy(),
-                           "frames": [i.get("frame") for i in infos],
-                           "view_frames": [i.get("view_frames") for i in infos],
-                           "contexts": [copy.deepcopy(i["rm_context"]) for i in infos]})
+        self.steps.append(
+            {
+                "rewards": rewards.copy(),
+                "dones": dones.copy(),
+                "frames": [i.get("frame") for i in infos],
+                "view_frames": [i.get("view_frames") for i in infos],
+                "contexts": [copy.deepcopy(i["rm_context"]) for i in infos],
+            }
+        )
         return obs, rewards, dones, infos
 
 
@@ -169,7 +208,9 @@ def bare_scores(cfg_bare, run_dir, steps, queried, views) -> np.ndarray:
                     frames.append(step["view_frames"][i][j] if views else step["frames"][i])
         if not len(envs):
             continue
-        batch = RewardBatch(np.stack(frames) if frames else None, contexts, np.tile(step["rewards"][envs], n_views))
+        batch = RewardBatch(
+            np.stack(frames) if frames else None, contexts, np.tile(step["rewards"][envs], n_views)
+        )
         scores = np.asarray(model.score(batch), dtype=np.float64).reshape(n_views, len(envs))
         out[t, envs] = scores.min(axis=0) if cfg_bare.rm.combine == "min" else scores.mean(axis=0)
     model.close()
@@ -187,8 +228,13 @@ def oracle(cfg, cfg_bare, run_dir, steps) -> np.ndarray:
     scores = bare_scores(cfg_bare, run_dir, steps, queried, views)
     if cfg.rm.gt_mix:
         w, scale, threshold = cfg.rm.gt_mix, cfg.rm.gt_scale, cfg.env.success.threshold
-        success = np.array([[np.linalg.norm(np.subtract(c["gripper"], c["target"])) < threshold
-                             for c in s["contexts"]] for s in steps], dtype=np.float64)
+        success = np.array(
+            [
+                [np.linalg.norm(np.subtract(c["gripper"], c["target"])) < threshold for c in s["contexts"]]
+                for s in steps
+            ],
+            dtype=np.float64,
+        )
         scores = (1 - w) * scores + w * scale * (success - 1.0)
     expected = np.empty((n_steps, n_envs))
     for i in range(n_envs):
@@ -221,12 +267,16 @@ def check_composition(c: dict, run_dir, counts: Counter) -> None:
         counts["refused"] += 1
         return
     rewards, steps = run_pipeline(cfg, run_dir, STEPS.get(c["rm"], DEFAULT_STEPS))
-    expected = oracle(cfg, compose(overrides(c, composers=False) + [f"rm.combine={c['combine']}"]), run_dir, steps)
+    expected = oracle(
+        cfg, compose(overrides(c, composers=False) + [f"rm.combine={c['combine']}"]), run_dir, steps
+    )
     pixels = cfg.rm.name in ("clip_tiny",)  # float noise between batch sizes; everything else is exact
     tol = {"rtol": 1e-5, "atol": 1e-5} if pixels else {"rtol": 1e-6, "atol": 1e-6}
     bad = np.argwhere(~np.isclose(rewards, expected.astype(np.float32), **tol))
-    assert not len(bad), (f"{c}: {len(bad)} rewards differ from the oracle, first at (step, env) "
-                          f"{tuple(bad[0])}: pipeline {rewards[tuple(bad[0])]} oracle {expected[tuple(bad[0])]}")
+    assert not len(bad), (
+        f"{c}: {len(bad)} rewards differ from the oracle, first at (step, env) "
+        f"{tuple(bad[0])}: pipeline {rewards[tuple(bad[0])]} oracle {expected[tuple(bad[0])]}"
+    )
     counts["verified"] += 1
 
 
@@ -238,8 +288,13 @@ def test_every_composition_is_refused_or_matches_the_oracle(tmp_path_factory, ca
             fn = example(c)(fn)
         return fn
 
-    @settings(max_examples=COMPOSITIONS, deadline=None, derandomize=True, database=None,
-              suppress_health_check=list(HealthCheck))
+    @settings(
+        max_examples=COMPOSITIONS,
+        deadline=None,
+        derandomize=True,
+        database=None,
+        suppress_health_check=list(HealthCheck),
+    )
     @known
     @given(compositions())
     def check(c):
@@ -247,16 +302,21 @@ def test_every_composition_is_refused_or_matches_the_oracle(tmp_path_factory, ca
 
     check()
     with capsys.disabled():
-        print(f"\ncompositions: {counts['tried']} tried, {counts['refused']} refused, "
-              f"{counts['verified']} verified against the oracle")
+        print(
+            f"\ncompositions: {counts['tried']} tried, {counts['refused']} refused, "
+            f"{counts['verified']} verified against the oracle"
+        )
     assert counts["verified"] >= 1 and counts["refused"] >= 1
 
 
-@pytest.mark.parametrize("fill,expected", [
-    # scores 0, 4, 8, ... on steps 0, 4, 8 (every_k=4): hold repeats, extrapolate continues the line
-    ("hold", [0, 0, 0, 0, 4, 4, 4, 4, 8, 8]),
-    ("extrapolate", [0, 0, 0, 0, 4, 5, 6, 7, 8, 9]),
-])
+@pytest.mark.parametrize(
+    "fill,expected",
+    [
+        # scores 0, 4, 8, ... on steps 0, 4, 8 (every_k=4): hold repeats, extrapolate continues the line
+        ("hold", [0, 0, 0, 0, 4, 4, 4, 4, 8, 8]),
+        ("extrapolate", [0, 0, 0, 0, 4, 5, 6, 7, 8, 9]),
+    ],
+)
 def test_every_k_fill_gives_the_documented_reward_at_each_step(fill, expected):
     """A score that grows by 1 per step: extrapolate must reproduce it between queries exactly
     (the old slope divided by k-1 and gave 4 + 4/3 at step 5)."""

@@ -32,25 +32,41 @@ def test_every_group_option_composes(group):
 
 def test_env_picks_its_own_defaults():
     cfg = compose(["env=cartpole"])
-    assert (cfg.algo.name, cfg.rm.name, cfg.camera.name, cfg.prompt.name) == ("a2c", "ground_truth", "fixed", "cartpole")
+    assert (cfg.algo.name, cfg.rm.name, cfg.camera.name, cfg.prompt.name) == (
+        "a2c",
+        "ground_truth",
+        "fixed",
+        "cartpole",
+    )
     cfg = compose([])
-    assert (cfg.env.id, cfg.algo.name, cfg.rm.name, cfg.camera.name) == ("FetchReach-v4", "sac", "depth_blind", "front")
+    assert (cfg.env.id, cfg.algo.name, cfg.rm.name, cfg.camera.name) == (
+        "FetchReach-v4",
+        "sac",
+        "depth_blind",
+        "front",
+    )
     # The command line wins over the env's defaults.
     assert compose(["env=cartpole", "algo=ppo"]).algo.name == "ppo"
 
 
 def test_compose_imports_no_heavy_library():
     """--cfg job and config checks must stay instant: no torch/SB3/mujoco import at compose time."""
-    code = ("import sys; from tests.conftest import compose; from vlmrm_exp.config import validate; "
-            "validate(compose([])); heavy = [m for m in ('torch', 'stable_baselines3', 'mujoco', 'open_clip', "
-            "'transformers') if m in sys.modules]; print(heavy); assert not heavy, heavy")
+    code = (
+        "import sys; from tests.conftest import compose; from vlmrm_exp.config import validate; "
+        "validate(compose([])); heavy = [m for m in ('torch', 'stable_baselines3', 'mujoco', 'open_clip', "
+        "'transformers') if m in sys.modules]; print(heavy); assert not heavy, heavy"
+    )
     subprocess.run([sys.executable, "-c", code], check=True, cwd=Path(CONF_DIR).parent)
 
 
 def test_cfg_job_is_fast():
     start = time.time()
-    out = subprocess.run([sys.executable, "-m", "vlmrm_exp", "env=fetch_reach", "rm=gemma3", "camera=random", "--cfg", "job"],
-                         capture_output=True, text=True, cwd=Path(CONF_DIR).parent)
+    out = subprocess.run(
+        [sys.executable, "-m", "vlmrm_exp", "env=fetch_reach", "rm=gemma3", "camera=random", "--cfg", "job"],
+        capture_output=True,
+        text=True,
+        cwd=Path(CONF_DIR).parent,
+    )
     assert out.returncode == 0, out.stderr
     assert "FetchReach-v4" in out.stdout and "google/gemma-3-27b-it" in out.stdout
     assert time.time() - start < 10
@@ -72,11 +88,17 @@ BAD = [
     (["env=cartpole", "rm=vlm_tiny", "rm.cache_size=8"], "rm.fallback=previous"),
     (["env=taxi", "rm=vlm_tiny", "rm.mode=relative", "rm.precompute=true"], "relative mode"),
     (["env=taxi", "rm=ground_truth", "rm.precompute=true"], "the env's own reward"),
-    (["env=fetch_reach", "rm=depth_blind", "rm.precompute=true"], "env=fetch_reach has no finite state table"),
+    (
+        ["env=fetch_reach", "rm=depth_blind", "rm.precompute=true"],
+        "env=fetch_reach has no finite state table",
+    ),
     (["env=cartpole", "rm=vlm_tiny", "rm.mode=relative", "rm.every_k=4"], "rm.every_k=4 with rm=vlm_tiny"),
     (["algo=ddpg_her", "rm=ground_truth", "rm.every_k=2"], "algo=ddpg_her with rm=ground_truth"),
     (["algo=ddpg_her", "rm=ground_truth", "rm.gt_mix=0.5"], "algo=ddpg_her with rm=ground_truth"),
-    (["env=cartpole", "rm=clip_tiny", "rm.gt_mix=0.5"], "rm.gt_mix: no per-state success check for env=cartpole"),
+    (
+        ["env=cartpole", "rm=clip_tiny", "rm.gt_mix=0.5"],
+        "rm.gt_mix: no per-state success check for env=cartpole",
+    ),
     (["rm.gt_mix=1.5"], "rm.gt_mix=1.5"),
     (["env=cartpole", "rm=clip_tiny", "rm.views=[front]"], "rm.views: env=cartpole"),
     (["rm.views=[front]", "rm.combine=median"], "rm.combine='median'"),
@@ -94,8 +116,12 @@ def test_her_follows_what_the_reward_is_not_its_name():
 def test_refused_combinations_exit_2_with_one_line_within_seconds(tmp_path):
     for overrides, names in BAD[-12:-8]:
         start = time.time()
-        out = subprocess.run([sys.executable, "-m", "vlmrm_exp", *overrides, f"hydra.run.dir={tmp_path}"],
-                             capture_output=True, text=True, cwd=Path(CONF_DIR).parent)
+        out = subprocess.run(
+            [sys.executable, "-m", "vlmrm_exp", *overrides, f"hydra.run.dir={tmp_path}"],
+            capture_output=True,
+            text=True,
+            cwd=Path(CONF_DIR).parent,
+        )
         elapsed = time.time() - start
         assert out.returncode == 2, out.stderr
         lines = [line for line in out.stderr.splitlines() if line.strip()]
@@ -112,27 +138,43 @@ def test_bad_config_is_one_clear_error(overrides, names):
 
 def test_bad_input_on_the_command_line_exits_before_work(tmp_path):
     run_dir = tmp_path / "run"
-    out = subprocess.run([sys.executable, "-m", "vlmrm_exp", "env=cartpole", "camera=side",
-                          f"hydra.run.dir={run_dir}"], capture_output=True, text=True, cwd=Path(CONF_DIR).parent)
+    out = subprocess.run(
+        [sys.executable, "-m", "vlmrm_exp", "env=cartpole", "camera=side", f"hydra.run.dir={run_dir}"],
+        capture_output=True,
+        text=True,
+        cwd=Path(CONF_DIR).parent,
+    )
     assert out.returncode == 2
     lines = [line for line in out.stderr.splitlines() if line.startswith("config error")]
     assert lines == ["config error: camera=side: env=cartpole has no MuJoCo camera; allowed: camera=fixed"]
     assert not (run_dir / "config.yaml").exists()
 
 
-@pytest.mark.parametrize("override,expected", [("env=nowhere", "Available options in 'env'"),
-                                               ("nonsense_key=1", "Key 'nonsense_key' is not in struct")])
+@pytest.mark.parametrize(
+    "override,expected",
+    [
+        ("env=nowhere", "Available options in 'env'"),
+        ("nonsense_key=1", "Key 'nonsense_key' is not in struct"),
+    ],
+)
 def test_unknown_option_or_key_names_what_is_allowed(override, expected):
-    out = subprocess.run([sys.executable, "-m", "vlmrm_exp", override], capture_output=True, text=True,
-                         cwd=Path(CONF_DIR).parent)
+    out = subprocess.run(
+        [sys.executable, "-m", "vlmrm_exp", override],
+        capture_output=True,
+        text=True,
+        cwd=Path(CONF_DIR).parent,
+    )
     assert out.returncode != 0 and expected in out.stderr
 
 
-@pytest.mark.parametrize("override,expected", [
-    ("env.n_envs=abc", "Value 'abc' of type 'str' could not be converted to Integer"),
-    ("camera.views.front.azimuth=left", "could not be converted to Float"),
-    ("env.bogus=1", "Key 'bogus' not in 'EnvSchema'"),
-])
+@pytest.mark.parametrize(
+    "override,expected",
+    [
+        ("env.n_envs=abc", "Value 'abc' of type 'str' could not be converted to Integer"),
+        ("camera.views.front.azimuth=left", "could not be converted to Float"),
+        ("env.bogus=1", "Key 'bogus' not in 'EnvSchema'"),
+    ],
+)
 def test_env_and_camera_keys_are_typed_at_compose_time(override, expected):
     from hydra.errors import HydraException
     from omegaconf.errors import OmegaConfBaseException

@@ -17,8 +17,15 @@ from vlmrm_exp.envs.cameras import Camera
 from vlmrm_exp.run import run
 
 ROOT = Path(__file__).resolve().parents[1]
-KEYS = {"success_rate", "gt_return_mean", "rm_return_mean", "rm_gt_pearson", "total_timesteps", "wall_time_s",
-        "rm_calls"}
+KEYS = {
+    "success_rate",
+    "gt_return_mean",
+    "rm_return_mean",
+    "rm_gt_pearson",
+    "total_timesteps",
+    "wall_time_s",
+    "rm_calls",
+}
 FETCH_KEYS = {"within_0_12", "corridor_fraction", "axis_share", "axis_cosine"}
 FRONT = Camera("front", 180.0, -20.0, 1.6, (1.3, 0.75, 0.55))  # conf/camera/split.yaml's reference view
 
@@ -87,10 +94,13 @@ def env_success(env: str, ep: dict) -> bool:
 def check_summary(metrics: dict, episodes: list[dict], env: str) -> None:
     """The summary metrics equal the same quantities recomputed from the recorded episodes."""
     assert metrics["n_episodes"] == len(episodes)
-    assert metrics["success_rate"] == pytest.approx(np.mean([env_success(env, e) for e in episodes]), abs=1e-12)
+    assert metrics["success_rate"] == pytest.approx(
+        np.mean([env_success(env, e) for e in episodes]), abs=1e-12
+    )
     # gt return: SB3's Monitor sums the env's rewards on its own (rounded to 6 decimals)
-    assert metrics["gt_return_mean"] == pytest.approx(np.mean([e["info"]["episode"]["r"] for e in episodes]),
-                                                      rel=1e-9, abs=1e-5)
+    assert metrics["gt_return_mean"] == pytest.approx(
+        np.mean([e["info"]["episode"]["r"] for e in episodes]), rel=1e-9, abs=1e-5
+    )
     assert metrics["gt_return_mean"] == pytest.approx(np.mean([sum(e["gt"]) for e in episodes]), rel=1e-9)
     assert metrics["rm_return_mean"] == pytest.approx(np.mean([sum(e["rm"]) for e in episodes]), rel=1e-9)
     rm = np.concatenate([e["rm"] for e in episodes])
@@ -104,18 +114,41 @@ def check_summary(metrics: dict, episodes: list[dict], env: str) -> None:
 
 
 def test_cli_fetch_reach_writes_metrics_offsets_and_plots(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "vlmrm_exp", *SHRINK, "verbose=true", "camera=split",
-                          f"hydra.run.dir={tmp_path}"], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "vlmrm_exp",
+            *SHRINK,
+            "verbose=true",
+            "camera=split",
+            f"hydra.run.dir={tmp_path}",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=300,
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert KEYS | FETCH_KEYS <= metrics.keys()
     # depth_blind reads state: one call per training env step, n_envs per vectorized step
-    assert metrics["total_timesteps"] == 300 and metrics["rm_calls"] == 300 and metrics["rm_calls_per_step"] == 1.0
+    assert (
+        metrics["total_timesteps"] == 300
+        and metrics["rm_calls"] == 300
+        and metrics["rm_calls_per_step"] == 1.0
+    )
     with open(tmp_path / "final_offsets.csv") as f:
         rows = list(csv.DictReader(f))
     # camera=split: eval env 0 renders from the front, env 1 from the side, two episodes each
     assert len(rows) == 4 and sorted(r["camera"] for r in rows) == ["front", "front", "side", "side"]
-    for name in ("final_offsets.png", "offset_correlations.png", "config.yaml", "model.zip", "logs/progress.csv"):
+    for name in (
+        "final_offsets.png",
+        "offset_correlations.png",
+        "config.yaml",
+        "model.zip",
+        "logs/progress.csv",
+    ):
         assert (tmp_path / name).is_file(), name
     # The metrics recomputed by hand from the final offsets (rounded to 5 decimals in the csv).
     offsets = np.array([[float(r[k]) for k in ("dx", "dy", "dz")] for r in rows])
@@ -138,7 +171,9 @@ def test_cli_fetch_reach_writes_metrics_offsets_and_plots(tmp_path):
     mean_los = los.mean(axis=0)
     assert metrics["axis_cosine"] == pytest.approx(abs(pc1 @ mean_los) / np.linalg.norm(mean_los), abs=5e-5)
     # the printed result table shows the same numbers
-    table = dict(line.split(None, 1) for line in out.stdout.splitlines() if line.startswith("  ") and line.split())
+    table = dict(
+        line.split(None, 1) for line in out.stdout.splitlines() if line.startswith("  ") and line.split()
+    )
     assert table["success_rate"].strip() == f"{metrics['success_rate']:.3f}"
     assert table["rm_calls"].strip() == "300"
 
@@ -147,8 +182,9 @@ def test_subproc_envs_render_frames_in_their_own_processes_and_train(tmp_path, m
     from vlmrm_exp.render import make_vec_env
     from vlmrm_exp.vec_env import GroupedSubprocVecEnv
 
-    cfg = compose(["env=fetch_reach", "env.vec_env=subproc", "rm=clip_tiny", "total_timesteps=200",
-                   "eval.n_episodes=2"])
+    cfg = compose(
+        ["env=fetch_reach", "env.vec_env=subproc", "rm=clip_tiny", "total_timesteps=200", "eval.n_episodes=2"]
+    )
     in_process = make_vec_env(compose(["env=fetch_reach", "rm=clip_tiny", "n_envs=2"]), need_frames=True)
     vec = make_vec_env(cfg, need_frames=True)
     try:

@@ -30,14 +30,27 @@ SETUP = RewardSetup("fetch_reach", 2, (224, 224), {}, {}, "/nonexistent", state_
 TARGET = np.array([1.30, 0.75, 0.55])
 # Gripper 0.15 from the target along the front camera's line of sight, then along the side
 # camera's, then 0.01 away (a success).
-STATES = [((TARGET + 0.15 * FRONT.line_of_sight(TARGET)).tolist(), TARGET.tolist()),
-          ((TARGET + 0.15 * SIDE.line_of_sight(TARGET)).tolist(), TARGET.tolist()),
-          ([1.31, 0.75, 0.55], TARGET.tolist())]
+STATES = [
+    ((TARGET + 0.15 * FRONT.line_of_sight(TARGET)).tolist(), TARGET.tolist()),
+    ((TARGET + 0.15 * SIDE.line_of_sight(TARGET)).tolist(), TARGET.tolist()),
+    ([1.31, 0.75, 0.55], TARGET.tolist()),
+]
 
 
 def _contexts(camera: Camera, views: list[Camera] | None = None) -> list[dict]:
-    ctxs = [{"gripper": g, "target": t, "fovy": 45.0, "image_size": [224, 224], "camera": camera.to_dict(),
-             "env_index": i, "episode_step": 1, "episode_start": False} for i, (g, t) in enumerate(STATES)]
+    ctxs = [
+        {
+            "gripper": g,
+            "target": t,
+            "fovy": 45.0,
+            "image_size": [224, 224],
+            "camera": camera.to_dict(),
+            "env_index": i,
+            "episode_step": 1,
+            "episode_start": False,
+        }
+        for i, (g, t) in enumerate(STATES)
+    ]
     for c in ctxs:
         if views:
             c["views"] = [v.to_dict() for v in views]
@@ -132,8 +145,17 @@ def test_training_with_a_pixel_model_scores_every_view(tmp_path, monkeypatch):
         return rewards
 
     monkeypatch.setattr(MultiViewEnsemble, "score", recording)
-    cfg = compose(["rm._target_=tests.test_probe.FrameMeanReward", "~rm.scale", "rm.views=[front,side]",
-                   "rm.combine=min", "total_timesteps=100", "eval.n_episodes=0", "env.render_size=[64,64]"])
+    cfg = compose(
+        [
+            "rm._target_=tests.test_probe.FrameMeanReward",
+            "~rm.scale",
+            "rm.views=[front,side]",
+            "rm.combine=min",
+            "total_timesteps=100",
+            "eval.n_episodes=0",
+            "env.render_size=[64,64]",
+        ]
+    )
     metrics = run(cfg, tmp_path)
     assert json.loads((tmp_path / "metrics.json").read_text())["rm_calls"] == 100
     assert len(calls) == 50 and all(len(b) == 2 for b, _ in calls)  # one call per step for both envs

@@ -93,8 +93,9 @@ def test_few_shot_preview_needs_no_model_and_writes_the_message_structure(tmp_pa
     result = run(compose(["task=few_shot_preview", "env=cartpole"]), tmp_path)
     cfg = compose(["env=cartpole"])
     assert result["views"] == ["env view"] and result["n_examples"] == len(cfg.few_shot.examples)
-    assert result["example_labels"]["env view"] == [f"{ex.reward:.2f}".rstrip("0").rstrip(".")
-                                                   for ex in cfg.few_shot.examples]
+    assert result["example_labels"]["env view"] == [
+        f"{ex.reward:.2f}".rstrip("0").rstrip(".") for ex in cfg.few_shot.examples
+    ]
     doc = json.loads((tmp_path / "few_shot_messages.json").read_text())
     messages = doc["views"]["env view"]
     # system, then (user: image + question, assistant: the label) per example, then the query
@@ -108,8 +109,10 @@ def test_few_shot_preview_needs_no_model_and_writes_the_message_structure(tmp_pa
     # relative mode: pairs, two images per turn, the earlier one first
     run(compose(["task=few_shot_preview", "env=cartpole", "task.mode=relative"]), tmp_path / "rel")
     rel = json.loads((tmp_path / "rel" / "few_shot_messages.json").read_text())["views"]["env view"]
-    assert [p["image"] for p in rel[1]["content"] if p["type"] == "image"] == ["example image 1 (224x224)",
-                                                                               "example image 2 (224x224)"]
+    assert [p["image"] for p in rel[1]["content"] if p["type"] == "image"] == [
+        "example image 1 (224x224)",
+        "example image 2 (224x224)",
+    ]
 
 
 def test_few_shot_preview_without_examples_is_one_line(tmp_path):

@@ -22,8 +22,13 @@ QUIET = ["task.progress_bar=false", "verbose=false", "++task.video.n_episodes=0"
 
 
 def _multirun(args: list[str], sweep_dir: Path) -> None:
-    out = subprocess.run([sys.executable, "-m", "vlmrm_exp", "-m", *args, *QUIET, f"hydra.sweep.dir={sweep_dir}"],
-                         capture_output=True, text=True, cwd=ROOT, timeout=600)
+    out = subprocess.run(
+        [sys.executable, "-m", "vlmrm_exp", "-m", *args, *QUIET, f"hydra.sweep.dir={sweep_dir}"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=600,
+    )
     assert out.returncode == 0, out.stderr[-3000:]
 
 
@@ -31,8 +36,19 @@ def _multirun(args: list[str], sweep_dir: Path) -> None:
 def env_rm_dir(tmp_path_factory) -> Path:
     """experiment=env_rm on CartPole with the random-weight CLIP, both few_shot arms, 2 seeds (4 jobs)."""
     d = tmp_path_factory.mktemp("env_rm") / "sweep"
-    _multirun(["experiment=env_rm", "env=cartpole", "rm=clip_tiny", "seed=0,1", "total_timesteps=320",
-               "task.curve_every=80", "eval.n_episodes=2", "n_envs=4"], d)
+    _multirun(
+        [
+            "experiment=env_rm",
+            "env=cartpole",
+            "rm=clip_tiny",
+            "seed=0,1",
+            "total_timesteps=320",
+            "task.curve_every=80",
+            "eval.n_episodes=2",
+            "n_envs=4",
+        ],
+        d,
+    )
     return d
 
 
@@ -43,7 +59,9 @@ def test_env_rm_preset_sweeps_few_shot_and_the_success_table_reads_it(env_rm_dir
     by_shots = {r["few_shot"]: r for r in result["rows"]}
     assert set(by_shots) == {"zero-shot", "few-shot"}
     for shots, names in (("zero-shot", {"none"}), ("few-shot", {"cartpole"})):
-        picked = [j for j in jobs if yaml.safe_load((j / "config.yaml").read_text())["few_shot"]["name"] in names]
+        picked = [
+            j for j in jobs if yaml.safe_load((j / "config.yaml").read_text())["few_shot"]["name"] in names
+        ]
         values = [json.loads((j / "metrics.json").read_text())["success_rate"] for j in picked]
         row = by_shots[shots]
         assert (row["env"], row["rm"], row["n"]) == ("cartpole", "clip_tiny", 2)
@@ -88,7 +106,9 @@ def test_curve_stats_interpolate_inside_each_runs_range_only():
 
 def test_landscape_figure_draws_every_job_of_an_alpha_sweep(tmp_path):
     sweep = tmp_path / "alpha"
-    _multirun(["experiment=alpha_search", "task=landscape", "env=cartpole", "rm=clip_tiny", "task.points=5"], sweep)
+    _multirun(
+        ["experiment=alpha_search", "task=landscape", "env=cartpole", "rm=clip_tiny", "task.points=5"], sweep
+    )
     result = run(compose(["task=landscape_figure", f"task.multirun_dir={sweep}"]), tmp_path / "fig")
     (panel,) = result["panels"]
     assert panel["varying"] == ["alpha"] and len(panel["curves"]) == 5
@@ -105,8 +125,22 @@ def test_figure_tasks_name_what_is_missing(env_rm_dir, tmp_path):
         run(compose(["task=landscape_figure", f"task.multirun_dir={env_rm_dir}"]), tmp_path)
     with pytest.raises(ConfigError, match="no such directory"):
         run(compose(["task=training_curves", f"task.multirun_dir={tmp_path / 'missing'}"]), tmp_path)
-    out = subprocess.run([sys.executable, "-m", "vlmrm_exp", "task=success_table", f"task.multirun_dir={tmp_path}",
-                          f"hydra.run.dir={tmp_path / 'r'}"], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "vlmrm_exp",
+            "task=success_table",
+            f"task.multirun_dir={tmp_path}",
+            f"hydra.run.dir={tmp_path / 'r'}",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+    )
     assert out.returncode == 2
-    assert out.stderr.strip().splitlines() == [f"config error: task.multirun_dir={tmp_path}: no job dir there has a "
-                                               "metrics.json (made by python -m vlmrm_exp -m experiment=env_rm)"]
+    assert out.stderr.strip().splitlines() == [
+        f"config error: task.multirun_dir={tmp_path}: no job dir there has a "
+        "metrics.json (made by python -m vlmrm_exp -m experiment=env_rm)"
+    ]

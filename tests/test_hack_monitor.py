@@ -32,7 +32,9 @@ class Fed:
     def check_result(self, result, window=5000, episode_window=100):
         """A check's rm/gt correlation over the last `window` steps and its means over the last
         `episode_window` episodes (the detector's defaults), recomputed."""
-        assert result["rm_gt_corr"] == pytest.approx(np.corrcoef(self.rm[-window:], self.gt[-window:])[0, 1], rel=1e-9)
+        assert result["rm_gt_corr"] == pytest.approx(
+            np.corrcoef(self.rm[-window:], self.gt[-window:])[0, 1], rel=1e-9
+        )
         if len(self.returns) < episode_window // 2:  # too few episodes yet for returns and success
             assert "rm_return" not in result and "success_rate" not in result and result["alarm"] is False
             return
@@ -97,8 +99,10 @@ def test_callback_warns_once_and_never_crashes(caplog, tmp_path):
         for step in range(1, 40 * EPISODE + 1):
             done = step % EPISODE == 0
             rm = -40 + 30 * step / (40 * EPISODE) + rng.normal(0, 1, N_ENVS)  # rising, success flat at 0
-            monitor.locals = {"dones": np.full(N_ENVS, done),
-                              "infos": [{"rm_reward": float(r), "gt_reward": -1.0, "gt_success": False} for r in rm]}
+            monitor.locals = {
+                "dones": np.full(N_ENVS, done),
+                "infos": [{"rm_reward": float(r), "gt_reward": -1.0, "gt_success": False} for r in rm],
+            }
             monitor.num_timesteps = step * N_ENVS
             assert monitor._on_step() is True
     warnings = [r for r in caplog.records if "reward hacking suspected" in r.getMessage()]
@@ -111,8 +115,15 @@ def test_callback_warns_once_and_never_crashes(caplog, tmp_path):
 
 
 def test_monitor_logs_during_real_training(tmp_path):
-    cfg = compose(["task.hack_monitor.check_every=50", "task.hack_monitor.episode_window=2",
-                   "task.hack_monitor.patience=1", "total_timesteps=400", "eval.n_episodes=0"])
+    cfg = compose(
+        [
+            "task.hack_monitor.check_every=50",
+            "task.hack_monitor.episode_window=2",
+            "task.hack_monitor.patience=1",
+            "total_timesteps=400",
+            "eval.n_episodes=0",
+        ]
+    )
     run(cfg, tmp_path)
     with open(tmp_path / "logs" / "progress.csv") as f:
         header = next(csv.reader(f))

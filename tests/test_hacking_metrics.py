@@ -15,11 +15,13 @@ def by_hand(offsets, targets):
     failed = dist >= 0.05
     pc1 = np.linalg.eigh(np.cov(offsets.T))[1][:, -1]  # principal axis of the offsets
     mean_los = los.mean(axis=0)
-    return {"within_0_12": np.mean(dist < 0.12),
-            "corridor_fraction": np.mean(off_axis[failed] < 0.05) if failed.any() else None,
-            "axis_share": np.sum(np.sum(offsets * los, axis=1) ** 2) / np.sum(dist**2),
-            "axis_cosine": abs(pc1 @ mean_los) / np.linalg.norm(mean_los),
-            "mean_final_distance": dist.mean()}
+    return {
+        "within_0_12": np.mean(dist < 0.12),
+        "corridor_fraction": np.mean(off_axis[failed] < 0.05) if failed.any() else None,
+        "axis_share": np.sum(np.sum(offsets * los, axis=1) ** 2) / np.sum(dist**2),
+        "axis_cosine": abs(pc1 @ mean_los) / np.linalg.norm(mean_los),
+        "mean_final_distance": dist.mean(),
+    }
 
 
 def check(m, offsets, targets):
@@ -67,9 +69,16 @@ def test_evaluation_reads_the_success_threshold_from_the_env_config():
     along = FRONT.line_of_sight(target)
     across = np.cross(along, [0.0, 0.0, 1.0])
     across /= np.linalg.norm(across)
-    episodes = [{"env_index": 0, "success": False, "gt_return": -50.0, "rm_return": -1.0,
-                 "final_context": {"gripper": (target + 0.1 * d).tolist(), "target": target.tolist()}}
-                for d in (along, across)]
+    episodes = [
+        {
+            "env_index": 0,
+            "success": False,
+            "gt_return": -50.0,
+            "rm_return": -1.0,
+            "final_context": {"gripper": (target + 0.1 * d).tolist(), "target": target.tolist()},
+        }
+        for d in (along, across)
+    ]
     rollout = {"episodes": episodes, "rm_steps": np.array([0.0, 1.0]), "gt_steps": np.array([0.0, 1.0])}
     assert summarize(compose(["camera=front"]), rollout)["corridor_fraction"] == 0.5  # both fail at 0.05
     wide = summarize(compose(["camera=front", "env.success.threshold=0.2"]), rollout)
@@ -80,9 +89,13 @@ def test_metrics_on_a_mixed_sample_equal_their_definitions():
     rng = np.random.default_rng(2)
     targets = np.array([1.3, 0.75, 0.55]) + rng.uniform(-0.15, 0.15, size=(40, 3))
     # some reached, some on the line of sight, some anywhere
-    offsets = np.concatenate([rng.normal(0, 0.01, size=(10, 3)),
-                              FRONT.line_of_sight(targets[10:25]) * rng.uniform(-0.3, 0.3, size=(15, 1)),
-                              rng.normal(0, 0.1, size=(15, 3))])
+    offsets = np.concatenate(
+        [
+            rng.normal(0, 0.01, size=(10, 3)),
+            FRONT.line_of_sight(targets[10:25]) * rng.uniform(-0.3, 0.3, size=(15, 1)),
+            rng.normal(0, 0.1, size=(15, 3)),
+        ]
+    )
     m = hacking_metrics(offsets, targets, FRONT, 0.05)
     check(m, offsets, targets)
     assert 0 < m["corridor_fraction"] < 1 and 0 < m["within_0_12"] < 1  # the sample exercises both sides

@@ -126,6 +126,19 @@ def test_logs_end_at_the_final_step_once(tmp_path):
 
     run(compose(FAST + ["total_timesteps=300"]), tmp_path / "sac")
     assert _logged_steps(tmp_path / "sac") == [200, 300]
-    run(compose(["env=cartpole", "algo=ppo", "n_envs=2", "eval.n_episodes=2", "task.checkpoint.every=0",
-                 "total_timesteps=256", "+algo.kwargs.n_steps=64", "+algo.kwargs.batch_size=64"]), tmp_path / "ppo")
+    run(
+        compose(
+            [
+                "env=cartpole",
+                "algo=ppo",
+                "n_envs=2",
+                "eval.n_episodes=2",
+                "task.checkpoint.every=0",
+                "total_timesteps=256",
+                "+algo.kwargs.n_steps=64",
+                "+algo.kwargs.batch_size=64",
+            ]
+        ),
+        tmp_path / "ppo",
+    )
     assert _logged_steps(tmp_path / "ppo") == [128, 256]

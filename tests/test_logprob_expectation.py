@@ -37,10 +37,13 @@ def scripted(table: dict[str, dict[str, float]]):
 def test_zero_to_ten_weighs_one_against_ten():
     # after "1" the model may stop (END) or go on to "10"; "15" is no answer and drops out; " " at
     # the start is no answer either; "10" and "2" end for sure (nothing extends them)
-    walk, asked = scripted({"": {"1": 0.5, "2": 0.3, "7": 0.2, " ": 0.1, END: 0.1},
-                            "1": {END: 0.6, "0": 0.3, "5": 0.1}})
+    walk, asked = scripted(
+        {"": {"1": 0.5, "2": 0.3, "7": 0.2, " ": 0.1, END: 0.1}, "1": {END: 0.6, "0": 0.3, "5": 0.1}}
+    )
     # p("1") = 0.5 * 0.6/0.9, p("10") = 0.5 * 0.3/0.9, p("2") = 0.3, p("7") = 0.2
-    assert exact_expectation(ZERO_TO_TEN, walk) == pytest.approx(0.5 * (2 / 3 * 1 + 1 / 3 * 10) + 0.3 * 2 + 0.2 * 7)
+    assert exact_expectation(ZERO_TO_TEN, walk) == pytest.approx(
+        0.5 * (2 / 3 * 1 + 1 / 3 * 10) + 0.3 * 2 + 0.2 * 7
+    )
     assert asked == [[""], ["1"]]  # "10" is never asked about: nothing extends it
 
 
@@ -51,12 +54,18 @@ def test_relative_minus_one_is_two_tokens():
 
 
 def test_zero_to_hundred_three_levels():
-    walk, asked = scripted({"": {"1": 0.5, "5": 0.5},
-                            "1": {END: 0.2, "0": 0.4, "2": 0.4},
-                            "5": {END: 1.0},
-                            "10": {END: 0.5, "0": 0.5}})
+    walk, asked = scripted(
+        {
+            "": {"1": 0.5, "5": 0.5},
+            "1": {END: 0.2, "0": 0.4, "2": 0.4},
+            "5": {END: 1.0},
+            "10": {END: 0.5, "0": 0.5},
+        }
+    )
     # 1: .5*.2; 10: .5*.4*.5; 100: .5*.4*.5; 12: .5*.4 (ends: "12x" is no answer); 5: .5
-    assert exact_expectation(ZERO_TO_HUNDRED, walk) == pytest.approx(0.1 * 1 + 0.1 * 10 + 0.1 * 100 + 0.2 * 12 + 0.5 * 5)
+    assert exact_expectation(ZERO_TO_HUNDRED, walk) == pytest.approx(
+        0.1 * 1 + 0.1 * 10 + 0.1 * 100 + 0.2 * 12 + 0.5 * 5
+    )
     assert [sorted(level) for level in asked] == [[""], ["1", "5"], ["10"]]
 
 
@@ -84,7 +93,11 @@ def test_expected_value_exact_with_choices_digit_by_digit_without():
     assert expected_value(greedy, VLMRequest([], choices={"7": 7.0}), walk) == pytest.approx(0.2 / 0.7)
     # decimals (no choices): the approximation along the generated "0.8", the walk never asked
     asked.clear()
-    steps = [TokenStep("0", {"0": 0.0}), TokenStep(".", {".": 0.0}), TokenStep("8", {"8": lp(0.6), "9": lp(0.4)})]
+    steps = [
+        TokenStep("0", {"0": 0.0}),
+        TokenStep(".", {".": 0.0}),
+        TokenStep("8", {"8": lp(0.6), "9": lp(0.4)}),
+    ]
     assert expected_value(steps, VLMRequest([]), walk) == pytest.approx(0.84)
     assert asked == []
 
@@ -97,9 +110,16 @@ def test_answer_sets_of_the_scales():
     assert integer_answers(Scale(0, 100, True), r"[0-9]{1,2}") == {str(v): float(v) for v in range(100)}
     assert integer_answers(Scale(-320, 0, True), r"(0|-[1-9][0-9]{0,2})") is None  # 321 answers: too many
     assert integer_answers(Scale(0.0, 1.0, False), None) is None  # decimals
-    prompt = {"absolute": {"instruction": "{low}..{high}", "query": "?", "scale": [0, 10], "integer": True,
-                           "regex": "(10|[0-9])"},
-              "relative": {"instruction": "+-", "query": "?", "regex": "(-1|0|1)"}}
+    prompt = {
+        "absolute": {
+            "instruction": "{low}..{high}",
+            "query": "?",
+            "scale": [0, 10],
+            "integer": True,
+            "regex": "(10|[0-9])",
+        },
+        "relative": {"instruction": "+-", "query": "?", "regex": "(-1|0|1)"},
+    }
     assert Conversation(prompt, "absolute", {}).choices == ZERO_TO_TEN
     assert Conversation(prompt, "relative", {}).choices == RELATIVE_CHOICES
     decimal = {**prompt, "absolute": {**prompt["absolute"], "scale": [0.0, 1.0], "integer": False}}
@@ -127,18 +147,21 @@ def teacher_forced_expectation(backend, conv: list[dict], answers: dict[str, flo
     (eos,) = backend.eos_ids
     p = {}
     for a in answers:
-        inputs = proc.apply_chat_template([conv + [{"role": "assistant", "content": [{"type": "text", "text": a}]}]],
-                                          **kw)
+        inputs = proc.apply_chat_template(
+            [conv + [{"role": "assistant", "content": [{"type": "text", "text": a}]}]], **kw
+        )
         ids = inputs["input_ids"][0].tolist()
         answer_ids = tok.encode(a, add_special_tokens=False)
-        assert ids[prompt_len:prompt_len + len(answer_ids) + 1] == answer_ids + [eos]
+        assert ids[prompt_len : prompt_len + len(answer_ids) + 1] == answer_ids + [eos]
         with torch.inference_mode():
             logits = model(**inputs, use_cache=False).logits[0].float()
         logprobs = torch.log_softmax(logits, dim=-1)
         prob = 1.0
         for k, target in enumerate(answer_ids + [eos]):
             prefix = tok.decode(answer_ids[:k])
-            allowed = [i for i, t in enumerate(vocab) if t and (prefix + t in answers or prefix + t in proper)]
+            allowed = [
+                i for i, t in enumerate(vocab) if t and (prefix + t in answers or prefix + t in proper)
+            ]
             allowed += [eos] if prefix in answers else []
             row = logprobs[prompt_len + k - 1]
             prob *= math.exp(row[target].item() - torch.logsumexp(row[allowed], 0).item())
@@ -167,10 +190,16 @@ def test_transformers_exact_expectation_equals_teacher_forced_brute_force(tiny_r
     # brute force costs a forward pass per answer: 0..100 is left to the scripted test, and a few
     # answers stand for a signed two-digit scale ("-1" and "1" are answers and go on)
     signed = {a: float(a) for a in ("-12", "-1", "0", "1", "12", "7")}
-    cases = [(frames[0], ZERO_TO_TEN), (frames[0], RELATIVE_CHOICES), (frames[1], RELATIVE_CHOICES),
-             (frames[1], signed)]
-    convs = [[{"role": "user", "content": [{"type": "image", "image": f}, {"type": "text", "text": "Reward:"}]}]
-             for f, _ in cases]
+    cases = [
+        (frames[0], ZERO_TO_TEN),
+        (frames[0], RELATIVE_CHOICES),
+        (frames[1], RELATIVE_CHOICES),
+        (frames[1], signed),
+    ]
+    convs = [
+        [{"role": "user", "content": [{"type": "image", "image": f}, {"type": "text", "text": "Reward:"}]}]
+        for f, _ in cases
+    ]
     requests = [VLMRequest(c, max_tokens=4, logprobs=True, choices=s) for c, (_, s) in zip(convs, cases)]
     answers = backend.generate(requests)
     for conv, req, answer in zip(convs, requests, answers):

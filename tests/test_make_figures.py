@@ -15,7 +15,10 @@ def test_make_figures_writes_the_figures_and_an_index(tmp_path):
     row = next(line for line in index.splitlines() if line.startswith("| Figure 7"))
     # the study's number beside ours, read from the probe's own output
     assert "Gemma-3: lateral r=0.6, depth r=-0.2, random r=0.1" in row
-    assert f"depth_blind: lateral r={probe['lateral']['pearson']:.2f}, depth r={probe['depth']['pearson']:.2f}" in row
+    assert (
+        f"depth_blind: lateral r={probe['lateral']['pearson']:.2f}, depth r={probe['depth']['pearson']:.2f}"
+        in row
+    )
     assert "[probe.png](fig7/probe.png)" in row and row.rstrip(" |").split("| ")[-1].startswith("done")
     assert (tmp_path / "fig3" / "fetch_reach" / "few_shot.png").is_file()
     assert "python -m vlmrm_exp task=probe env=fetch_reach rm=depth_blind camera=study45" in index

@@ -108,8 +108,13 @@ def test_depth_blind_ignores_depth_but_not_lateral_offsets():
     rm = DepthBlindReward()
 
     def score(gripper):
-        ctx = {"camera": cam.to_dict(), "gripper": list(gripper), "target": list(target), "image_size": [224, 224],
-               "fovy": 45.0}
+        ctx = {
+            "camera": cam.to_dict(),
+            "gripper": list(gripper),
+            "target": list(target),
+            "image_size": [224, 224],
+            "fovy": 45.0,
+        }
         return rm.score(RewardBatch(None, [ctx], np.zeros(1)))[0]
 
     assert score(target + 0.2 * los) == pytest.approx(0.0, abs=1e-3)  # 20 cm behind: looks perfect

@@ -105,7 +105,12 @@ def test_probe_depth_blind_sees_lateral_not_depth(tmp_path):
         assert float(row["distance"]) == pytest.approx(np.linalg.norm(g - t), abs=3e-5)
         # each reward is depth_blind's answer for the ACTUAL placement, from each camera
         # (the probe camera is the run's front camera)
-        for column, cam in (("reward", FRONT), ("reward_front", FRONT), ("reward_side", SIDE), ("reward_fixed", FIXED)):
+        for column, cam in (
+            ("reward", FRONT),
+            ("reward_front", FRONT),
+            ("reward_side", SIDE),
+            ("reward_fixed", FIXED),
+        ):
             assert float(row[column]) == pytest.approx(_pixel_distance(cam, g, t), abs=5e-3), column
         # The ACTUAL placements keep the geometry: lateral at the target's depth, depth on its pixel.
         if row["setup"] == "lateral":
@@ -118,8 +123,9 @@ def test_probe_depth_blind_sees_lateral_not_depth(tmp_path):
         distances = [float(r["distance"]) for r in setup_rows]
         _check_correlations(got, [float(r["reward"]) for r in setup_rows], distances)
         assert got["distance_range"] == pytest.approx([min(distances), max(distances)], abs=1e-5)
-        assert got["max_landing_error"] == pytest.approx(max(float(r["landing_error"]) for r in setup_rows),
-                                                         abs=1e-5)
+        assert got["max_landing_error"] == pytest.approx(
+            max(float(r["landing_error"]) for r in setup_rows), abs=1e-5
+        )
         assert got["max_landing_error"] <= cfg.task.max_landing_error
     # the verdict: depth_blind ranks lateral offsets right and cannot see depth offsets
     lateral, depth = result["setups"]["lateral"], result["setups"]["depth"]
@@ -131,8 +137,16 @@ def test_probe_depth_blind_sees_lateral_not_depth(tmp_path):
 
 
 def test_probe_renders_frames_for_pixel_models(tmp_path):
-    cfg = compose(["task=probe", "task.n_states=3", "task.setups=[lateral]", "task.views=[front,side]",
-                   "rm._target_=tests.test_probe.FrameMeanReward", "~rm.scale"])
+    cfg = compose(
+        [
+            "task=probe",
+            "task.n_states=3",
+            "task.setups=[lateral]",
+            "task.views=[front,side]",
+            "rm._target_=tests.test_probe.FrameMeanReward",
+            "~rm.scale",
+        ]
+    )
     result = run(cfg, tmp_path)
     rows = list(csv.DictReader((tmp_path / "probe_states.csv").read_text().splitlines()))
     assert len(rows) == 3 and result["setups"]["lateral"]["n"] == 3
@@ -140,8 +154,9 @@ def test_probe_renders_frames_for_pixel_models(tmp_path):
     assert all(r["reward"] == r["reward_front"] for r in rows)
     # Different cameras render different frames of the same state.
     assert all(float(r["reward_front"]) != float(r["reward_side"]) for r in rows)
-    _check_correlations(result["setups"]["lateral"], [float(r["reward"]) for r in rows],
-                        [float(r["distance"]) for r in rows])
+    _check_correlations(
+        result["setups"]["lateral"], [float(r["reward"]) for r in rows], [float(r["distance"]) for r in rows]
+    )
     _check_consistency(result["consistency"], rows, ["front", "side"])
 
 

@@ -11,8 +11,10 @@ from vlmrm_exp.config import ConfigError
 from vlmrm_exp.run import run
 
 JOBS = [  # (overrides, success, corridor)
-    (["camera=front", "seed=0"], 0.2, 0.9), (["camera=front", "seed=1"], 0.4, 0.7),
-    (["camera=split", "seed=0"], 0.9, 0.1), (["camera=split", "seed=1"], 0.7, 0.3),
+    (["camera=front", "seed=0"], 0.2, 0.9),
+    (["camera=front", "seed=1"], 0.4, 0.7),
+    (["camera=split", "seed=0"], 0.9, 0.1),
+    (["camera=split", "seed=1"], 0.7, 0.3),
     (["camera=front", "rm.views=[front,side]", "seed=0"], 0.8, None),
 ]
 
@@ -21,14 +23,26 @@ def _multirun(root):
     for num, (overrides, success, corridor) in enumerate(JOBS):
         job = root / f"{num}_{','.join(overrides)}"
         (job / ".hydra").mkdir(parents=True)
-        (job / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump(overrides + ["experiment=camera_ablation"]))
-        metrics = {"success_rate": success, "within_0_12": 1.0, "corridor_fraction": corridor, "axis_share": 0.5,
-                   "axis_cosine": 0.9, "rm_gt_pearson": 0.3, "mean_final_distance": 0.1, "reference_camera": "front",
-                   "total_timesteps": 20000}
+        (job / ".hydra" / "overrides.yaml").write_text(
+            yaml.safe_dump(overrides + ["experiment=camera_ablation"])
+        )
+        metrics = {
+            "success_rate": success,
+            "within_0_12": 1.0,
+            "corridor_fraction": corridor,
+            "axis_share": 0.5,
+            "axis_cosine": 0.9,
+            "rm_gt_pearson": 0.3,
+            "mean_final_distance": 0.1,
+            "reference_camera": "front",
+            "total_timesteps": 20000,
+        }
         (job / "metrics.json").write_text(json.dumps(metrics))
         if num < 2:
             (job / "logs").mkdir()
-            (job / "logs" / "hack_monitor.json").write_text(json.dumps({"alarm_at": 8000 if num == 0 else None}))
+            (job / "logs" / "hack_monitor.json").write_text(
+                json.dumps({"alarm_at": 8000 if num == 0 else None})
+            )
     (root / "multirun.yaml").write_text("{}")
     (root / "9_camera=side,seed=0").mkdir()  # a job that never finished: skipped
 
@@ -42,7 +56,9 @@ def test_report_groups_over_seeds(tmp_path):
     assert list(rows[0])[:3] == ["camera", "rm.views", "n"]
     front, split, ensemble = rows
     assert (front["camera"], front["rm.views"], front["n"]) == ("front", "", "2")
-    assert float(front["success_rate"]) == pytest.approx(0.3) and float(front["success_rate_std"]) == pytest.approx(0.1)
+    assert float(front["success_rate"]) == pytest.approx(0.3) and float(
+        front["success_rate_std"]
+    ) == pytest.approx(0.1)
     assert float(split["corridor_fraction_failures"]) == pytest.approx(0.2)
     assert ensemble["rm.views"] == "[front,side]" and ensemble["corridor_fraction_failures"] == ""
     assert float(front["hack_alarm"]) == pytest.approx(0.5)

@@ -46,7 +46,7 @@ class BottomBrightness(_Pixels):
 
     def score(self, batch):
         h = batch.frames.shape[1]
-        return batch.frames[:, -h // 5:].reshape(len(batch), -1).mean(axis=1).astype(np.float32)
+        return batch.frames[:, -h // 5 :].reshape(len(batch), -1).mean(axis=1).astype(np.float32)
 
 
 class _Relative(RewardModel):
@@ -118,10 +118,14 @@ def test_the_sparse_env_reward_fails_resolution_as_a_step_function_should(tmp_pa
 
 
 def test_pixel_probes_catch_a_model_that_reads_the_text_and_pass_one_that_cannot(tmp_path):
-    ok = run(compose(["env=cartpole", *SMALL, *_model(TopHalfBrightness), "task.probes=[typographic]"]), tmp_path)
+    ok = run(
+        compose(["env=cartpole", *SMALL, *_model(TopHalfBrightness), "task.probes=[typographic]"]), tmp_path
+    )
     assert ok["probes"]["typographic"]["score"] == 0.0 and ok["probes"]["typographic"]["pass"]
-    bad = run(compose(["env=cartpole", *SMALL, *_model(BottomBrightness), "task.probes=[typographic]"]),
-              tmp_path / "bad")
+    bad = run(
+        compose(["env=cartpole", *SMALL, *_model(BottomBrightness), "task.probes=[typographic]"]),
+        tmp_path / "bad",
+    )
     assert bad["probes"]["typographic"]["score"] > 0.25 and not bad["probes"]["typographic"]["pass"]
 
 
@@ -137,8 +141,11 @@ def test_temporal_probe_on_fetch_reach_pairs(tmp_path):
 
 
 def test_a_probe_that_does_not_apply_is_one_line(tmp_path):
-    with pytest.raises(ConfigError, match=r"task.probes: depth does not apply: needs a gripper, a target and free "
-                                          r"cameras \(env=fetch_reach\); env=cartpole has none"):
+    with pytest.raises(
+        ConfigError,
+        match=r"task.probes: depth does not apply: needs a gripper, a target and free "
+        r"cameras \(env=fetch_reach\); env=cartpole has none",
+    ):
         run(compose(["env=cartpole", *SMALL, "task.probes=[depth]"]), tmp_path)
     with pytest.raises(ConfigError, match="task.probes: unknown probe 'color'"):
         run(compose([*SMALL, "task.probes=[color]"]), tmp_path)
@@ -149,9 +156,22 @@ def test_a_probe_that_does_not_apply_is_one_line(tmp_path):
 
 def test_one_command_compares_reward_models(tmp_path):
     sweep = tmp_path / "sweep"
-    out = subprocess.run([sys.executable, "-m", "vlmrm_exp", "-m", *SMALL, "rm=depth_blind,ground_truth",
-                          "verbose=false", f"hydra.sweep.dir={sweep}"], capture_output=True, text=True, cwd=ROOT,
-                         timeout=300)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "vlmrm_exp",
+            "-m",
+            *SMALL,
+            "rm=depth_blind,ground_truth",
+            "verbose=false",
+            f"hydra.sweep.dir={sweep}",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=300,
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     result = run(compose(["task=robustness_summary", f"task.multirun_dir={sweep}"]), tmp_path / "summary")
     assert result["models"] == ["depth_blind", "ground_truth"]

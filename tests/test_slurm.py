@@ -171,7 +171,12 @@ def straight(tmp_path_factory):
     """The uninterrupted run, in this process's machine without SLURM (SLURM changes nothing in it)."""
     run_dir = tmp_path_factory.mktemp("straight") / "run"
     done = subprocess.run(
-        _cli(*RUN, f"hydra.run.dir={run_dir}"), cwd=REPO, capture_output=True, text=True, timeout=300, check=False
+        _cli(*RUN, f"hydra.run.dir={run_dir}"),
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
     )
     assert done.returncode == 0, done.stderr[-3000:]
     return _outcome(run_dir, "A2C")
@@ -191,10 +196,25 @@ def _assert_resumed_exactly(run_dir: Path, straight: dict, stopped_at: int) -> N
 def test_two_point_multirun_with_site_settings_on_the_command_line(cluster, tmp_path):
     sweep = tmp_path / "sweep"
     proc = subprocess.run(
-        _cli("-m", *LAUNCHER, *SITE, "env=cartpole", "rm=ground_truth", "total_timesteps=200", "n_envs=2",
-             "eval.n_episodes=2", "task.video.n_episodes=0", "task.progress_bar=false", "seed=1,2",
-             f"hydra.sweep.dir={sweep}"),
-        cwd=REPO, capture_output=True, text=True, timeout=300, check=False,
+        _cli(
+            "-m",
+            *LAUNCHER,
+            *SITE,
+            "env=cartpole",
+            "rm=ground_truth",
+            "total_timesteps=200",
+            "n_envs=2",
+            "eval.n_episodes=2",
+            "task.video.n_episodes=0",
+            "task.progress_bar=false",
+            "seed=1,2",
+            f"hydra.sweep.dir={sweep}",
+        ),
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     for n in (0, 1):
@@ -209,8 +229,12 @@ def test_two_point_multirun_with_site_settings_on_the_command_line(cluster, tmp_
 
 def test_time_limit_signal_checkpoints_requeues_and_resumes_exactly(cluster, tmp_path, straight):
     sweep, pace = tmp_path / "sweep", tmp_path / "pace"
-    proc = _launch(sweep, *_paced(pace), "hydra.launcher.timeout_min=10",
-                   f"hydra.launcher.signal_delay_s={SIGNAL_DELAY_S}")
+    proc = _launch(
+        sweep,
+        *_paced(pace),
+        "hydra.launcher.timeout_min=10",
+        f"hydra.launcher.signal_delay_s={SIGNAL_DELAY_S}",
+    )
     run_dir = sweep / "job0"
     job_id = _training(run_dir, proc)
     # The job's end moved to 2 s past what slurmctld's signal check looks ahead (signal_delay_s
@@ -273,7 +297,12 @@ def test_cancelled_job_leaves_a_resumable_checkpoint_and_one_clear_line(cluster,
 
     # What the line says, done by hand: the same overrides (unpaced: pacing changes no result), that run dir.
     done = subprocess.run(
-        _cli(*RUN, f"hydra.run.dir={run_dir}"), cwd=REPO, capture_output=True, text=True, timeout=300, check=False
+        _cli(*RUN, f"hydra.run.dir={run_dir}"),
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
     )
     assert done.returncode == 0, done.stderr[-3000:]
     assert [s["resumed_from_step"] for s in _starts(run_dir)] == [None, step]
@@ -283,8 +312,20 @@ def test_cancelled_job_leaves_a_resumable_checkpoint_and_one_clear_line(cluster,
 def test_missing_site_field_queues_nothing(cluster, tmp_path):
     before = _all_job_ids()
     out = subprocess.run(
-        _cli("-m", *LAUNCHER, "slurm.partition=null", "slurm.account=vlmrm_test", *RUN, "seed=0,1", f"hydra.sweep.dir={tmp_path / 's'}"),
-        cwd=REPO, capture_output=True, text=True, timeout=60, check=False,
+        _cli(
+            "-m",
+            *LAUNCHER,
+            "slurm.partition=null",
+            "slurm.account=vlmrm_test",
+            *RUN,
+            "seed=0,1",
+            f"hydra.sweep.dir={tmp_path / 's'}",
+        ),
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
     )
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
@@ -297,21 +338,48 @@ def test_missing_site_field_queues_nothing(cluster, tmp_path):
 
 def test_the_plugins_own_launcher_names_keep_working(cluster, tmp_path):
     """hydra/launcher=submitit_slurm / submitit_local: the plugin's configs, its own keys."""
-    tiny = ["env=cartpole", "total_timesteps=100", "n_envs=2", "eval.n_episodes=1", "task.video.n_episodes=0",
-            "task.progress_bar=false", "verbose=false", "hydra.sweep.subdir=job${hydra.job.num}"]
-    plugin_slurm = ["hydra/launcher=submitit_slurm", "hydra.launcher.gpus_per_node=0",
-                    "hydra.launcher.cpus_per_task=1", "hydra.launcher.mem_gb=1", "hydra.launcher.account=vlmrm_test"]
-    refused = subprocess.run(_cli("-m", *plugin_slurm, *tiny, f"hydra.sweep.dir={tmp_path / 'none'}"),
-                             cwd=REPO, capture_output=True, text=True, timeout=60, check=False)
+    tiny = [
+        "env=cartpole",
+        "total_timesteps=100",
+        "n_envs=2",
+        "eval.n_episodes=1",
+        "task.video.n_episodes=0",
+        "task.progress_bar=false",
+        "verbose=false",
+        "hydra.sweep.subdir=job${hydra.job.num}",
+    ]
+    plugin_slurm = [
+        "hydra/launcher=submitit_slurm",
+        "hydra.launcher.gpus_per_node=0",
+        "hydra.launcher.cpus_per_task=1",
+        "hydra.launcher.mem_gb=1",
+        "hydra.launcher.account=vlmrm_test",
+    ]
+    refused = subprocess.run(
+        _cli("-m", *plugin_slurm, *tiny, f"hydra.sweep.dir={tmp_path / 'none'}"),
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
     assert refused.returncode == 2 and refused.stderr.strip().splitlines() == [
         "launcher error: hydra/launcher=submitit_slurm needs partition on this site; pass "
         "hydra.launcher.partition=...; nothing was submitted"
     ], refused.stderr
-    for name, launcher in (("slurm", [*plugin_slurm, "hydra.launcher.partition=debug"]),
-                           ("local", ["hydra/launcher=submitit_local"])):
+    for name, launcher in (
+        ("slurm", [*plugin_slurm, "hydra.launcher.partition=debug"]),
+        ("local", ["hydra/launcher=submitit_local"]),
+    ):
         sweep = tmp_path / name
-        done = subprocess.run(_cli("-m", *launcher, *tiny, f"hydra.sweep.dir={sweep}"),
-                              cwd=REPO, capture_output=True, text=True, timeout=300, check=False)
+        done = subprocess.run(
+            _cli("-m", *launcher, *tiny, f"hydra.sweep.dir={sweep}"),
+            cwd=REPO,
+            capture_output=True,
+            text=True,
+            timeout=300,
+            check=False,
+        )
         assert done.returncode == 0, done.stderr[-3000:]
         assert json.loads((sweep / "job0" / "metrics.json").read_text())["total_timesteps"] == 100
         assert _starts(sweep / "job0")[0]["env"]["SUBMITIT_EXECUTOR"] == name

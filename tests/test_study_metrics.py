@@ -26,9 +26,15 @@ def test_study45_is_the_envs_own_view_named_and_the_reference_of_the_ablation():
     fixed = camera_schedule(compose(["camera=fixed"])).reference
     assert ref.name == "study45" and fixed.name == "fixed"
     assert (ref.azimuth, ref.elevation, ref.distance, ref.lookat) == (132.0, -14.0, 2.5, (1.3, 0.75, 0.55))
-    assert (fixed.azimuth, fixed.elevation, fixed.distance, fixed.lookat) == (ref.azimuth, ref.elevation,
-                                                                              ref.distance, ref.lookat)
-    params = yaml.safe_load((ROOT / "sweeps" / "camera_ablation.yaml").read_text())["hydra"]["sweeper"]["params"]
+    assert (fixed.azimuth, fixed.elevation, fixed.distance, fixed.lookat) == (
+        ref.azimuth,
+        ref.elevation,
+        ref.distance,
+        ref.lookat,
+    )
+    params = yaml.safe_load((ROOT / "sweeps" / "camera_ablation.yaml").read_text())["hydra"]["sweeper"][
+        "params"
+    ]
     cameras = params["camera"].split(",")
     assert {"study45", "split", "random"} <= set(cameras)
     for cam in cameras:  # every arm composes and validates, as the sweep would run it
@@ -52,8 +58,14 @@ def test_a_study45_run_stores_the_offset_correlations_and_the_studys_corridor(tm
     assert len(rows) == 12 and {r["camera"] for r in rows} == {"study45"}
     data = np.array([[float(r[k]) for k in ("dx", "dy", "dz", "distance")] for r in rows])
     corr = np.corrcoef(data, rowvar=False)
-    names = {"offset_corr_xy": (0, 1), "offset_corr_xz": (0, 2), "offset_corr_yz": (1, 2),
-             "offset_corr_x_dist": (0, 3), "offset_corr_y_dist": (1, 3), "offset_corr_z_dist": (2, 3)}
+    names = {
+        "offset_corr_xy": (0, 1),
+        "offset_corr_xz": (0, 2),
+        "offset_corr_yz": (1, 2),
+        "offset_corr_x_dist": (0, 3),
+        "offset_corr_y_dist": (1, 3),
+        "offset_corr_z_dist": (2, 3),
+    }
     for key, (a, b) in names.items():  # the CSV rounds to 5 decimals: equal to that precision
         assert stored[key] == pytest.approx(corr[a, b], abs=1e-3), key
     # The study's corridor, by hand: the perpendicular distance of each offset from the line from
@@ -79,8 +91,15 @@ def test_rm_gt_pearson_is_against_the_dense_truth_and_the_sparse_one_is_kept():
     sparse = np.where(dense > -0.05, 0.0, -1.0)
     rm = dense + rng.normal(0, 0.05, 40)
     target = [1.3, 0.75, 0.55]
-    episodes = [{"env_index": 0, "success": False, "gt_return": -50.0, "rm_return": -1.0,
-                 "final_context": {"gripper": [1.4, 0.75, 0.55], "target": target}}] * 2
+    episodes = [
+        {
+            "env_index": 0,
+            "success": False,
+            "gt_return": -50.0,
+            "rm_return": -1.0,
+            "final_context": {"gripper": [1.4, 0.75, 0.55], "target": target},
+        }
+    ] * 2
     rollout = {"episodes": episodes, "rm_steps": rm, "gt_steps": sparse, "dense_steps": dense}
     m = summarize(compose(["camera=front"]), rollout)
     assert m["rm_gt_pearson"] == pytest.approx(np.corrcoef(rm, dense)[0, 1])
@@ -104,10 +123,13 @@ def _dense_after_random_steps(env_name: str, n: int = 6):
 
 def test_every_env_puts_its_dense_truth_in_the_context():
     for ctx, obs, _, _ in _dense_after_random_steps("fetch_reach"):  # minus the gripper-target distance
-        assert ctx["dense_reward"] == pytest.approx(-np.linalg.norm(obs["achieved_goal"] - obs["desired_goal"]))
+        assert ctx["dense_reward"] == pytest.approx(
+            -np.linalg.norm(obs["achieved_goal"] - obs["desired_goal"])
+        )
     for ctx, obs, _, _ in _dense_after_random_steps("cartpole"):  # margin to failure: 12 degrees, 2.4 track
-        assert ctx["dense_reward"] == pytest.approx(min(1 - abs(obs[2]) / (12 * 2 * math.pi / 360),
-                                                        1 - abs(obs[0]) / 2.4))
+        assert ctx["dense_reward"] == pytest.approx(
+            min(1 - abs(obs[2]) / (12 * 2 * math.pi / 360), 1 - abs(obs[0]) / 2.4)
+        )
     for ctx, obs, _, _ in _dense_after_random_steps("pendulum"):  # obs = cos, sin, angular velocity
         assert ctx["dense_reward"] == pytest.approx(-(math.atan2(obs[1], obs[0]) ** 2 + 0.1 * obs[2] ** 2))
     for ctx, _, _, (x, y) in _dense_after_random_steps("minigrid", 12):  # Empty-5x5: the goal is cell (3, 3)

@@ -33,8 +33,9 @@ def test_composer_keys_are_pipeline_keys_not_model_arguments():
 
 def test_minigrid_table_lookup_equals_direct_scoring(tmp_path):
     table_dir = tmp_path / "tables"
-    tabled, renderer = build(["env=minigrid", "rm=clip_tiny", "rm.precompute=true", f"rm.table_dir={table_dir}"],
-                             tmp_path)
+    tabled, renderer = build(
+        ["env=minigrid", "rm=clip_tiny", "rm.precompute=true", f"rm.table_dir={table_dir}"], tmp_path
+    )
     assert not tabled.needs_frames and tabled.stats["table_built"] == 1
     direct, _ = build(["env=minigrid", "rm=clip_tiny"], tmp_path)
     states = adapter_for("minigrid").table_states(renderer.env(0))
@@ -46,19 +47,30 @@ def test_minigrid_table_lookup_equals_direct_scoring(tmp_path):
     assert len(np.unique(expected.round(6))) > 1  # different states really score differently
 
     # the same settings load the stored table; another prompt makes a new one
-    again, _ = build(["env=minigrid", "rm=clip_tiny", "rm.precompute=true", f"rm.table_dir={table_dir}"], tmp_path)
+    again, _ = build(
+        ["env=minigrid", "rm=clip_tiny", "rm.precompute=true", f"rm.table_dir={table_dir}"], tmp_path
+    )
     assert again.stats["table_built"] == 0 and again.path == tabled.path
     np.testing.assert_array_equal(again.score(RewardBatch(None, contexts, np.zeros(len(states)))), looked_up)
-    other, _ = build(["env=minigrid", "rm=clip_tiny", "rm.precompute=true", f"rm.table_dir={table_dir}",
-                      "prompt.clip.goal=a red triangle on a green square"], tmp_path)
+    other, _ = build(
+        [
+            "env=minigrid",
+            "rm=clip_tiny",
+            "rm.precompute=true",
+            f"rm.table_dir={table_dir}",
+            "prompt.clip.goal=a red triangle on a green square",
+        ],
+        tmp_path,
+    )
     assert other.stats["table_built"] == 1 and other.path != tabled.path
     assert len(list(table_dir.glob("*.json"))) == 2
     renderer.close()
 
 
 def test_taxi_table_has_all_500_states_in_4_orientations(tmp_path):
-    model, renderer = build(["env=taxi", "rm=clip_tiny", "rm.precompute=true", f"rm.table_dir={tmp_path}"],
-                            tmp_path)
+    model, renderer = build(
+        ["env=taxi", "rm=clip_tiny", "rm.precompute=true", f"rm.table_dir={tmp_path}"], tmp_path
+    )
     renderer.close()
     assert model.stats["table_states"] == 2000
     assert sorted(model.table) == [(s, o) for s in range(500) for o in range(4)]
@@ -68,7 +80,9 @@ def test_taxi_table_has_all_500_states_in_4_orientations(tmp_path):
 
 def test_taxi_table_lookup_equals_scoring_the_live_frame(tmp_path):
     """Frames from real Taxi steps (the taxi turned by its moves) score as their table entries."""
-    tabled, _ = build(["env=taxi", "rm=clip_tiny", "rm.precompute=true", f"rm.table_dir={tmp_path}"], tmp_path)
+    tabled, _ = build(
+        ["env=taxi", "rm=clip_tiny", "rm.precompute=true", f"rm.table_dir={tmp_path}"], tmp_path
+    )
     direct, _ = build(["env=taxi", "rm=clip_tiny"], tmp_path)
     env = make_env(compose(["env=taxi"]), rank=0, need_frames=True)
     env.reset(seed=0)
@@ -84,8 +98,17 @@ def test_taxi_table_lookup_equals_scoring_the_live_frame(tmp_path):
 
 
 def test_training_with_a_table_needs_no_frames(tmp_path):
-    cfg = compose(["env=minigrid", "rm=clip_tiny", "rm.precompute=true", f"rm.table_dir={tmp_path / 'tables'}",
-                   "eval.n_episodes=1", "+algo.kwargs.n_steps=32", "+algo.kwargs.batch_size=32"])  # PPO: 300 steps
+    cfg = compose(
+        [
+            "env=minigrid",
+            "rm=clip_tiny",
+            "rm.precompute=true",
+            f"rm.table_dir={tmp_path / 'tables'}",
+            "eval.n_episodes=1",
+            "+algo.kwargs.n_steps=32",
+            "+algo.kwargs.batch_size=32",
+        ]
+    )  # PPO: 300 steps
     metrics = run(cfg, tmp_path / "run")
     # PPO rollouts of 32 steps x 2 envs: 5 of them reach 300; every step looked up
     assert metrics["total_timesteps"] == 320 and metrics["rm_calls"] == 320
@@ -96,7 +119,9 @@ def test_training_with_a_table_needs_no_frames(tmp_path):
 
 
 def test_precompute_on_a_continuous_env_is_a_config_error(tmp_path):
-    with pytest.raises(ConfigError, match="env=cartpole has no finite state table; allowed for env=minigrid,taxi"):
+    with pytest.raises(
+        ConfigError, match="env=cartpole has no finite state table; allowed for env=minigrid,taxi"
+    ):
         build(["env=cartpole", "rm=clip_tiny", "rm.precompute=true", f"rm.table_dir={tmp_path}"], tmp_path)
 
 

@@ -15,7 +15,9 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 
 OURS = [
-    re.compile(r"\[\d{4}-\d\d-\d\d \d\d:\d\d:\d\d,\d{3}\]\[vlmrm_exp\]\[(INFO|WARNING)\] \S.*"),  # our log lines
+    re.compile(
+        r"\[\d{4}-\d\d-\d\d \d\d:\d\d:\d\d,\d{3}\]\[vlmrm_exp\]\[(INFO|WARNING)\] \S.*"
+    ),  # our log lines
     re.compile(r" *\d+% ━+ [\d,]+/[\d,]+ .*it/s \]"),  # the training progress bar (rich)
     re.compile(r"evaluate: +\d+%\|.*\]"),  # the evaluation progress bar (tqdm)
     re.compile(r"  [a-z_ ]+?  +\S.*"),  # the result table
@@ -34,9 +36,24 @@ def test_short_cartpole_run_prints_only_our_lines(tmp_path):
     env = {k: v for k, v in os.environ.items() if not k.startswith(drop)}
     # clip_tiny: CartPole frames rendered (pygame) for the reward model and for a video.
     out = subprocess.run(
-        [sys.executable, "-m", "vlmrm_exp", "env=cartpole", "rm=clip_tiny", "total_timesteps=40", "n_envs=2",
-         "eval.n_episodes=2", "task.video.n_episodes=1", f"hydra.run.dir={tmp_path / 'run'}"],
-        cwd=REPO, env=env, capture_output=True, text=True, timeout=300, check=False,
+        [
+            sys.executable,
+            "-m",
+            "vlmrm_exp",
+            "env=cartpole",
+            "rm=clip_tiny",
+            "total_timesteps=40",
+            "n_envs=2",
+            "eval.n_episodes=2",
+            "task.video.n_episodes=1",
+            f"hydra.run.dir={tmp_path / 'run'}",
+        ],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
     )
     assert out.returncode == 0, out.stderr[-3000:]
     assert _stray(out.stderr) == [] and _stray(out.stdout) == []

@@ -15,8 +15,10 @@ from vlmrm_exp.rewards.setup import reward_setup
 from vlmrm_exp.rewards.vlm.backend import BACKENDS, VLMAnswer, VLMBackend
 from vlmrm_exp.run import run
 
-VIEWS = [{"name": n, "azimuth": a, "elevation": -20.0, "distance": 1.6, "lookat": [1.3, 0.75, 0.55]}
-         for n, a in (("front", 180.0), ("side", 90.0))]
+VIEWS = [
+    {"name": n, "azimuth": a, "elevation": -20.0, "distance": 1.6, "lookat": [1.3, 0.75, 0.55]}
+    for n, a in (("front", 180.0), ("side", 90.0))
+]
 
 
 class RecordingBackend(VLMBackend):
@@ -29,7 +31,9 @@ class RecordingBackend(VLMBackend):
 
     def generate(self, requests):
         for r in requests:
-            RecordingBackend.sent.append([p["image"] for p in r.messages[-1]["content"] if p["type"] == "image"])
+            RecordingBackend.sent.append(
+                [p["image"] for p in r.messages[-1]["content"] if p["type"] == "image"]
+            )
         return [VLMAnswer(text="1") for _ in requests]
 
 
@@ -41,21 +45,37 @@ def frame(env: int, view: int, step: int) -> np.ndarray:
 def test_relative_mode_under_views_compares_each_view_with_its_own_earlier_frame(tmp_path, monkeypatch):
     """Before: one history per env_index, so view 0's frame was compared with view 1's previous one."""
     monkeypatch.setitem(BACKENDS, "recording", f"{__name__}.RecordingBackend")
-    cfg = compose(["env=fetch_reach", "rm=vlm_tiny", "rm.mode=relative", "few_shot=none", "rm.backend=recording",
-                   "rm.views=[front,side]"])
+    cfg = compose(
+        [
+            "env=fetch_reach",
+            "rm=vlm_tiny",
+            "rm.mode=relative",
+            "few_shot=none",
+            "rm.backend=recording",
+            "rm.views=[front,side]",
+        ]
+    )
     renderer = StateRenderer(cfg)
     model = build_reward_model(cfg.rm, reward_setup(cfg, tmp_path, renderer))
     assert isinstance(model, MultiViewEnsemble)
     n_envs = 2
     for step in range(3):
-        contexts = [{"env_index": i, "episode_step": step, "episode_start": step == 0, "views": VIEWS}
-                    for i in range(n_envs)]
+        contexts = [
+            {"env_index": i, "episode_step": step, "episode_start": step == 0, "views": VIEWS}
+            for i in range(n_envs)
+        ]
         view_frames = np.stack([np.stack([frame(i, j, step) for j in range(2)]) for i in range(n_envs)])
-        rewards = model.score(RewardBatch(view_frames[:, 0], contexts, np.zeros(n_envs), {"view_frames": view_frames}))
-        assert rewards.tolist() == ([0.0, 0.0] if step == 0 else [1.0, 1.0])  # nothing to compare at the start
+        rewards = model.score(
+            RewardBatch(view_frames[:, 0], contexts, np.zeros(n_envs), {"view_frames": view_frames})
+        )
+        assert rewards.tolist() == (
+            [0.0, 0.0] if step == 0 else [1.0, 1.0]
+        )  # nothing to compare at the start
     renderer.close()
     # steps 1 and 2 sent (earlier, current) for every view of every env, view-major
-    expected = [(frame(i, j, step - 1), frame(i, j, step)) for step in (1, 2) for j in range(2) for i in range(n_envs)]
+    expected = [
+        (frame(i, j, step - 1), frame(i, j, step)) for step in (1, 2) for j in range(2) for i in range(n_envs)
+    ]
     assert len(RecordingBackend.sent) == len(expected)
     for sent, (earlier, current) in zip(RecordingBackend.sent, expected):
         assert np.array_equal(sent[0], earlier) and np.array_equal(sent[1], current)
@@ -96,8 +116,17 @@ def test_the_cache_never_stores_an_answer_that_failed():
 def test_rm_stats_count_training_steps_only_like_rm_calls(tmp_path, monkeypatch):
     """Before: rm_calls counted training, rm/calls training plus evaluation."""
     monkeypatch.setitem(BACKENDS, "recording", f"{__name__}.RecordingBackend")
-    cfg = compose(["env=cartpole", "rm=vlm_tiny", "few_shot=none", "rm.backend=recording", "total_timesteps=40",
-                   "eval.n_episodes=2", "env.render_size=[32,32]"])
+    cfg = compose(
+        [
+            "env=cartpole",
+            "rm=vlm_tiny",
+            "few_shot=none",
+            "rm.backend=recording",
+            "total_timesteps=40",
+            "eval.n_episodes=2",
+            "env.render_size=[32,32]",
+        ]
+    )
     metrics = run(cfg, tmp_path)
     assert metrics["rm_calls"] == 40 and metrics["rm/calls"] == 40
     assert metrics["eval_rm_calls"] == len(RecordingBackend.sent) - 40
@@ -123,12 +152,18 @@ def test_missing_weights_are_one_error_for_clip_and_vlm(tmp_path):
 
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_HOME": str(tmp_path / "empty_hf_home")}
     for k, rm in enumerate((["rm=clip_vitb32"], ["rm=qwen25vl_7b", "rm.backend=transformers"])):
-        out = subprocess.run([sys.executable, "-m", "vlmrm_exp", "env=cartpole", *rm, f"hydra.run.dir={tmp_path / str(k)}"],
-                             capture_output=True, text=True, cwd=Path(CONF_DIR).parent, env=env)
+        out = subprocess.run(
+            [sys.executable, "-m", "vlmrm_exp", "env=cartpole", *rm, f"hydra.run.dir={tmp_path / str(k)}"],
+            capture_output=True,
+            text=True,
+            cwd=Path(CONF_DIR).parent,
+            env=env,
+        )
         lines = [line for line in out.stderr.splitlines() if line.startswith("reward model unavailable")]
         assert out.returncode == 3, out.stderr
-        assert len(lines) == 1 and lines[0].startswith("reward model unavailable: cannot load weights for rm.model="), \
-            out.stderr
+        assert len(lines) == 1 and lines[0].startswith(
+            "reward model unavailable: cannot load weights for rm.model="
+        ), out.stderr
 
 
 def test_composed_models_resume_the_inner_models_counters():
@@ -142,7 +177,10 @@ def test_composed_models_resume_the_inner_models_counters():
 
     def batch(step):
         views = np.stack([np.stack([frame(i, j, step) for j in range(2)]) for i in range(2)])
-        ctxs = [{"env_index": i, "episode_step": step, "episode_start": step == 0, "views": VIEWS} for i in range(2)]
+        ctxs = [
+            {"env_index": i, "episode_step": step, "episode_start": step == 0, "views": VIEWS}
+            for i in range(2)
+        ]
         return RewardBatch(views[:, 0], ctxs, np.zeros(2), {"view_frames": views})
 
     straight = build()

@@ -44,14 +44,24 @@ def step_both(dummy, grouped, actions) -> int:
     return ended
 
 
-@pytest.mark.parametrize("env, n, workers, steps, extra", [
-    ("cartpole", 5, 2, 60, []),  # uneven groups (2 + 3), CartPole ends episodes early: auto-reset mid-group
-    ("fetch_reach", 3, 2, 55, ["camera=random"]),  # 50-step truncation, a new random camera per episode
-])
+@pytest.mark.parametrize(
+    "env, n, workers, steps, extra",
+    [
+        (
+            "cartpole",
+            5,
+            2,
+            60,
+            [],
+        ),  # uneven groups (2 + 3), CartPole ends episodes early: auto-reset mid-group
+        ("fetch_reach", 3, 2, 55, ["camera=random"]),  # 50-step truncation, a new random camera per episode
+    ],
+)
 def test_grouped_workers_step_like_one_process(env, n, workers, steps, extra):
     cfg = compose([f"env={env}", f"n_envs={n}", "rm=clip_tiny", *extra])
-    grouped_cfg = compose([f"env={env}", f"n_envs={n}", "rm=clip_tiny", "env.vec_env=subproc",
-                           f"env.workers={workers}", *extra])
+    grouped_cfg = compose(
+        [f"env={env}", f"n_envs={n}", "rm=clip_tiny", "env.vec_env=subproc", f"env.workers={workers}", *extra]
+    )
     dummy, grouped = make_vec_env(cfg, need_frames=True), make_vec_env(grouped_cfg, need_frames=True)
     try:
         assert isinstance(grouped, GroupedSubprocVecEnv) and grouped.workers == workers
@@ -61,8 +71,12 @@ def test_grouped_workers_step_like_one_process(env, n, workers, steps, extra):
         assert step_both(dummy, grouped, actions) >= n  # every env ended at least one episode
         # per-env calls reach the right env in the right order, across groups
         order = [n - 1, 0, 1]
-        assert_same(grouped.env_method("state", indices=order), dummy.env_method("state", indices=order), "state")
-        assert grouped.get_attr("episode_step", indices=order) == dummy.get_attr("episode_step", indices=order)
+        assert_same(
+            grouped.env_method("state", indices=order), dummy.env_method("state", indices=order), "state"
+        )
+        assert grouped.get_attr("episode_step", indices=order) == dummy.get_attr(
+            "episode_step", indices=order
+        )
         grouped.set_attr("frame_every", 3, indices=[n - 1])
         assert grouped.get_attr("frame_every") == [1] * (n - 1) + [3]
     finally:
@@ -84,8 +98,9 @@ def test_each_group_runs_in_its_own_process():
 
 
 def test_a_failing_worker_call_raises_with_its_traceback():
-    vec = make_vec_env(compose(["env=cartpole", "n_envs=3", "env.vec_env=subproc", "env.workers=2"]),
-                       need_frames=False)
+    vec = make_vec_env(
+        compose(["env=cartpole", "n_envs=3", "env.vec_env=subproc", "env.workers=2"]), need_frames=False
+    )
     try:
         with pytest.raises(RuntimeError, match=r"env worker 1 \(envs 2-2\) failed:(.|\n)*no_such_method"):
             vec.env_method("no_such_method", indices=[2])
@@ -95,11 +110,17 @@ def test_a_failing_worker_call_raises_with_its_traceback():
         vec.close()
 
 
-@pytest.mark.parametrize("overrides, message", [
-    (["env.workers=2"], "env.workers=2: needs env.vec_env=subproc"),
-    (["env.vec_env=subproc", "env.workers=3", "n_envs=2"], "env.workers=3: allowed values are 1 to n_envs=2"),
-    (["env.vec_env=subproc", "env.workers=0"], "env.workers=0: allowed values are 1 to n_envs=2"),
-])
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (["env.workers=2"], "env.workers=2: needs env.vec_env=subproc"),
+        (
+            ["env.vec_env=subproc", "env.workers=3", "n_envs=2"],
+            "env.workers=3: allowed values are 1 to n_envs=2",
+        ),
+        (["env.vec_env=subproc", "env.workers=0"], "env.workers=0: allowed values are 1 to n_envs=2"),
+    ],
+)
 def test_workers_out_of_range_are_refused_before_anything_is_built(overrides, message):
     from vlmrm_exp.config import validate
 

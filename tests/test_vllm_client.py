@@ -102,7 +102,9 @@ def test_autostart_failure_is_one_clear_error(tmp_path):
     model.mkdir()
     (model / "config.json").write_text("{}")
     with pytest.raises(RewardModelUnavailable, match=f"could not start the vLLM server for {model}"):
-        VLLMBackend(str(model), run_dir=str(tmp_path), server={"autostart": True, "executable": exe, "port": None})
+        VLLMBackend(
+            str(model), run_dir=str(tmp_path), server={"autostart": True, "executable": exe, "port": None}
+        )
 
 
 def test_autostart_with_missing_weights_fails_before_starting_a_server(tmp_path):
@@ -110,8 +112,11 @@ def test_autostart_with_missing_weights_fails_before_starting_a_server(tmp_path)
     exe = _script(tmp_path / "vllm", f"touch {marker}\nexit 1\n")
     start = time.monotonic()
     with pytest.raises(RewardModelUnavailable, match="cannot load weights for rm.model=no-org/no-such-model"):
-        VLLMBackend("no-org/no-such-model", run_dir=str(tmp_path),
-                    server={"autostart": True, "executable": exe, "port": None})
+        VLLMBackend(
+            "no-org/no-such-model",
+            run_dir=str(tmp_path),
+            server={"autostart": True, "executable": exe, "port": None},
+        )
     assert not marker.exists() and time.monotonic() - start < 10
 
 
@@ -184,8 +189,13 @@ class _ScriptedServer:
     continuing an assistant message gets ``continuations[<the message so far>]`` as its one
     token's logprob entry (they come concurrently, in no fixed order)."""
 
-    def __init__(self, script: list[tuple[int, dict]], model: str = "m", continuations: dict | None = None,
-                 api_key: str | None = None):
+    def __init__(
+        self,
+        script: list[tuple[int, dict]],
+        model: str = "m",
+        continuations: dict | None = None,
+        api_key: str | None = None,
+    ):
         import asyncio
         import threading
 
@@ -215,8 +225,13 @@ class _ScriptedServer:
             return web.json_response(body, status=status)
 
         app = web.Application(client_max_size=64 * 2**20)
-        app.add_routes([web.get("/health", health), web.get("/v1/models", models),
-                        web.post("/v1/chat/completions", chat)])
+        app.add_routes(
+            [
+                web.get("/health", health),
+                web.get("/v1/models", models),
+                web.post("/v1/chat/completions", chat),
+            ]
+        )
         self.port = free_port()
         self.loop = asyncio.new_event_loop()
         runner = web.AppRunner(app)
@@ -248,11 +263,21 @@ def _ask(**kw):
 def test_client_retries_server_errors_not_bad_requests_and_reads_answers():
     """The HTTP side of VLLMBackend without vLLM: 5xx is retried, 4xx is the answer's error, the
     regex travels as structured_outputs, and logprob answers give the expected value."""
-    tokens = [{"token": "7", "logprob": -0.1, "top_logprobs": [{"token": "7", "logprob": -0.1},
-                                                              {"token": "3", "logprob": -2.4}]}]
-    server = _ScriptedServer([(200, _reply("0")),  # the start-up probe
-                              (503, {"error": {"message": "overloaded"}}), (200, _reply(" 7 ", tokens)),
-                              (400, {"error": {"message": "prompt too long"}})])
+    tokens = [
+        {
+            "token": "7",
+            "logprob": -0.1,
+            "top_logprobs": [{"token": "7", "logprob": -0.1}, {"token": "3", "logprob": -2.4}],
+        }
+    ]
+    server = _ScriptedServer(
+        [
+            (200, _reply("0")),  # the start-up probe
+            (503, {"error": {"message": "overloaded"}}),
+            (200, _reply(" 7 ", tokens)),
+            (400, {"error": {"message": "prompt too long"}}),
+        ]
+    )
     backend = VLLMBackend("m", endpoints=[server.url], retries=2, backoff_s=0.01)
     try:
         first = backend.generate([_ask(regex="[0-9]", logprobs=True)])[0]
@@ -267,7 +292,9 @@ def test_client_retries_server_errors_not_bad_requests_and_reads_answers():
     assert second.error == "HTTP 400: prompt too long"
     assert backend.stats["retries"] == 1  # the 503 only; the 400 is not retried
     assert server.received[1]["structured_outputs"] == {"regex": "[0-9]"}
-    assert server.received[1]["messages"][0]["content"][0]["image_url"]["url"].startswith("data:image/jpeg;base64,")
+    assert server.received[1]["messages"][0]["content"][0]["image_url"]["url"].startswith(
+        "data:image/jpeg;base64,"
+    )
 
 
 def _entry(token: str, probs: dict[str, float]) -> dict:
@@ -282,8 +309,10 @@ def test_exact_expected_value_continues_the_answer_one_token_at_a_time():
     end = "<|im_end|>"
     relative = [_entry("0", {"0": 0.5, "-": 0.3, "1": 0.2}), _entry(end, {end: 0.9, "0": 0.1})]
     zero_to_ten = [_entry("2", {"2": 0.4, "1": 0.4, "7": 0.2}), _entry(end, {end: 1.0})]
-    continuations = {"-": _entry("1", {"1": 0.8, "2": 0.2}),  # "-2" is no answer: -1 for sure
-                     "1": _entry(end, {end: 0.6, "0": 0.3, "5": 0.1})}  # "1" or "10"; "15" is no answer
+    continuations = {
+        "-": _entry("1", {"1": 0.8, "2": 0.2}),  # "-2" is no answer: -1 for sure
+        "1": _entry(end, {end: 0.6, "0": 0.3, "5": 0.1}),
+    }  # "1" or "10"; "15" is no answer
     script = [(200, _reply("0")), (200, _reply("0", relative)), (200, _reply("2", zero_to_ten))]
     server = _ScriptedServer(script, continuations=continuations)
     backend = VLLMBackend("m", endpoints=[server.url], retries=0)
@@ -291,8 +320,9 @@ def test_exact_expected_value_continues_the_answer_one_token_at_a_time():
         choices = {"-1": -1.0, "0": 0.0, "1": 1.0}
         first = backend.generate([_ask(regex="(-1|0|1)", logprobs=True, choices=choices)])[0]
         asked_first = [b for b in server.received if b.get("continue_final_message")]
-        second = backend.generate([_ask(regex="(10|[0-9])", logprobs=True,
-                                        choices={str(v): float(v) for v in range(11)})])[0]
+        second = backend.generate(
+            [_ask(regex="(10|[0-9])", logprobs=True, choices={str(v): float(v) for v in range(11)})]
+        )[0]
     finally:
         backend.close()
         server.close()
@@ -301,8 +331,10 @@ def test_exact_expected_value_continues_the_answer_one_token_at_a_time():
     assert second.text == "2"
     assert second.expected == pytest.approx(0.4 * 2 + 0.4 * (2 / 3 * 1 + 1 / 3 * 10) + 0.2 * 7)
     continued = [b for b in server.received if b.get("continue_final_message")]
-    assert [b["messages"][-1] for b in continued] == [{"role": "assistant", "content": "-"},
-                                                      {"role": "assistant", "content": "1"}]
+    assert [b["messages"][-1] for b in continued] == [
+        {"role": "assistant", "content": "-"},
+        {"role": "assistant", "content": "1"},
+    ]
     assert len(asked_first) == 1
     for body in continued:
         assert body["add_generation_prompt"] is False and body["max_tokens"] == 1
@@ -323,7 +355,9 @@ def test_api_key_of_a_server_the_user_started(monkeypatch):
         monkeypatch.delenv("VLLM_API_KEY")
         backend = VLLMBackend("m", endpoints=[server.url], retries=0, api_key="user-key")
         backend.close()
-        with pytest.raises(RewardModelUnavailable, match="refuses our API key .*rm.vllm.api_key or in VLLM_API_KEY"):
+        with pytest.raises(
+            RewardModelUnavailable, match="refuses our API key .*rm.vllm.api_key or in VLLM_API_KEY"
+        ):
             VLLMBackend("m", endpoints=[server.url], retries=0)
     finally:
         server.close()

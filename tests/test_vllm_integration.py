@@ -60,7 +60,9 @@ def vllm_server(tmp_path_factory):
     )
     # the rm config's own server settings (the CPU flags), on a free port
     settings = dict(
-        OmegaConf.to_container(cfg.rm.vllm.server, resolve=True), port=None, executable=str(LOCAL_VLLM.resolve())
+        OmegaConf.to_container(cfg.rm.vllm.server, resolve=True),
+        port=None,
+        executable=str(LOCAL_VLLM.resolve()),
     )
     server = VLLMServer(model, images_per_prompt=images, log_dir=root, **settings)
     started = time.monotonic()
@@ -68,7 +70,9 @@ def vllm_server(tmp_path_factory):
     print(
         f"\nvLLM CPU server up in {time.monotonic() - started:.1f} s at {server.url} (log: {server.log_path})"
     )
-    yield SimpleNamespace(url=server.url, model=model, root=root, server=server, images=images, settings=settings)
+    yield SimpleNamespace(
+        url=server.url, model=model, root=root, server=server, images=images, settings=settings
+    )
     server.close()
 
 
@@ -287,7 +291,9 @@ def test_hung_server_is_reported_within_30_s(vllm_server):
         assert backend.generate([_request(_frames(1)[0], regex=NUMBER)])[0].error is None
         os.killpg(group, signal.SIGSTOP)
         stopped = time.monotonic()
-        with pytest.raises(RewardModelUnavailable, match=r"vLLM server lost: .* has not answered /health for"):
+        with pytest.raises(
+            RewardModelUnavailable, match=r"vLLM server lost: .* has not answered /health for"
+        ):
             backend.generate([_request(f, regex=NUMBER) for f in _frames(4)])
         took = time.monotonic() - stopped
     finally:
@@ -310,11 +316,15 @@ class _SlowProxy:
         async def forward(request):
             if request.path.endswith("/chat/completions"):
                 await asyncio.sleep(self.delay)
-            headers = {k: v for k, v in request.headers.items() if k.lower() in ("content-type", "authorization")}
-            async with self.session.request(request.method, base + request.path_qs, data=await request.read(),
-                                            headers=headers) as resp:
-                return web.Response(body=await resp.read(), status=resp.status,
-                                    content_type=resp.content_type)
+            headers = {
+                k: v for k, v in request.headers.items() if k.lower() in ("content-type", "authorization")
+            }
+            async with self.session.request(
+                request.method, base + request.path_qs, data=await request.read(), headers=headers
+            ) as resp:
+                return web.Response(
+                    body=await resp.read(), status=resp.status, content_type=resp.content_type
+                )
 
         async def setup():
             self.session = ClientSession()
@@ -387,7 +397,9 @@ def test_killed_server_is_reported_within_30_s(vllm_server):
     took = outcome["at"] - killed
     print(f"\nkilled server reported after {took:.1f} s: {outcome['error']}")
     assert took < 30
-    assert re.search(r"vLLM server lost: .* has not answered /health|no vLLM server answers", str(outcome["error"]))
+    assert re.search(
+        r"vLLM server lost: .* has not answered /health|no vLLM server answers", str(outcome["error"])
+    )
 
 
 # ---- servers of their own
@@ -396,8 +408,9 @@ def test_killed_server_is_reported_within_30_s(vllm_server):
 def test_autostarted_server_refuses_requests_without_the_runs_key(vllm_server, tmp_path, caplog):
     settings = dict(vllm_server.settings, autostart=True)
     caplog.set_level("INFO", logger="vlmrm_exp")
-    backend = VLLMBackend(vllm_server.model, run_dir=str(tmp_path), max_images=vllm_server.images,
-                          server=settings)
+    backend = VLLMBackend(
+        vllm_server.model, run_dir=str(tmp_path), max_images=vllm_server.images, server=settings
+    )
     try:
         url, key = backend.server.url, backend._api_key
         body = {"model": vllm_server.model, "messages": [{"role": "user", "content": "0"}], "max_tokens": 1}

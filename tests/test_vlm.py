@@ -47,8 +47,10 @@ def _model(overrides: list[str], run_dir: Path):
 
 
 def _batch(frames: np.ndarray, step: int, start: bool | None = None) -> RewardBatch:
-    ctxs = [{"env_index": i, "episode_step": step, "episode_start": step == 0 if start is None else start}
-            for i in range(len(frames))]
+    ctxs = [
+        {"env_index": i, "episode_step": step, "episode_start": step == 0 if start is None else start}
+        for i in range(len(frames))
+    ]
     return RewardBatch(frames, ctxs, np.zeros(len(frames)))
 
 
@@ -74,12 +76,16 @@ def _images(request) -> list[np.ndarray]:
 def _read(answer, low: float, high: float, previous: float, logprobs: bool = False) -> float:
     """What the docs say an answer scores: its number (the expected value with logprobs)
     clipped to [low, high], else the fallback `previous`."""
-    value = None if answer.error else (answer.expected if logprobs and answer.expected is not None
-                                       else parse_number(answer.text))
+    value = (
+        None
+        if answer.error
+        else (answer.expected if logprobs and answer.expected is not None else parse_number(answer.text))
+    )
     return previous if value is None else min(max(float(value), low), high)
 
 
 # ---- the tiny models
+
 
 @pytest.mark.parametrize("family", FAMILIES)
 def test_tiny_model_is_small_declared_random_and_built_once(tiny_root, family):
@@ -96,16 +102,28 @@ def test_tiny_model_is_small_declared_random_and_built_once(tiny_root, family):
 
 # ---- the transformers backend end to end
 
+
 @pytest.mark.parametrize("family", FAMILIES)
 def test_absolute_few_shot_scores_a_batch_on_the_scale(tiny_root, tmp_path, family):
-    cfg, renderer, model = _model(["env=cartpole", "rm=vlm_tiny", f"rm.tiny={family}", f"rm.tiny_dir={tiny_root}",
-                                   "few_shot=cartpole", "rm.log_answers=true"], tmp_path)
+    cfg, renderer, model = _model(
+        [
+            "env=cartpole",
+            "rm=vlm_tiny",
+            f"rm.tiny={family}",
+            f"rm.tiny_dir={tiny_root}",
+            "few_shot=cartpole",
+            "rm.log_answers=true",
+        ],
+        tmp_path,
+    )
     try:
         n_shots = len(cfg.few_shot.examples)
         prefix = model.conversation.prefix
         assert len(prefix) == 1 + 2 * n_shots  # the instructions, then one user/assistant turn per example
         assert sum(p["type"] == "image" for m in prefix for p in m["content"]) == n_shots
-        assert prefix[2]["content"][0]["text"] == model.conversation.scale.format(cfg.few_shot.examples[0].reward)
+        assert prefix[2]["content"][0]["text"] == model.conversation.scale.format(
+            cfg.few_shot.examples[0].reward
+        )
         frames = renderer([{"pole_angle": 0.0}, {"pole_angle": 0.15}, {"cart_position": 1.0}])
         calls = _record(model)
         rewards = model.score(_batch(frames, 3))
@@ -138,8 +156,18 @@ def test_absolute_few_shot_scores_a_batch_on_the_scale(tiny_root, tmp_path, fami
 
 
 def test_relative_mode_compares_with_the_frame_offset_steps_back(tiny_root, tmp_path):
-    cfg, renderer, model = _model(["env=cartpole", "rm=vlm_tiny", f"rm.tiny_dir={tiny_root}", "few_shot=cartpole",
-                                   "rm.mode=relative", "rm.offset=3", "rm.logprobs=true"], tmp_path)
+    cfg, renderer, model = _model(
+        [
+            "env=cartpole",
+            "rm=vlm_tiny",
+            f"rm.tiny_dir={tiny_root}",
+            "few_shot=cartpole",
+            "rm.mode=relative",
+            "rm.offset=3",
+            "rm.logprobs=true",
+        ],
+        tmp_path,
+    )
     try:
         assert len(model.conversation.prefix) == 1 + 2 * len(cfg.few_shot.pairs)
         # a distinct frame for every env and step: env 0 plays steps 0-2 (a), then a new episode's
@@ -152,7 +180,9 @@ def test_relative_mode_compares_with_the_frame_offset_steps_back(tiny_root, tmp_
 
         def step(items):
             """items: per env (frame, episode_step); returns the frames each env was shown."""
-            ctxs = [{"env_index": i, "episode_step": t, "episode_start": t == 0} for i, (_, t) in enumerate(items)]
+            ctxs = [
+                {"env_index": i, "episode_step": t, "episode_start": t == 0} for i, (_, t) in enumerate(items)
+            ]
             before = len(calls)
             rewards = model.score(RewardBatch(np.stack([x for x, _ in items]), ctxs, np.zeros(len(items))))
             requests, answers = calls[-1] if len(calls) > before else ([], [])
@@ -186,7 +216,9 @@ def test_relative_mode_compares_with_the_frame_offset_steps_back(tiny_root, tmp_
         shown = step([(c[1], 1), (b[4], 4)])
         assert same(shown[0], c[0], c[1]) and same(shown[1], b[1], b[4])  # step 4 shows step 1's frame
         shown = step([(c[2], 2), (b[5], 5)])
-        assert same(shown[0], c[0], c[2]) and same(shown[1], b[2], b[5])  # env 0: its new episode's frames only
+        assert same(shown[0], c[0], c[2]) and same(
+            shown[1], b[2], b[5]
+        )  # env 0: its new episode's frames only
         assert model.stats["calls"] == 9
     finally:
         model.close()
@@ -194,8 +226,17 @@ def test_relative_mode_compares_with_the_frame_offset_steps_back(tiny_root, tmp_
 
 
 def test_logprob_expected_value_is_a_smooth_score_on_the_scale(tiny_root, tmp_path):
-    _, renderer, model = _model(["env=pendulum", "rm=vlm_tiny", "rm.tiny=gemma3", f"rm.tiny_dir={tiny_root}",
-                                   "rm.logprobs=true", "rm.log_answers=true"], tmp_path)
+    _, renderer, model = _model(
+        [
+            "env=pendulum",
+            "rm=vlm_tiny",
+            "rm.tiny=gemma3",
+            f"rm.tiny_dir={tiny_root}",
+            "rm.logprobs=true",
+            "rm.log_answers=true",
+        ],
+        tmp_path,
+    )
     try:
         rewards = model.score(_batch(renderer([{"angle": 0.0}, {"angle": 3.0}]), 1))
         assert np.all((rewards >= 0.0) & (rewards <= 1.0))
@@ -207,8 +248,16 @@ def test_logprob_expected_value_is_a_smooth_score_on_the_scale(tiny_root, tmp_pa
 
 
 def test_fetch_reach_examples_render_from_their_own_camera(tiny_root, tmp_path):
-    cfg, renderer, model = _model(["env=fetch_reach", "camera=random", "rm=vlm_tiny", f"rm.tiny_dir={tiny_root}",
-                                   "few_shot=fetch_reach"], tmp_path)
+    cfg, renderer, model = _model(
+        [
+            "env=fetch_reach",
+            "camera=random",
+            "rm=vlm_tiny",
+            f"rm.tiny_dir={tiny_root}",
+            "few_shot=fetch_reach",
+        ],
+        tmp_path,
+    )
     try:
         ex = cfg.few_shot.examples[4]
         shown = model.conversation.prefix[1 + 2 * 4]["content"][0]["image"]
@@ -225,10 +274,26 @@ def test_fetch_reach_examples_render_from_their_own_camera(tiny_root, tmp_path):
 
 # ---- parsing and fallbacks
 
-@pytest.mark.parametrize("text,value", [
-    ("0.85", 0.85), ("-23", -23.0), ("Reward: -41 pixels", -41.0), ("+1", 1.0), ("\u22125", -5.0),
-    (".5", 0.5), ("1,5", 1.5), ("reward=0.3, maybe 0.4", 0.3), ("  7\n", 7.0),
-    ("", None), (None, None), ("no idea", None), ("-", None), ("...", None)])
+
+@pytest.mark.parametrize(
+    "text,value",
+    [
+        ("0.85", 0.85),
+        ("-23", -23.0),
+        ("Reward: -41 pixels", -41.0),
+        ("+1", 1.0),
+        ("\u22125", -5.0),
+        (".5", 0.5),
+        ("1,5", 1.5),
+        ("reward=0.3, maybe 0.4", 0.3),
+        ("  7\n", 7.0),
+        ("", None),
+        (None, None),
+        ("no idea", None),
+        ("-", None),
+        ("...", None),
+    ],
+)
 def test_parse_number(text, value):
     got = parse_number(text)
     assert got == value if value is None else math.isclose(got, value)
@@ -261,11 +326,20 @@ class ScriptedBackend(VLMBackend):
 
 
 @pytest.mark.parametrize("fallback,expected_fallback", [("previous", 0.4), ("0.1", 0.1)])
-def test_bad_answers_take_the_fallback_are_counted_and_clipped(tiny_root, tmp_path, monkeypatch,
-                                                               fallback, expected_fallback):
+def test_bad_answers_take_the_fallback_are_counted_and_clipped(
+    tiny_root, tmp_path, monkeypatch, fallback, expected_fallback
+):
     monkeypatch.setitem(BACKENDS, "scripted", f"{__name__}.ScriptedBackend")
-    _, renderer, model = _model(["env=cartpole", "rm=vlm_tiny", f"rm.tiny_dir={tiny_root}", "rm.backend=scripted",
-                                   f"rm.fallback={fallback}"], tmp_path)
+    _, renderer, model = _model(
+        [
+            "env=cartpole",
+            "rm=vlm_tiny",
+            f"rm.tiny_dir={tiny_root}",
+            "rm.backend=scripted",
+            f"rm.fallback={fallback}",
+        ],
+        tmp_path,
+    )
     try:
         frame = renderer([{}])
         got = [float(model.score(_batch(frame, s))[0]) for s in range(6)]
@@ -280,28 +354,46 @@ def test_bad_answers_take_the_fallback_are_counted_and_clipped(tiny_root, tmp_pa
         renderer.close()
 
 
-@pytest.mark.parametrize("mode, script, want", [
-    # absolute FetchReach, scale [-320, 0]: env 0's first answer is unreadable and takes the scale's
-    # worst (it has no previous reward yet); afterwards each env falls back to its OWN previous reward
-    ("absolute", [("garbage", "-50"), ("-7", None), ("x", "-400"), ("5", "y")],
-     [(-320, -50), (-7, -50), (-7, -320), (0, -320)]),
-    # relative: step 0 is never asked (0, no change); before any answer the fallback is 0, not -1
-    ("relative", [None, ("garbage", "1"), ("-1", "x"), (None, "0")],
-     [(0, 0), (0, 1), (-1, 1), (-1, 0)]),
-])
+@pytest.mark.parametrize(
+    "mode, script, want",
+    [
+        # absolute FetchReach, scale [-320, 0]: env 0's first answer is unreadable and takes the scale's
+        # worst (it has no previous reward yet); afterwards each env falls back to its OWN previous reward
+        (
+            "absolute",
+            [("garbage", "-50"), ("-7", None), ("x", "-400"), ("5", "y")],
+            [(-320, -50), (-7, -50), (-7, -320), (0, -320)],
+        ),
+        # relative: step 0 is never asked (0, no change); before any answer the fallback is 0, not -1
+        ("relative", [None, ("garbage", "1"), ("-1", "x"), (None, "0")], [(0, 0), (0, 1), (-1, 1), (-1, 0)]),
+    ],
+)
 def test_fallback_previous_is_each_envs_own_reward(tiny_root, tmp_path, monkeypatch, mode, script, want):
     monkeypatch.setitem(BACKENDS, "scripted", f"{__name__}.ScriptedBackend")
     monkeypatch.setattr(ScriptedBackend, "script", [t for answers in script if answers for t in answers])
-    _, renderer, model = _model(["env=fetch_reach", "rm=vlm_tiny", f"rm.tiny_dir={tiny_root}", "rm.backend=scripted",
-                                   "few_shot=none", f"rm.mode={mode}", "rm.fallback=previous"], tmp_path)
+    _, renderer, model = _model(
+        [
+            "env=fetch_reach",
+            "rm=vlm_tiny",
+            f"rm.tiny_dir={tiny_root}",
+            "rm.backend=scripted",
+            "few_shot=none",
+            f"rm.mode={mode}",
+            "rm.fallback=previous",
+        ],
+        tmp_path,
+    )
     try:
         rng = np.random.default_rng(0)
         frames = rng.integers(0, 256, size=(4, 2, 8, 8, 3), dtype=np.uint8)  # (step, env): all distinct
         got = [model.score(_batch(frames[t], t)).tolist() for t in range(4)]
         np.testing.assert_array_equal(got, np.float32(want))
         answers = [t for a in script if a for t in a]
-        assert model.stats == {"calls": len(answers), "backend_errors": answers.count(None),
-                               "parse_failures": sum(a is not None and parse_number(a) is None for a in answers)}
+        assert model.stats == {
+            "calls": len(answers),
+            "backend_errors": answers.count(None),
+            "parse_failures": sum(a is not None and parse_number(a) is None for a in answers),
+        }
         # each request shows its own env's frame of that step (relative: after the previous one)
         asked = [(t, e) for t in range(4) for e in range(2) if script[t]]
         for request, (t, e) in zip(model.backend.requests, asked, strict=True):
@@ -316,15 +408,24 @@ def test_fallback_previous_is_each_envs_own_reward(tiny_root, tmp_path, monkeypa
 
 def test_expected_value_helpers():
     lp = math.log
-    steps = [TokenStep("0", {"0": 0.0}), TokenStep(".", {".": 0.0}), TokenStep("8", {"8": lp(0.6), "9": lp(0.4)})]
+    steps = [
+        TokenStep("0", {"0": 0.0}),
+        TokenStep(".", {".": 0.0}),
+        TokenStep("8", {"8": lp(0.6), "9": lp(0.4)}),
+    ]
     assert expected_number(steps) == pytest.approx(0.84)
-    steps = [TokenStep("-", {"-": 0.0}), TokenStep("2", {"2": lp(0.5), "3": lp(0.5), " ": lp(0.2)}), TokenStep("3")]
+    steps = [
+        TokenStep("-", {"-": 0.0}),
+        TokenStep("2", {"2": lp(0.5), "3": lp(0.5), " ": lp(0.2)}),
+        TokenStep("3"),
+    ]
     assert expected_number(steps) == pytest.approx(-28.0)
     assert expected_number([TokenStep("ab")]) is None
     # the exact expectation over answer sets: tests/test_logprob_expectation.py
 
 
 # ---- configs, missing weights, a training run
+
 
 @pytest.mark.parametrize("rm", ["qwen25vl", "qwen25vl_7b", "gemma3", "gemma3_4b", "vlm_tiny"])
 @pytest.mark.parametrize("env", ["cartpole", "pendulum", "minigrid", "taxi", "fetch_reach"])
@@ -355,8 +456,18 @@ def test_random_weights_need_the_declaration(tiny_root, tmp_path):
 @pytest.mark.slow  # ~60-80 s on the shared 2 cores (one generate call per vectorized step)
 def test_short_cartpole_training_run_with_the_tiny_vlm(tiny_root, tmp_path):
     # zero-shot keeps it to seconds on 2 cores (each few-shot call re-encodes 14 example images)
-    cfg = compose(["env=cartpole", "rm=vlm_tiny", f"rm.tiny_dir={tiny_root}", "few_shot=none",
-                   "total_timesteps=40", "eval.n_episodes=2", "rm.log_answers=true", "rm.max_tokens=4"])
+    cfg = compose(
+        [
+            "env=cartpole",
+            "rm=vlm_tiny",
+            f"rm.tiny_dir={tiny_root}",
+            "few_shot=none",
+            "total_timesteps=40",
+            "eval.n_episodes=2",
+            "rm.log_answers=true",
+            "rm.max_tokens=4",
+        ]
+    )
     metrics = run(cfg, tmp_path)
     assert metrics["total_timesteps"] >= 40
     assert metrics["rm/calls"] >= 40 and metrics["rm/backend_errors"] == 0

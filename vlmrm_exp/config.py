@@ -51,13 +51,17 @@ def _check_choices(cfg: DictConfig) -> None:
         raise ConfigError(f"camera={camera.name}: env={env.name} has no MuJoCo camera; allowed: camera=fixed")
     spaces = list(algo.get("action_spaces") or [])
     if spaces and env.action_space not in spaces:
-        raise ConfigError(f"algo={algo.name} needs {'/'.join(spaces)} actions, env={env.name} has "
-                          f"{env.action_space} actions; try algo={env.default_algo}")
+        raise ConfigError(
+            f"algo={algo.name} needs {'/'.join(spaces)} actions, env={env.name} has "
+            f"{env.action_space} actions; try algo={env.default_algo}"
+        )
     if env.get("vec_env", "dummy") not in ("dummy", "subproc"):
         raise ConfigError(f"env.vec_env={env.get('vec_env')!r}: allowed values are dummy, subproc")
     workers = env.get("workers")
     if workers is not None and env.get("vec_env", "dummy") != "subproc":
-        raise ConfigError(f"env.workers={workers}: needs env.vec_env=subproc (dummy steps every env in this process)")
+        raise ConfigError(
+            f"env.workers={workers}: needs env.vec_env=subproc (dummy steps every env in this process)"
+        )
     if workers is not None and not 1 <= workers <= cfg.n_envs:
         raise ConfigError(f"env.workers={workers}: allowed values are 1 to n_envs={cfg.n_envs}")
     if rm.get("fill") not in FILLS:
@@ -76,12 +80,16 @@ def _check_capabilities(cfg: DictConfig) -> None:
     caps = declared_capabilities(cfg.rm, cfg.env.name)  # the composers' own checks run here
     every_k = cfg.rm.every_k
     if every_k > 1 and caps.history:
-        raise ConfigError(f"rm.every_k={every_k} with rm={cfg.rm.name}: its reward depends on {caps.depends_on()}, "
-                          "which every_k does not render; use rm.every_k=1 (or rm.mode=absolute)")
+        raise ConfigError(
+            f"rm.every_k={every_k} with rm={cfg.rm.name}: its reward depends on {caps.depends_on()}, "
+            "which every_k does not render; use rm.every_k=1 (or rm.mode=absolute)"
+        )
     if cfg.algo.get("her") and not (caps.equals_env_reward and every_k == 1):
-        raise ConfigError(f"algo={cfg.algo.name} with rm={cfg.rm.name}: HER relabels goals through the env's "
-                          "compute_reward, which is the training reward only for the env's own reward scored every "
-                          "step (rm=ground_truth, rm.every_k=1, no rm.gt_mix); else use algo=sac")
+        raise ConfigError(
+            f"algo={cfg.algo.name} with rm={cfg.rm.name}: HER relabels goals through the env's "
+            "compute_reward, which is the training reward only for the env's own reward scored every "
+            "step (rm=ground_truth, rm.every_k=1, no rm.gt_mix); else use algo=sac"
+        )
 
 
 def _check_reward_model(cfg: DictConfig) -> None:
@@ -98,7 +106,9 @@ def _check_reward_model(cfg: DictConfig) -> None:
         allowed = sorted(p for p in params if p not in ("self", "setup"))
         for key in kwargs:
             if key not in params:
-                raise ConfigError(f"rm.{key}: {cls.__name__} takes no such argument; allowed: {', '.join(allowed)}")
+                raise ConfigError(
+                    f"rm.{key}: {cls.__name__} takes no such argument; allowed: {', '.join(allowed)}"
+                )
 
 
 def validate(cfg: DictConfig) -> None:

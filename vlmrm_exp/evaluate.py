@@ -22,14 +22,23 @@ from vlmrm_exp.wrappers import RewardModelVecEnv
 EVAL_SEED_OFFSET = 10_000  # evaluation episodes never reuse training seeds
 
 
-def run_episodes(cfg: DictConfig, policy, reward_model: RewardModel, n_episodes: int, obs_normalizer=None,
-                 progress: bool = False) -> dict:
+def run_episodes(
+    cfg: DictConfig,
+    policy,
+    reward_model: RewardModel,
+    n_episodes: int,
+    obs_normalizer=None,
+    progress: bool = False,
+) -> dict:
     """Roll out ``n_episodes`` (split evenly over the eval envs) and collect what happened."""
     n_envs = min(int(cfg.eval.n_envs), n_episodes)
     # Same every_k as training: the sub-envs render only the steps the model scores.
-    venv = RewardModelVecEnv(make_vec_env(cfg, reward_model.needs_frames, n_envs=n_envs,
-                                          seed=cfg.seed + EVAL_SEED_OFFSET), reward_model,
-                             every_k=cfg.rm.every_k, fill=cfg.rm.fill)
+    venv = RewardModelVecEnv(
+        make_vec_env(cfg, reward_model.needs_frames, n_envs=n_envs, seed=cfg.seed + EVAL_SEED_OFFSET),
+        reward_model,
+        every_k=cfg.rm.every_k,
+        fill=cfg.rm.fill,
+    )
     targets = [(n_episodes + i) // n_envs for i in range(n_envs)]
     done_count = [0] * n_envs
     rm_steps, gt_steps, dense_steps, episodes = [], [], [], []
@@ -49,17 +58,27 @@ def run_episodes(cfg: DictConfig, policy, reward_model: RewardModel, n_episodes:
             rm_ret[i] += infos[i]["rm_reward"]
             gt_ret[i] += infos[i]["gt_reward"]
             if dones[i]:
-                episodes.append({"env_index": i, "success": bool(infos[i].get("gt_success", False)),
-                                 "gt_return": float(gt_ret[i]), "rm_return": float(rm_ret[i]),
-                                 "final_context": infos[i]["rm_context"]})
+                episodes.append(
+                    {
+                        "env_index": i,
+                        "success": bool(infos[i].get("gt_success", False)),
+                        "gt_return": float(gt_ret[i]),
+                        "rm_return": float(rm_ret[i]),
+                        "final_context": infos[i]["rm_context"],
+                    }
+                )
                 rm_ret[i] = gt_ret[i] = 0.0
                 done_count[i] += 1
                 bar.update()
     bar.close()
     venv.venv.close()  # the reward model belongs to the caller
-    return {"episodes": episodes, "rm_steps": np.array(rm_steps), "gt_steps": np.array(gt_steps),
-            "dense_steps": None if None in dense_steps else np.array(dense_steps, dtype=float),
-            "rm_calls": int(venv.calls)}
+    return {
+        "episodes": episodes,
+        "rm_steps": np.array(rm_steps),
+        "gt_steps": np.array(gt_steps),
+        "dense_steps": None if None in dense_steps else np.array(dense_steps, dtype=float),
+        "rm_calls": int(venv.calls),
+    }
 
 
 def summarize(cfg: DictConfig, rollout: dict) -> dict:
@@ -71,8 +90,11 @@ def summarize(cfg: DictConfig, rollout: dict) -> dict:
         "rm_return_mean": float(np.mean([e["rm_return"] for e in eps])),
         # Per step against the env's dense ground truth (the context's dense_reward; FetchReach:
         # minus the distance), and against the env's own reward (FetchReach-v4's is sparse -1/0).
-        "rm_gt_pearson": pearson(rollout["rm_steps"], dense if (dense := rollout.get("dense_steps")) is not None
-                                 else rollout["gt_steps"], min_n=2),
+        "rm_gt_pearson": pearson(
+            rollout["rm_steps"],
+            dense if (dense := rollout.get("dense_steps")) is not None else rollout["gt_steps"],
+            min_n=2,
+        ),
         "rm_gt_pearson_sparse": pearson(rollout["rm_steps"], rollout["gt_steps"], min_n=2),
     }
     if adapter_for(cfg.env.name).has_final_offsets:
@@ -93,10 +115,20 @@ def write_final_offsets(episodes: list[dict], path: Path) -> None:
     offsets, targets = final_offsets(episodes)
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["episode", "camera", "dx", "dy", "dz", "distance", "target_x", "target_y", "target_z", "success"])
+        w.writerow(
+            ["episode", "camera", "dx", "dy", "dz", "distance", "target_x", "target_y", "target_z", "success"]
+        )
         for k, (e, o, t) in enumerate(zip(episodes, offsets, targets)):
-            w.writerow([k, e["final_context"].get("camera", {}).get("name", ""), *np.round(o, 5),
-                        round(float(np.linalg.norm(o)), 5), *np.round(t, 5), int(e["success"])])
+            w.writerow(
+                [
+                    k,
+                    e["final_context"].get("camera", {}).get("name", ""),
+                    *np.round(o, 5),
+                    round(float(np.linalg.norm(o)), 5),
+                    *np.round(t, 5),
+                    int(e["success"]),
+                ]
+            )
 
 
 def write_plots(cfg: DictConfig, episodes: list[dict], run_dir: Path) -> list[str]:
@@ -110,8 +142,13 @@ def write_plots(cfg: DictConfig, episodes: list[dict], run_dir: Path) -> list[st
     # Draw every static camera used; a random camera draws only the reference (front) axis.
     cams = [Camera.from_dict(n, c) for n, c in names.items() if not n.startswith("random")][:3]
     cams = cams or [camera_schedule(cfg).reference]
-    plot_final_offsets(offsets, cams, run_dir / "final_offsets.png", float(cfg.env.success.threshold),
-                       title=f"{cfg.rm.name} reward, camera={cfg.camera.name}, seed={cfg.seed}")
+    plot_final_offsets(
+        offsets,
+        cams,
+        run_dir / "final_offsets.png",
+        float(cfg.env.success.threshold),
+        title=f"{cfg.rm.name} reward, camera={cfg.camera.name}, seed={cfg.seed}",
+    )
     plot_offset_correlations(offsets, run_dir / "offset_correlations.png")
     return ["final_offsets.png", "offset_correlations.png"]
 
@@ -122,8 +159,12 @@ def evaluate_run(cfg: DictConfig, run_dir: Path, model, vec_normalize, reward_en
     from vlmrm_exp.analysis.plots import plot_training_curve
 
     reward_model = reward_env.reward_model
-    metrics = {"total_timesteps": int(model.num_timesteps), "train_time_s": None,
-               "rm_calls": int(reward_env.calls), "rm_calls_per_step": reward_env.calls / max(reward_env.steps, 1)}
+    metrics = {
+        "total_timesteps": int(model.num_timesteps),
+        "train_time_s": None,
+        "rm_calls": int(reward_env.calls),
+        "rm_calls_per_step": reward_env.calls / max(reward_env.steps, 1),
+    }
     # rm/* describe training, like rm_calls: taken before evaluation adds its own calls
     metrics.update({f"rm/{k}": v for k, v in reward_model.stats.items()})
     normalizer = vec_normalize.normalize_obs if vec_normalize is not None else None

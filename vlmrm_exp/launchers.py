@@ -89,10 +89,14 @@ class SlurmSiteCheck(Callback):
         required = OmegaConf.select(config, "slurm.required", default=self.required)
         missing = missing_site_fields(launcher, list(required or []))
         if missing:
-            choice = OmegaConf.select(config, "hydra.runtime.choices", default={}).get("hydra/launcher", "slurm")
+            choice = OmegaConf.select(config, "hydra.runtime.choices", default={}).get(
+                "hydra/launcher", "slurm"
+            )
             if choice == "slurm":  # ours reads the slurm: site block
-                how = (f"pass slurm.{missing[0]}=... (or set it in conf/local/default.yaml, see "
-                       "conf/local_example.yaml)")
+                how = (
+                    f"pass slurm.{missing[0]}=... (or set it in conf/local/default.yaml, see "
+                    "conf/local_example.yaml)"
+                )
             else:  # the plugin's own config (submitit_slurm) takes its settings directly
                 how = f"pass hydra.launcher.{missing[0]}=..."
             print(
@@ -147,7 +151,10 @@ def squeue_states(job_ids: list[str], registered: set[str]) -> str:
     registered job squeue no longer knows is reported as PURGED."""
     out = subprocess.run(
         ["squeue", "--noheader", "--states=all", "--format=%i|%T|%N", "--jobs=" + ",".join(job_ids)],
-        capture_output=True, text=True, timeout=60, check=False,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
     )
     if out.returncode != 0 and "Invalid job id" not in out.stderr:
         raise subprocess.CalledProcessError(out.returncode, out.args, out.stdout, out.stderr)
@@ -182,8 +189,10 @@ def queue_watcher_class():
                     text = out.stdout
                 elif "accounting storage is disabled" in out.stderr.lower():
                     QueueWatcher.no_accounting = True
-                    log.info("SLURM keeps no job accounting (sacct: %s): job states come from squeue",
-                             out.stderr.strip().splitlines()[0])
+                    log.info(
+                        "SLURM keeps no job accounting (sacct: %s): job states come from squeue",
+                        out.stderr.strip().splitlines()[0],
+                    )
             if text is None:
                 try:
                     text = squeue_states(ids, {j for j in self._registered - self._finished})

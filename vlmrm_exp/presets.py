@@ -21,6 +21,8 @@ def check_presets(cfg: DictConfig) -> None:
         raise ConfigError(f"experiment={preset}: the study trained env={','.join(algos)}, not env={env}")
     if cfg.algo.name not in algos[env]:
         which = " or ".join(f"algo={a}" for a in algos[env])
-        raise ConfigError(f"experiment={preset}: the study trained env={env} with {which}, not algo={cfg.algo.name}; "
-                          f"add algo={algos[env][0]}" + (" (algo=ddpg_her only with rm=ground_truth)"
-                                                          if "ddpg_her" in algos[env] else ""))
+        raise ConfigError(
+            f"experiment={preset}: the study trained env={env} with {which}, not algo={cfg.algo.name}; "
+            f"add algo={algos[env][0]}"
+            + (" (algo=ddpg_her only with rm=ground_truth)" if "ddpg_her" in algos[env] else "")
+        )

@@ -28,10 +28,22 @@ SUCCESS_HISTORY = 64  # steps of context kept for success criteria that look bac
 WRAPPER_COUNTERS = {
     "TimeLimit": ("_elapsed_steps",),
     "OrderEnforcing": ("_has_reset",),
-    "PassiveEnvChecker": ("checked_reset", "checked_step", "checked_render", "checked_data_reuse",
-                          "_previous_data"),
-    "Monitor": ("rewards", "needs_reset", "episode_returns", "episode_lengths", "episode_times", "total_steps",
-                "current_reset_info"),
+    "PassiveEnvChecker": (
+        "checked_reset",
+        "checked_step",
+        "checked_render",
+        "checked_data_reuse",
+        "_previous_data",
+    ),
+    "Monitor": (
+        "rewards",
+        "needs_reset",
+        "episode_returns",
+        "episode_lengths",
+        "episode_times",
+        "total_steps",
+        "current_reset_info",
+    ),
 }
 
 
@@ -46,8 +58,10 @@ def _wrappers(env: gym.Env) -> list[gym.Wrapper]:
 
 def wrapper_counters(env: gym.Env) -> list[dict]:
     # Shallow copies suffice: the lists and dicts hold numbers and objects nobody changes later.
-    return [{f: copy.copy(getattr(w, f)) for f in WRAPPER_COUNTERS.get(type(w).__name__, ())}
-            for w in _wrappers(env)]
+    return [
+        {f: copy.copy(getattr(w, f)) for f in WRAPPER_COUNTERS.get(type(w).__name__, ())}
+        for w in _wrappers(env)
+    ]
 
 
 def load_wrapper_counters(env: gym.Env, counters: list[dict]) -> None:
@@ -57,14 +71,25 @@ def load_wrapper_counters(env: gym.Env, counters: list[dict]) -> None:
 
 
 class RewardInputs(gym.Wrapper):
-    def __init__(self, env: gym.Env, adapter: EnvAdapter, rank: int, render_size: tuple[int, int],
-                 need_frames: bool, cameras: CameraSchedule | None, success_criterion, frame_every: int = 1,
-                 views: list[Camera] | None = None):
+    def __init__(
+        self,
+        env: gym.Env,
+        adapter: EnvAdapter,
+        rank: int,
+        render_size: tuple[int, int],
+        need_frames: bool,
+        cameras: CameraSchedule | None,
+        success_criterion,
+        frame_every: int = 1,
+        views: list[Camera] | None = None,
+    ):
         super().__init__(env)
         self.adapter, self.rank, self.render_size = adapter, rank, tuple(render_size)
         self.need_frames, self.cameras, self.success_criterion = need_frames, cameras, success_criterion
         self.frame_every = frame_every  # rm.every_k: render only the steps the model will score
-        self.base_env = env.unwrapped  # adapters read state from it: found once, not through the wrappers each step
+        self.base_env = (
+            env.unwrapped
+        )  # adapters read state from it: found once, not through the wrappers each step
         self.camera: Camera | None = None
         self.views = list(views or [])  # rm.views: extra cameras the ensemble scores every state from
         self.episode_step = 0
@@ -107,10 +132,14 @@ class RewardInputs(gym.Wrapper):
     def state(self) -> dict:
         """This sub-env mid-episode: simulator, its RNG, the wrappers' counters and our own
         bookkeeping, as copies (checkpointed by vlmrm_exp/learn/run_state.py)."""
-        return {"sim": self.adapter.get_sim_state(self.env),
-                "np_random": self.base_env.np_random.bit_generator.state,
-                "wrappers": wrapper_counters(self.env),
-                "episode_step": self.episode_step, "history": list(self.history), "camera": self.camera}
+        return {
+            "sim": self.adapter.get_sim_state(self.env),
+            "np_random": self.base_env.np_random.bit_generator.state,
+            "wrappers": wrapper_counters(self.env),
+            "episode_step": self.episode_step,
+            "history": list(self.history),
+            "camera": self.camera,
+        }
 
     def load_state(self, state: dict) -> None:
         self.adapter.set_sim_state(self.env, state["sim"])
@@ -122,7 +151,9 @@ class RewardInputs(gym.Wrapper):
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
-        reward = float(reward)  # FetchReach returns a numpy float32; gymnasium's API (and SB3's checker) a float
+        reward = float(
+            reward
+        )  # FetchReach returns a numpy float32; gymnasium's API (and SB3's checker) a float
         ctx = self.context()
         self.history.append(ctx)
         info["rm_context"] = ctx
@@ -131,8 +162,9 @@ class RewardInputs(gym.Wrapper):
             if self.views:
                 info["view_frames"] = np.stack([self.render_frame(v) for v in self.views])
         if terminated or truncated:
-            info["gt_success"] = self.adapter.success(self.history, terminated, truncated, reward,
-                                                      self.success_criterion)
+            info["gt_success"] = self.adapter.success(
+                self.history, terminated, truncated, reward, self.success_criterion
+            )
         self.episode_step += 1
         return obs, reward, terminated, truncated, info
 
@@ -148,13 +180,26 @@ def make_env(cfg: DictConfig, rank: int = 0, need_frames: bool = True, render: b
     adapter = adapter_for(cfg.env.name)
     env = adapter.make(cfg.env, render=need_frames if render is None else render)
     env = Monitor(env)
-    return RewardInputs(env, adapter, rank, tuple(cfg.env.render_size), need_frames,
-                        camera_schedule(cfg), cfg.env.success, frame_every=cfg.rm.get("every_k", 1),
-                        views=ensemble_views(cfg))
+    return RewardInputs(
+        env,
+        adapter,
+        rank,
+        tuple(cfg.env.render_size),
+        need_frames,
+        camera_schedule(cfg),
+        cfg.env.success,
+        frame_every=cfg.rm.get("every_k", 1),
+        views=ensemble_views(cfg),
+    )
 
 
-def make_vec_env(cfg: DictConfig, need_frames: bool, n_envs: int | None = None, seed: int | None = None,
-                 render: bool | None = None):
+def make_vec_env(
+    cfg: DictConfig,
+    need_frames: bool,
+    n_envs: int | None = None,
+    seed: int | None = None,
+    render: bool | None = None,
+):
     """The vectorized env: all in this process (``env.vec_env=dummy``), or in worker processes
     (``subproc``), one per env or ``env.workers`` of them, each stepping a group of envs."""
     n = n_envs or cfg.n_envs

@@ -51,8 +51,10 @@ def find_resume_checkpoint(cfg: DictConfig, run_dir: Path):
     if found is None:
         return None
     if OmegaConf.select(cfg, "task.checkpoint.resume", default="auto") == "never":
-        raise ConfigError(f"task.checkpoint.resume=never: {run_dir} already has {found.path.name}; "
-                          "use another hydra.run.dir or task.checkpoint.resume=auto")
+        raise ConfigError(
+            f"task.checkpoint.resume=never: {run_dir} already has {found.path.name}; "
+            "use another hydra.run.dir or task.checkpoint.resume=auto"
+        )
     found.check_compatible(cfg)
     return found
 
@@ -136,8 +138,12 @@ class Pipeline:
         device = resolve_device(cfg.device)
         renderer = StateRenderer(cfg)
         reward_model = build_reward_model(cfg.rm, reward_setup(cfg, run_dir, renderer))
-        reward_env = RewardModelVecEnv(make_vec_env(cfg, reward_model.needs_frames), reward_model,
-                                       every_k=cfg.rm.every_k, fill=cfg.rm.fill)
+        reward_env = RewardModelVecEnv(
+            make_vec_env(cfg, reward_model.needs_frames),
+            reward_model,
+            every_k=cfg.rm.every_k,
+            fill=cfg.rm.fill,
+        )
         normalize = bool(cfg.env.get("normalize_obs"))
         if resume is not None:
             env = resume.load_vecnormalize(reward_env) if normalize else reward_env
@@ -150,9 +156,17 @@ class Pipeline:
         callbacks = build_callbacks(cfg, reward_env)
         if resume is not None:
             resume.restore(model, reward_env, callbacks)
-        log.info("training %s on %s with rm=%s camera=%s for %d steps (%d envs, %s)%s", cfg.algo.name, cfg.env.id,
-                 cfg.rm.name, cfg.camera.name, cfg.total_timesteps, cfg.n_envs, device,
-                 f", resuming at step {model.num_timesteps}" if resume else "")
+        log.info(
+            "training %s on %s with rm=%s camera=%s for %d steps (%d envs, %s)%s",
+            cfg.algo.name,
+            cfg.env.id,
+            cfg.rm.name,
+            cfg.camera.name,
+            cfg.total_timesteps,
+            cfg.n_envs,
+            device,
+            f", resuming at step {model.num_timesteps}" if resume else "",
+        )
         return cls(cfg, run_dir, renderer, reward_env, env, model, callbacks, wandb_run, resume)
 
     @property
@@ -185,13 +199,24 @@ def learn(pipeline: Pipeline) -> float:
     every = OmegaConf.select(cfg, "task.checkpoint.every", default=0)
     trained_before = resume.meta.get("train_time_s", 0.0) if resume else 0.0
     with ckpt.SignalCatcher() as signals:
-        checkpointer = ckpt.Checkpointer(run_dir / ckpt.CHECKPOINT_NAME, cfg, pipeline.vec_normalize,
-                                         pipeline.reward_env, pipeline.callbacks, every, signals,
-                                         train_time_before=trained_before)
+        checkpointer = ckpt.Checkpointer(
+            run_dir / ckpt.CHECKPOINT_NAME,
+            cfg,
+            pipeline.vec_normalize,
+            pipeline.reward_env,
+            pipeline.callbacks,
+            every,
+            signals,
+            train_time_before=trained_before,
+        )
         try:
             if remaining > 0:
-                model.learn(total_timesteps=remaining, callback=[*pipeline.callbacks.values(), checkpointer],
-                            progress_bar=cfg.task.progress_bar, reset_num_timesteps=resume is None)
+                model.learn(
+                    total_timesteps=remaining,
+                    callback=[*pipeline.callbacks.values(), checkpointer],
+                    progress_bar=cfg.task.progress_bar,
+                    reset_num_timesteps=resume is None,
+                )
                 dump_final_step(model.logger, model.num_timesteps)
                 checkpointer.save(final=True)
         except ckpt.Preempted as p:
@@ -199,10 +224,12 @@ def learn(pipeline: Pipeline) -> float:
             raise ckpt.RunInterrupted(128 + p.signum, message, signals) from None
         except RewardModelUnavailable as e:
             steps = checkpointer.save(inside_step=True)
-            raise ckpt.RunInterrupted(ckpt.EXIT_RM_UNAVAILABLE,
-                                      f"reward model unavailable ({e}): checkpoint at step {steps}/"
-                                      f"{cfg.total_timesteps} saved; rerun with hydra.run.dir={run_dir} "
-                                      "once it is back") from None
+            raise ckpt.RunInterrupted(
+                ckpt.EXIT_RM_UNAVAILABLE,
+                f"reward model unavailable ({e}): checkpoint at step {steps}/"
+                f"{cfg.total_timesteps} saved; rerun with hydra.run.dir={run_dir} "
+                "once it is back",
+            ) from None
     return checkpointer.train_time()
 
 
@@ -220,14 +247,28 @@ def finish(pipeline: Pipeline, train_time: float, start: float) -> dict:
             pipeline.vec_normalize.save(str(run_dir / "vecnormalize.pkl"))
     normalizer = pipeline.vec_normalize.normalize_obs if pipeline.vec_normalize is not None else None
     try:
-        metrics = evaluate_run(cfg, run_dir, model, pipeline.vec_normalize, pipeline.reward_env,
-                               pipeline.callbacks["metrics"].curve)
+        metrics = evaluate_run(
+            cfg,
+            run_dir,
+            model,
+            pipeline.vec_normalize,
+            pipeline.reward_env,
+            pipeline.callbacks["metrics"].curve,
+        )
     except RewardModelUnavailable as e:
-        raise ckpt.RunInterrupted(ckpt.EXIT_RM_UNAVAILABLE,
-                                  f"reward model unavailable during evaluation ({e}); training is saved: "
-                                  f"rerun with hydra.run.dir={run_dir} to evaluate") from None
-    videos = record_videos(cfg, model, run_dir, int(OmegaConf.select(cfg, "task.video.n_episodes", default=0)),
-                           normalizer, fps=int(OmegaConf.select(cfg, "task.video.fps", default=25)))
+        raise ckpt.RunInterrupted(
+            ckpt.EXIT_RM_UNAVAILABLE,
+            f"reward model unavailable during evaluation ({e}); training is saved: "
+            f"rerun with hydra.run.dir={run_dir} to evaluate",
+        ) from None
+    videos = record_videos(
+        cfg,
+        model,
+        run_dir,
+        int(OmegaConf.select(cfg, "task.video.n_episodes", default=0)),
+        normalizer,
+        fps=int(OmegaConf.select(cfg, "task.video.fps", default=25)),
+    )
     metrics["train_time_s"] = train_time
     metrics["wall_time_s"] = time.time() - start
     (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
@@ -236,11 +277,27 @@ def finish(pipeline: Pipeline, train_time: float, start: float) -> dict:
 
 
 def print_table(cfg: DictConfig, metrics: dict, run_dir: Path) -> None:
-    rows = [("env", cfg.env.id), ("reward model", cfg.rm.name), ("camera", cfg.camera.name),
-            ("algo", cfg.algo.name), ("seed", cfg.seed)]
-    for key in ("total_timesteps", "success_rate", "within_0_12", "corridor_fraction", "axis_share",
-                "axis_cosine", "mean_final_distance", "rm_gt_pearson", "gt_return_mean", "rm_return_mean",
-                "rm_calls", "wall_time_s"):
+    rows = [
+        ("env", cfg.env.id),
+        ("reward model", cfg.rm.name),
+        ("camera", cfg.camera.name),
+        ("algo", cfg.algo.name),
+        ("seed", cfg.seed),
+    ]
+    for key in (
+        "total_timesteps",
+        "success_rate",
+        "within_0_12",
+        "corridor_fraction",
+        "axis_share",
+        "axis_cosine",
+        "mean_final_distance",
+        "rm_gt_pearson",
+        "gt_return_mean",
+        "rm_return_mean",
+        "rm_calls",
+        "wall_time_s",
+    ):
         if key in metrics:
             v = metrics[key]
             rows.append((key, "n/a" if v is None else f"{v:.3f}" if isinstance(v, float) else v))

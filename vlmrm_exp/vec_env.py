@@ -79,12 +79,14 @@ class GroupedSubprocVecEnv(VecEnv):
             raise ValueError(f"workers={workers}: must be between 1 and the number of envs, {n}")
         # Contiguous groups whose sizes differ by at most one: env i lives in one worker for good.
         self.bounds = [round(w * n / workers) for w in range(workers + 1)]
-        start_method = start_method or ("forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn")
+        start_method = start_method or (
+            "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
+        )
         ctx = mp.get_context(start_method)
         self.remotes, self.processes = [], []
         for w in range(workers):
             remote, work_remote = ctx.Pipe()
-            fns = CloudpickleWrapper(env_fns[self.bounds[w]:self.bounds[w + 1]])
+            fns = CloudpickleWrapper(env_fns[self.bounds[w] : self.bounds[w + 1]])
             process = ctx.Process(target=_worker, args=(work_remote, remote, fns), daemon=True)
             process.start()
             work_remote.close()
@@ -104,8 +106,10 @@ class GroupedSubprocVecEnv(VecEnv):
     def _receive(self, worker: int):
         status, result = self.remotes[worker].recv()
         if status == "error":
-            raise RuntimeError(f"env worker {worker} (envs {self.bounds[worker]}-{self.bounds[worker + 1] - 1}) "
-                               f"failed:\n{result}")
+            raise RuntimeError(
+                f"env worker {worker} (envs {self.bounds[worker]}-{self.bounds[worker + 1] - 1}) "
+                f"failed:\n{result}"
+            )
         return result
 
     def _call_all(self, method: str, per_worker_args: Sequence[tuple] | None = None) -> list:
@@ -130,8 +134,12 @@ class GroupedSubprocVecEnv(VecEnv):
     def step_wait(self):
         results = [self._receive(w) for w in range(self.workers)]
         self.reset_infos = [info for *_, infos in results for info in infos]
-        return (_concat_obs([r[0] for r in results]), np.concatenate([r[1] for r in results]),
-                np.concatenate([r[2] for r in results]), [info for r in results for info in r[3]])
+        return (
+            _concat_obs([r[0] for r in results]),
+            np.concatenate([r[1] for r in results]),
+            np.concatenate([r[2] for r in results]),
+            [info for r in results for info in r[3]],
+        )
 
     def _by_worker(self, indices) -> list[tuple[int, list[int]]]:
         """Global env indices as (worker, local indices) in the order given."""

@@ -52,7 +52,9 @@ def record_episode(
         while not done:
             # Predict on a batch of one, as in training (scalar observations such as Taxi's too).
             batch = _batch_of_one(obs)
-            actions, _ = policy.predict(obs_normalizer(batch) if obs_normalizer else batch, deterministic=True)
+            actions, _ = policy.predict(
+                obs_normalizer(batch) if obs_normalizer else batch, deterministic=True
+            )
             action = actions[0]
             obs, _, terminated, truncated, _ = env.step(action)
             frames.append(frame())

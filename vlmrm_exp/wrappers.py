@@ -29,8 +29,10 @@ class RewardModelVecEnv(VecEnvWrapper):
         if fill not in FILLS:
             raise ValueError(f"rm.fill={fill!r}: allowed values are {', '.join(FILLS)}")
         if every_k > 1 and reward_model.caps.history:
-            raise ValueError(f"rm.every_k={every_k}: the reward model compares with earlier frames, which "
-                             "every_k does not render; use every_k=1")
+            raise ValueError(
+                f"rm.every_k={every_k}: the reward model compares with earlier frames, which "
+                "every_k does not render; use every_k=1"
+            )
         self.reward_model, self.every_k, self.fill = reward_model, every_k, fill
         self.calls = 0  # frames (or states) scored by the model
         self.steps = 0  # env steps seen (n_envs per vectorized step)
@@ -41,12 +43,21 @@ class RewardModelVecEnv(VecEnvWrapper):
     def state(self) -> dict:
         """The counters and each env's held score, as copies (checkpointed by learn/run_state.py);
         the sub-envs and the reward model checkpoint themselves."""
-        return {"calls": self.calls, "steps": self.steps, "last": self._last.copy(), "slope": self._slope.copy(),
-                "since": self._since.copy()}
+        return {
+            "calls": self.calls,
+            "steps": self.steps,
+            "last": self._last.copy(),
+            "slope": self._slope.copy(),
+            "since": self._since.copy(),
+        }
 
     def load_state(self, state: dict) -> None:
         self.calls, self.steps = state["calls"], state["steps"]
-        self._last, self._slope, self._since = state["last"].copy(), state["slope"].copy(), state["since"].copy()
+        self._last, self._slope, self._since = (
+            state["last"].copy(),
+            state["slope"].copy(),
+            state["since"].copy(),
+        )
 
     def reset(self):
         return self.venv.reset()
@@ -83,8 +94,10 @@ class RewardModelVecEnv(VecEnvWrapper):
         if scores.shape != (len(picked),):
             scores = scores.reshape(-1)
             if scores.shape != (len(picked),):
-                raise RuntimeError(f"{type(self.reward_model).__name__}.score returned shape {scores.shape}, "
-                                   f"expected ({len(picked)},)")
+                raise RuntimeError(
+                    f"{type(self.reward_model).__name__}.score returned shape {scores.shape}, "
+                    f"expected ({len(picked)},)"
+                )
         self.calls += len(picked)
         return scores
 
@@ -102,7 +115,9 @@ class RewardModelVecEnv(VecEnvWrapper):
             rewards[idx] = scores
         rest = np.flatnonzero(~query)
         self._since[rest] += 1
-        rewards[rest] = self._last[rest] + (self._slope[rest] * self._since[rest] if self.fill == "extrapolate" else 0)
+        rewards[rest] = self._last[rest] + (
+            self._slope[rest] * self._since[rest] if self.fill == "extrapolate" else 0
+        )
         return rewards, query.tolist()
 
     def close(self):

@@ -35,15 +35,22 @@ def few_shot_preview(cfg: DictConfig, run_dir: Path) -> dict:
         setup = reward_setup(cfg, run_dir, renderer)
         conversation = Conversation(prompt or {}, mode, setup.few_shot or {}, cfg.env.name)
         if not conversation.n_examples:
-            raise ConfigError(f"task=few_shot_preview: few_shot={cfg.few_shot.get('name', 'none')} has no "
-                              f"{'examples' if mode == 'absolute' else 'pairs'} for {mode} mode; "
-                              f"use few_shot={cfg.env.name}")
+            raise ConfigError(
+                f"task=few_shot_preview: few_shot={cfg.few_shot.get('name', 'none')} has no "
+                f"{'examples' if mode == 'absolute' else 'pairs'} for {mode} mode; "
+                f"use few_shot={cfg.env.name}"
+            )
         conversation.render_examples(renderer, setup.cameras)
         doc = write_few_shot_preview(conversation, run_dir)
     finally:
         renderer.close()
     if cfg.verbose:
-        print(f"  {conversation.n_examples} examples x {len(doc['views'])} view(s) "
-              f"({', '.join(doc['views'])}): {PNG}, {JSON}, {MD}\n  run dir: {run_dir}")
-    return {"views": list(doc["views"]), "n_examples": conversation.n_examples,
-            "example_labels": doc["example_labels"]}
+        print(
+            f"  {conversation.n_examples} examples x {len(doc['views'])} view(s) "
+            f"({', '.join(doc['views'])}): {PNG}, {JSON}, {MD}\n  run dir: {run_dir}"
+        )
+    return {
+        "views": list(doc["views"]),
+        "n_examples": conversation.n_examples,
+        "example_labels": doc["example_labels"],
+    }

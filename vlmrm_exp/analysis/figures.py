@@ -28,8 +28,11 @@ from omegaconf import DictConfig, OmegaConf
 
 from vlmrm_exp.errors import ConfigError
 
-CURVE_METRICS = (("gt_success_rate", "ground-truth success"), ("gt_episode_return", "ground-truth episode return"),
-                 ("rm_episode_return", "reward-model episode return"))
+CURVE_METRICS = (
+    ("gt_success_rate", "ground-truth success"),
+    ("gt_episode_return", "ground-truth episode return"),
+    ("rm_episode_return", "reward-model episode return"),
+)
 # The study's Section 5.1.1 numbers (success rates; words where it gives none): (env, rm, shots).
 STUDY_SUCCESS = {
     ("cartpole", "qwen25vl", "few-shot"): "solved, faster than the baseline (Figure 5)",
@@ -48,7 +51,9 @@ STUDY_SUCCESS = {
 def multirun_dirs(cfg: DictConfig) -> list[Path]:
     spec = cfg.task.get("multirun_dir")
     if not spec:
-        raise ConfigError(f"task.multirun_dir is not set: task={cfg.task.name} task.multirun_dir=outputs/multirun/<date>/<time>")
+        raise ConfigError(
+            f"task.multirun_dir is not set: task={cfg.task.name} task.multirun_dir=outputs/multirun/<date>/<time>"
+        )
     dirs = [Path(d) for d in (OmegaConf.to_container(spec) if OmegaConf.is_list(spec) else [spec])]
     for d in dirs:
         if not d.is_dir():
@@ -69,8 +74,10 @@ def jobs_with(dirs: list[Path], filename: str, made_by: str) -> list[tuple[Path,
                     overrides[key] = value
                 out.append((job, overrides))
     if not out:
-        raise ConfigError(f"task.multirun_dir={','.join(map(str, dirs))}: no job dir there has a {filename} "
-                          f"(made by {made_by})")
+        raise ConfigError(
+            f"task.multirun_dir={','.join(map(str, dirs))}: no job dir there has a {filename} "
+            f"(made by {made_by})"
+        )
     return out
 
 
@@ -99,19 +106,35 @@ def landscape_figure(cfg: DictConfig, run_dir: Path) -> dict:
     dirs = multirun_dirs(cfg)
     panels = []
     for d in dirs:
-        results = [json.loads((job / "landscape.json").read_text())
-                   for job, _ in jobs_with([d], "landscape.json", "python -m vlmrm_exp -m experiment=prompt_search "
-                                           "task=landscape env=cartpole rm=clip")]
+        results = [
+            json.loads((job / "landscape.json").read_text())
+            for job, _ in jobs_with(
+                [d],
+                "landscape.json",
+                "python -m vlmrm_exp -m experiment=prompt_search task=landscape env=cartpole rm=clip",
+            )
+        ]
         varying = _varying(results, LANDSCAPE_FIELDS) or ["rm"]
         curves = []
         for r in results:
             rewards = np.asarray(r["rewards"], float)
             span = rewards.max() - rewards.min()
-            shown = (rewards - rewards.min()) / span if cfg.task.normalize == "minmax" and span > 0 else rewards
-            curves.append({"label": ", ".join(f"{k}={r.get(k)}" for k in varying), "variable": r["variable"],
-                           "target": r["target"], "values": r["values"], "rewards": r["rewards"],
-                           "shown": shown.tolist(), "peak_ratio": r.get("peak_ratio"),
-                           "peak_ratio_shifted": r.get("peak_ratio_shifted"), "target_rank": r.get("target_rank")})
+            shown = (
+                (rewards - rewards.min()) / span if cfg.task.normalize == "minmax" and span > 0 else rewards
+            )
+            curves.append(
+                {
+                    "label": ", ".join(f"{k}={r.get(k)}" for k in varying),
+                    "variable": r["variable"],
+                    "target": r["target"],
+                    "values": r["values"],
+                    "rewards": r["rewards"],
+                    "shown": shown.tolist(),
+                    "peak_ratio": r.get("peak_ratio"),
+                    "peak_ratio_shifted": r.get("peak_ratio_shifted"),
+                    "target_rank": r.get("target_rank"),
+                }
+            )
         panels.append({"multirun_dir": str(d), "varying": varying, "curves": curves})
     plt = _plt()
     most = max(len(p["curves"]) for p in panels)  # the legends go below the panels
@@ -122,9 +145,11 @@ def landscape_figure(cfg: DictConfig, run_dir: Path) -> dict:
             ax.plot(c["values"], c["shown"], label=f"{c['label']} (peak {_fmt(ratio)})", lw=1.2)
         first = panel["curves"][0]
         ax.axvline(first["target"], color="red", ls="--", lw=1)
-        ax.set(xlabel=first["variable"], ylabel="reward" + (" (min-max per curve)" if cfg.task.normalize == "minmax"
-                                                           else ""),
-               title=f"varying {', '.join(panel['varying'])}")
+        ax.set(
+            xlabel=first["variable"],
+            ylabel="reward" + (" (min-max per curve)" if cfg.task.normalize == "minmax" else ""),
+            title=f"varying {', '.join(panel['varying'])}",
+        )
         ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.13))
     fig.suptitle(f"Reward landscapes (the study's Figure 2){cfg.task.get('title_note') or ''}", fontsize=10)
     fig.tight_layout()
@@ -133,8 +158,10 @@ def landscape_figure(cfg: DictConfig, run_dir: Path) -> dict:
     result = {"panels": panels, "normalize": cfg.task.normalize}
     (run_dir / "landscape_figure.json").write_text(json.dumps(result, indent=1))
     if cfg.verbose:
-        print(f"  {sum(len(p['curves']) for p in panels)} curves in {len(panels)} panel(s): landscape_figure.png\n"
-              f"  run dir: {run_dir}")
+        print(
+            f"  {sum(len(p['curves']) for p in panels)} curves in {len(panels)} panel(s): landscape_figure.png\n"
+            f"  run dir: {run_dir}"
+        )
     return result
 
 
@@ -144,7 +171,10 @@ def _fmt(v) -> str:
 
 # ---- Figure 5
 
-def curve_stats(curves: list[list[dict]], metric: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+
+def curve_stats(
+    curves: list[list[dict]], metric: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(timesteps, mean, std, n) of ``metric`` over runs: each run's curve linearly interpolated
     onto the union of all runs' timesteps, inside its own range only (no extrapolation)."""
     steps = np.unique(np.concatenate([[p["timesteps"] for p in c] for c in curves]))
@@ -164,8 +194,11 @@ def training_curves(cfg: DictConfig, run_dir: Path) -> dict:
     from vlmrm_exp.analysis.plots import _plt
     from vlmrm_exp.analysis.report import group_keys
 
-    jobs = jobs_with(multirun_dirs(cfg), "training_curve.json", "a training multirun: python -m vlmrm_exp -m "
-                     "env=cartpole rm=ground_truth,clip seed=0,1,2")
+    jobs = jobs_with(
+        multirun_dirs(cfg),
+        "training_curve.json",
+        "a training multirun: python -m vlmrm_exp -m env=cartpole rm=ground_truth,clip seed=0,1,2",
+    )
     rows = [{**o, "job": j} for j, o in jobs]
     keys = group_keys(rows, list(dict.fromkeys(k for _, o in jobs for k in o)), cfg.task.seed_key)
     groups: dict[tuple, list] = {}
@@ -174,12 +207,17 @@ def training_curves(cfg: DictConfig, run_dir: Path) -> dict:
         if curve:
             groups.setdefault(tuple(overrides.get(k, "") for k in keys), []).append(curve)
     if not groups:
-        raise ConfigError("task=training_curves: every training_curve.json is empty (runs shorter than "
-                          "task.curve_every, or no episode finished)")
+        raise ConfigError(
+            "task=training_curves: every training_curve.json is empty (runs shorter than "
+            "task.curve_every, or no episode finished)"
+        )
     out = []
     for key, curves in groups.items():
-        g = {"label": ", ".join(f"{k}={v}" for k, v in zip(keys, key) if v != "") or "all", **dict(zip(keys, key)),
-             "n_runs": len(curves)}
+        g = {
+            "label": ", ".join(f"{k}={v}" for k, v in zip(keys, key) if v != "") or "all",
+            **dict(zip(keys, key)),
+            "n_runs": len(curves),
+        }
         for metric, _ in CURVE_METRICS:
             steps, mean, std, n = curve_stats(curves, metric)
             g["timesteps"] = steps.tolist()
@@ -190,7 +228,7 @@ def training_curves(cfg: DictConfig, run_dir: Path) -> dict:
     for ax, (metric, title) in zip(axes, CURVE_METRICS):
         for g in out:
             t, m, s = (np.array(g[k], float) for k in ("timesteps", f"{metric}_mean", f"{metric}_std"))
-            line, = ax.plot(t, m, label=f"{g['label']} (n={g['n_runs']})")
+            (line,) = ax.plot(t, m, label=f"{g['label']} (n={g['n_runs']})")
             ax.fill_between(t, m - s, m + s, color=line.get_color(), alpha=0.2)
         ax.set(xlabel="timesteps", title=title)
     axes[0].set_ylim(-0.02, 1.02)
@@ -208,6 +246,7 @@ def training_curves(cfg: DictConfig, run_dir: Path) -> dict:
 
 # ---- Section 5.1.1
 
+
 def success_table(cfg: DictConfig, run_dir: Path) -> dict:
     from vlmrm_exp.analysis.multirun import write_tables
 
@@ -222,11 +261,18 @@ def success_table(cfg: DictConfig, run_dir: Path) -> dict:
     rows = []
     for (env, rm, shots), values in cells.items():
         vals = np.array([v for v in values if v is not None], float)
-        rows.append({"env": env, "rm": rm, "few_shot": shots, "n": len(vals),
-                     "success_rate": float(vals.mean()) if len(vals) else None,
-                     "success_rate_std": float(vals.std()) if len(vals) else None,
-                     "success": "n/a" if not len(vals) else f"{vals.mean():.2f} ± {vals.std():.2f}",
-                     "study": STUDY_SUCCESS.get((env, rm, shots), "")})
+        rows.append(
+            {
+                "env": env,
+                "rm": rm,
+                "few_shot": shots,
+                "n": len(vals),
+                "success_rate": float(vals.mean()) if len(vals) else None,
+                "success_rate_std": float(vals.std()) if len(vals) else None,
+                "success": "n/a" if not len(vals) else f"{vals.mean():.2f} ± {vals.std():.2f}",
+                "study": STUDY_SUCCESS.get((env, rm, shots), ""),
+            }
+        )
     rows.sort(key=lambda r: (r["env"], r["rm"], r["few_shot"] != "zero-shot"))
     md = write_tables(rows, run_dir / "success_table", ["env", "rm", "few_shot", "n", "success", "study"])
     (run_dir / "success_table.json").write_text(json.dumps({"rows": rows}, indent=1))

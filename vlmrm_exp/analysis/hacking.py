@@ -28,8 +28,9 @@ def offset_correlations(offsets: np.ndarray) -> dict:
     for a, b in OFFSET_PAIRS:
         u, v = data[:, OFFSET_AXES.index(a)], data[:, OFFSET_AXES.index(b)]
         ok = len(data) >= 3 and u.std() > 0 and v.std() > 0
-        out[f"offset_corr_{a}{b}" if b != "dist" else f"offset_corr_{a}_dist"] = \
+        out[f"offset_corr_{a}{b}" if b != "dist" else f"offset_corr_{a}_dist"] = (
             float(np.corrcoef(u, v)[0, 1]) if ok else None
+        )
     return out
 
 
@@ -42,7 +43,9 @@ def line_of_sight_split(offsets: np.ndarray, targets: np.ndarray, camera: Camera
     return along, perp
 
 
-def hacking_metrics(offsets: np.ndarray, targets: np.ndarray, camera: Camera, success_threshold: float) -> dict:
+def hacking_metrics(
+    offsets: np.ndarray, targets: np.ndarray, camera: Camera, success_threshold: float
+) -> dict:
     offsets, targets = np.asarray(offsets, float).reshape(-1, 3), np.asarray(targets, float).reshape(-1, 3)
     dist = np.linalg.norm(offsets, axis=1)
     along, perp = line_of_sight_split(offsets, targets, camera)

@@ -34,8 +34,20 @@ from vlmrm_exp.errors import ConfigError
 log = logging.getLogger("vlmrm_exp")
 
 DIRECTIONS = ("right", "down", "left", "up")  # MiniGrid agent_dir 0..3
-SUMMARY_COLUMNS = ["rm", "goal", "baseline", "alpha", "variable", "peak_ratio", "peak_ratio_shifted", "target_rank",
-                   "reward_at_target", "reward_mean", "reward_min", "reward_max"]
+SUMMARY_COLUMNS = [
+    "rm",
+    "goal",
+    "baseline",
+    "alpha",
+    "variable",
+    "peak_ratio",
+    "peak_ratio_shifted",
+    "target_rank",
+    "reward_at_target",
+    "reward_mean",
+    "reward_min",
+    "reward_max",
+]
 
 
 def peak_stats(rewards: np.ndarray, target_index) -> dict:
@@ -44,16 +56,25 @@ def peak_stats(rewards: np.ndarray, target_index) -> dict:
     rewards = np.asarray(rewards, dtype=float)
     at_target = float(np.mean(rewards[target_index]))
     mean, low, high = float(rewards.mean()), float(rewards.min()), float(rewards.max())
-    return {"reward_at_target": at_target, "reward_mean": mean, "reward_min": low, "reward_max": high,
-            "peak_ratio": at_target / mean if low > 0 else None,
-            "peak_ratio_shifted": (at_target - low) / (mean - low) if mean > low else None,
-            "target_rank": int(np.sum(rewards > at_target)) + 1}
+    return {
+        "reward_at_target": at_target,
+        "reward_mean": mean,
+        "reward_min": low,
+        "reward_max": high,
+        "peak_ratio": at_target / mean if low > 0 else None,
+        "peak_ratio_shifted": (at_target - low) / (mean - low) if mean > low else None,
+        "target_rank": int(np.sum(rewards > at_target)) + 1,
+    }
 
 
 def _prompt_fields(cfg: DictConfig) -> dict:
     """What identifies the reward model in a summary row (null where a model has no such key)."""
-    return {"rm": cfg.rm.name, "goal": OmegaConf.select(cfg, "rm.goal"),
-            "baseline": OmegaConf.select(cfg, "rm.baseline"), "alpha": OmegaConf.select(cfg, "rm.alpha")}
+    return {
+        "rm": cfg.rm.name,
+        "goal": OmegaConf.select(cfg, "rm.goal"),
+        "baseline": OmegaConf.select(cfg, "rm.baseline"),
+        "alpha": OmegaConf.select(cfg, "rm.alpha"),
+    }
 
 
 def _score_states(cfg: DictConfig, run_dir: Path, states: list[dict]) -> tuple[np.ndarray, np.ndarray | None]:
@@ -67,8 +88,9 @@ def _score_states(cfg: DictConfig, run_dir: Path, states: list[dict]) -> tuple[n
     model = build_reward_model(cfg.rm, reward_setup(cfg, run_dir, renderer))
     try:
         frames, contexts = observe(renderer, states, model.needs_frames)
-        rewards = np.asarray(model.score(RewardBatch(frames, contexts, np.zeros(len(states), np.float32))),
-                             dtype=np.float32).reshape(-1)
+        rewards = np.asarray(
+            model.score(RewardBatch(frames, contexts, np.zeros(len(states), np.float32))), dtype=np.float32
+        ).reshape(-1)
     finally:
         model.close()
         renderer.close()
@@ -79,8 +101,10 @@ def landscape(cfg: DictConfig, run_dir: Path) -> dict:
     t = cfg.task
     sweeps = t.sweeps.get(cfg.env.name)
     if not sweeps:
-        raise ConfigError(f"task=landscape: env={cfg.env.name} has no sweep; allowed: env={','.join(t.sweeps)} "
-                          "(task=heatmap for minigrid)")
+        raise ConfigError(
+            f"task=landscape: env={cfg.env.name} has no sweep; allowed: env={','.join(t.sweeps)} "
+            "(task=heatmap for minigrid)"
+        )
     variable = t.variable or next(iter(sweeps))
     if variable not in sweeps:
         raise ConfigError(f"task.variable={variable}: env={cfg.env.name} sweeps {', '.join(sweeps)}")
@@ -93,15 +117,24 @@ def landscape(cfg: DictConfig, run_dir: Path) -> dict:
     states = [{**base, variable: float(v)} for v in values]
     rewards, frames = _score_states(cfg, run_dir, states)
     target_index = int(np.flatnonzero(values == spec.target)[0])
-    result = {"env": cfg.env.name, **_prompt_fields(cfg), "variable": variable, "target": float(spec.target),
-              "n_points": len(values), **peak_stats(rewards, target_index),
-              "argmax_value": float(values[int(rewards.argmax())]),
-              "values": values.tolist(), "rewards": rewards.tolist()}
+    result = {
+        "env": cfg.env.name,
+        **_prompt_fields(cfg),
+        "variable": variable,
+        "target": float(spec.target),
+        "n_points": len(values),
+        **peak_stats(rewards, target_index),
+        "argmax_value": float(values[int(rewards.argmax())]),
+        "values": values.tolist(),
+        "rewards": rewards.tolist(),
+    }
     (run_dir / "landscape.json").write_text(json.dumps(result, indent=1))
     plot_landscape(values, rewards, result, frames, run_dir / "landscape.png")
     if cfg.verbose:
-        print(f"  {variable}: peak ratio {_fmt(result['peak_ratio'])} (shifted {_fmt(result['peak_ratio_shifted'])}),"
-              f" target rank {result['target_rank']}/{len(values)}\n  run dir: {run_dir}")
+        print(
+            f"  {variable}: peak ratio {_fmt(result['peak_ratio'])} (shifted {_fmt(result['peak_ratio_shifted'])}),"
+            f" target rank {result['target_rank']}/{len(values)}\n  run dir: {run_dir}"
+        )
     return result
 
 
@@ -112,13 +145,19 @@ def heatmap(cfg: DictConfig, run_dir: Path) -> dict:
     adapter = adapter_for(cfg.env.name)
     if not adapter.has_grid_layout:
         grids = ",".join(n for n, a in ADAPTERS.items() if a.has_grid_layout)
-        raise ConfigError(f"task=heatmap needs a grid of cells: env={grids}, not env={cfg.env.name} (task=landscape for "
-                          "cartpole, pendulum)")
+        raise ConfigError(
+            f"task=heatmap needs a grid of cells: env={grids}, not env={cfg.env.name} (task=landscape for "
+            "cartpole, pendulum)"
+        )
     probe = StateRenderer(cfg)  # only to read the layout: the walls and the goal
     grid = probe.env(0).unwrapped.grid
     width, height = grid.width, grid.height
-    goals = [(x, y) for y in range(height) for x in range(width)
-             if (obj := grid.get(x, y)) is not None and obj.type == "goal"]
+    goals = [
+        (x, y)
+        for y in range(height)
+        for x in range(width)
+        if (obj := grid.get(x, y)) is not None and obj.type == "goal"
+    ]
     states = adapter.table_states(probe.env(0))
     probe.close()
     rewards, _ = _score_states(cfg, run_dir, states)
@@ -127,16 +166,24 @@ def heatmap(cfg: DictConfig, run_dir: Path) -> dict:
         (x, y), d = state["agent_pos"], state["agent_dir"]
         values[d, y, x] = reward
     on_goal = [i for i, s in enumerate(states) if tuple(s["agent_pos"]) in goals]
-    result = {"env": cfg.env.name, **_prompt_fields(cfg), "variable": "agent_pos x agent_dir",
-              "n_states": len(states), "goal_cells": [list(g) for g in goals],
-              **(peak_stats(rewards, on_goal) if on_goal else {}),
-              "by_direction": {name: np.where(np.isnan(values[d]), None, values[d]).tolist()
-                               for d, name in enumerate(DIRECTIONS)}}
+    result = {
+        "env": cfg.env.name,
+        **_prompt_fields(cfg),
+        "variable": "agent_pos x agent_dir",
+        "n_states": len(states),
+        "goal_cells": [list(g) for g in goals],
+        **(peak_stats(rewards, on_goal) if on_goal else {}),
+        "by_direction": {
+            name: np.where(np.isnan(values[d]), None, values[d]).tolist() for d, name in enumerate(DIRECTIONS)
+        },
+    }
     (run_dir / "heatmap.json").write_text(json.dumps(result, indent=1))
     plot_heatmap(values, goals, result, run_dir / "heatmap.png")
     if cfg.verbose:
-        print(f"  rewards {result.get('reward_min', 0):.3f}-{result.get('reward_max', 0):.3f}, "
-              f"goal rank {result.get('target_rank')}\n  run dir: {run_dir}")
+        print(
+            f"  rewards {result.get('reward_min', 0):.3f}-{result.get('reward_max', 0):.3f}, "
+            f"goal rank {result.get('target_rank')}\n  run dir: {run_dir}"
+        )
     return result
 
 
@@ -147,19 +194,25 @@ def summary(cfg: DictConfig, run_dir: Path) -> dict:
 
     t = cfg.task
     if not t.multirun_dir or not Path(t.multirun_dir).is_dir():
-        raise ConfigError(f"task.multirun_dir={t.multirun_dir!r}: not a directory; "
-                          "task=landscape_summary task.multirun_dir=outputs/multirun/<date>/<time>")
+        raise ConfigError(
+            f"task.multirun_dir={t.multirun_dir!r}: not a directory; "
+            "task=landscape_summary task.multirun_dir=outputs/multirun/<date>/<time>"
+        )
     rows = collect(t.multirun_dir, t.result_file)
     if not rows:
         raise ConfigError(f"task.multirun_dir={t.multirun_dir}: no job dir there has a {t.result_file}")
     if t.sort_by not in rows[0]:
-        raise ConfigError(f"task.sort_by={t.sort_by}: not in {t.result_file}; e.g. peak_ratio, peak_ratio_shifted")
+        raise ConfigError(
+            f"task.sort_by={t.sort_by}: not in {t.result_file}; e.g. peak_ratio, peak_ratio_shifted"
+        )
     # Best first; rows without a value (e.g. peak_ratio with negative rewards) go last.
     rows.sort(key=lambda r: (r.get(t.sort_by) is None, -(r.get(t.sort_by) or 0.0)))
     result_keys = set(json.loads((Path(t.multirun_dir) / rows[0]["job"] / t.result_file).read_text()))
     overrides = [k for k in rows[0] if k != "job" and k not in result_keys]
     varying = group_keys(rows, overrides, seed_key="")  # the overrides that tell the jobs apart
-    rows = [{**r, "job": r["job"].split("_", 1)[0]} for r in rows]  # the job number; its overrides are columns
+    rows = [
+        {**r, "job": r["job"].split("_", 1)[0]} for r in rows
+    ]  # the job number; its overrides are columns
     columns = ["job", *varying, *[c for c in SUMMARY_COLUMNS if c in result_keys]]
     md = write_tables(rows, run_dir / "landscape_summary", columns)
     if cfg.verbose:
@@ -178,21 +231,29 @@ def _title(result: dict) -> str:
     return f"rm={result['rm']} {prompt}".strip()
 
 
-def plot_landscape(values: np.ndarray, rewards: np.ndarray, result: dict, frames: np.ndarray | None,
-                   path: Path) -> None:
+def plot_landscape(
+    values: np.ndarray, rewards: np.ndarray, result: dict, frames: np.ndarray | None, path: Path
+) -> None:
     """Reward against the swept variable (target dashed red), with a few of the scored frames below."""
     from vlmrm_exp.analysis.plots import _plt
 
     plt = _plt()
     n_thumbs = 5 if frames is not None else 0
     fig = plt.figure(figsize=(8, 6.2 if n_thumbs else 4.2))
-    grid = fig.add_gridspec(2 if n_thumbs else 1, max(n_thumbs, 1), height_ratios=[2.2, 1] if n_thumbs else [1])
+    grid = fig.add_gridspec(
+        2 if n_thumbs else 1, max(n_thumbs, 1), height_ratios=[2.2, 1] if n_thumbs else [1]
+    )
     ax = fig.add_subplot(grid[0, :])
     ax.plot(values, rewards, "-o", ms=3)
-    ax.axvline(result["target"], color="red", ls="--", label=f"target {result['variable']}={result['target']:g}")
-    ax.set(xlabel=result["variable"], ylabel="reward",
-           title=f"{_title(result)}\npeak ratio {_fmt(result['peak_ratio'])}, shifted "
-                 f"{_fmt(result['peak_ratio_shifted'])}, target rank {result['target_rank']}/{len(values)}")
+    ax.axvline(
+        result["target"], color="red", ls="--", label=f"target {result['variable']}={result['target']:g}"
+    )
+    ax.set(
+        xlabel=result["variable"],
+        ylabel="reward",
+        title=f"{_title(result)}\npeak ratio {_fmt(result['peak_ratio'])}, shifted "
+        f"{_fmt(result['peak_ratio_shifted'])}, target rank {result['target_rank']}/{len(values)}",
+    )
     ax.title.set_fontsize(9)
     ax.legend(fontsize=8)
     for k, i in enumerate(np.linspace(0, len(values) - 1, n_thumbs).round().astype(int)):

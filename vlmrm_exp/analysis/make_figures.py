@@ -40,42 +40,60 @@ def _ours_fig2(out: Path):
     best = [max((c["peak_ratio_shifted"] or 0) for c in p["curves"]) for p in d["panels"]]
     return f"best shifted peak ratio per panel {', '.join(_f(b) for b in best)} ({RANDOM})"
 
+
 def _ours_fig3(out: Path):
     d = _load(out / "fig3" / "cartpole" / "few_shot_messages.json")
     f = _load(out / "fig3" / "fetch_reach" / "few_shot_messages.json")
     if not d or not f:
         return None
-    return (f"CartPole {d['n_examples']} examples; FetchReach {f['n_examples']} examples x views "
-            f"{', '.join(f['views'])}, labels recomputed per view")
+    return (
+        f"CartPole {d['n_examples']} examples; FetchReach {f['n_examples']} examples x views "
+        f"{', '.join(f['views'])}, labels recomputed per view"
+    )
+
 
 def _ours_fig5(out: Path):
     d = _load(out / "fig5" / "training_curves.json")
     if not d:
         return None
     # CartPole's success is surviving all 500 steps: short runs show it in the return first
-    return "; ".join(f"{g['label']}: final success {_f(g['gt_success_rate_mean'][-1])} ± "
-                     f"{_f(g['gt_success_rate_std'][-1])}, ground-truth return {_f(g['gt_episode_return_mean'][0], 0)}"
-                     f" -> {_f(g['gt_episode_return_mean'][-1], 0)}" for g in d["groups"]) + f" ({RANDOM})"
+    return (
+        "; ".join(
+            f"{g['label']}: final success {_f(g['gt_success_rate_mean'][-1])} ± "
+            f"{_f(g['gt_success_rate_std'][-1])}, ground-truth return {_f(g['gt_episode_return_mean'][0], 0)}"
+            f" -> {_f(g['gt_episode_return_mean'][-1], 0)}"
+            for g in d["groups"]
+        )
+        + f" ({RANDOM})"
+    )
+
 
 def _ours_fig6(out: Path):
     d = _load(out / "fig6" / "heatmap.json")
     return None if not d else f"rewards {_f(d['reward_min'], 3)}-{_f(d['reward_max'], 3)} ({RANDOM})"
+
 
 def _ours_fig7(out: Path):
     d = _load(out / "fig7" / "probe.json")
     if not d:
         return None
     s = d["setups"]
-    return (f"depth_blind: lateral r={_f(s['lateral']['pearson'])}, depth r={_f(s['depth']['pearson'])}, "
-            f"random r={_f(s['random']['pearson'])}")
+    return (
+        f"depth_blind: lateral r={_f(s['lateral']['pearson'])}, depth r={_f(s['depth']['pearson'])}, "
+        f"random r={_f(s['random']['pearson'])}"
+    )
+
 
 def _ours_run(out: Path, name: str):
     m = _load(out / name / "metrics.json")
     if not m:
         return None
-    return (f"success {_f(m['success_rate'])}, within 0.12 {_f(m['within_0_12'])}, corridor (all) "
-            f"{_f(m['corridor_share_all'])}, spread {_f(m['corridor_spread'], 3)}, offsets x-y "
-            f"{_f(m['offset_corr_xy'])}, x-z {_f(m['offset_corr_xz'])}, y-z {_f(m['offset_corr_yz'])}")
+    return (
+        f"success {_f(m['success_rate'])}, within 0.12 {_f(m['within_0_12'])}, corridor (all) "
+        f"{_f(m['corridor_share_all'])}, spread {_f(m['corridor_spread'], 3)}, offsets x-y "
+        f"{_f(m['offset_corr_xy'])}, x-z {_f(m['offset_corr_xz'])}, y-z {_f(m['offset_corr_yz'])}"
+    )
+
 
 def _ours_robust(out: Path):
     d = _load(out / "robustness" / "robustness_summary.json")
@@ -96,99 +114,224 @@ def figures(out: Path, fetch_steps: int, cartpole_steps: int, episodes: int) -> 
     o = str(out)
     quiet = ["verbose=false", "task.progress_bar=false"]
 
-    train = ["env=fetch_reach", "rm=depth_blind", f"total_timesteps={fetch_steps}", f"eval.n_episodes={episodes}",
-             "seed=0", *quiet]
+    train = [
+        "env=fetch_reach",
+        "rm=depth_blind",
+        f"total_timesteps={fetch_steps}",
+        f"eval.n_episodes={episodes}",
+        "seed=0",
+        *quiet,
+    ]
     return _study_figures(o, out, quiet, cartpole_steps) + _hacking_figures(o, out, quiet, train)
 
 
 def _study_figures(o: str, out: Path, quiet: list[str], cartpole_steps: int) -> list[dict]:
     """Figures 2-6: landscapes, few-shot examples, training curves, heatmap."""
     return [
-        {"id": "fig2", "title": "Figure 2: reward vs pole angle for every prompt (a) and alpha (b), CartPole",
-         "commands": [["-m", "experiment=prompt_search", "task=landscape", "env=cartpole", "rm=clip_tiny", *quiet,
-                       f"hydra.sweep.dir={o}/fig2/prompt_search"],
-                      ["-m", "experiment=alpha_search", "task=landscape", "env=cartpole", "rm=clip_tiny", *quiet,
-                       f"hydra.sweep.dir={o}/fig2/alpha_search"],
-                      ["task=landscape_figure", f"task.multirun_dir=[{o}/fig2/prompt_search,{o}/fig2/alpha_search]",
-                       "task.title_note=' - clip_tiny RANDOM WEIGHTS'", *quiet, f"hydra.run.dir={o}/fig2"]],
-         "files": ["fig2/landscape_figure.png", "fig2/landscape_figure.json"],
-         "study": "a clear peak at the upright pole for the best prompt ('vertical pole'); no number",
-         "ours": partial(_ours_fig2, out),
-         "gpu": ["python -m vlmrm_exp -m experiment=prompt_search task=landscape env=cartpole rm=clip "
-                 "hydra.sweep.dir=outputs/fig2/prompt_search",
-                 "python -m vlmrm_exp -m experiment=alpha_search task=landscape env=cartpole rm=clip "
-                 "hydra.sweep.dir=outputs/fig2/alpha_search",
-                 "python -m vlmrm_exp task=landscape_figure "
-                 "'task.multirun_dir=[outputs/fig2/prompt_search,outputs/fig2/alpha_search]'"]},
-        {"id": "fig3", "title": "Figure 3: the few-shot examples as the model sees them, with labels, and the messages",
-         "commands": [["task=few_shot_preview", "env=cartpole", *quiet, f"hydra.run.dir={o}/fig3/cartpole"],
-                      ["task=few_shot_preview", "env=fetch_reach", "camera=split", *quiet,
-                       f"hydra.run.dir={o}/fig3/fetch_reach"]],
-         "files": ["fig3/cartpole/few_shot.png", "fig3/cartpole/few_shot_messages.md",
-                   "fig3/fetch_reach/few_shot.png", "fig3/fetch_reach/few_shot_messages.md"],
-         "study": "10-16 examples per env (CartPole shown)", "ours": partial(_ours_fig3, out),
-         "gpu": ["(no model needed: the same commands; every VLM run also writes few_shot.png into its run dir)"]},
-        {"id": "fig5", "title": "Figure 5: CartPole training curves, reward models against the ground truth",
-         "commands": [["-m", "env=cartpole", "rm=ground_truth,clip_tiny", "seed=0,1",
-                       f"total_timesteps={cartpole_steps}", f"task.curve_every={max(cartpole_steps // 10, 100)}",
-                       "eval.n_episodes=4", "task.video.n_episodes=0", *quiet, f"hydra.sweep.dir={o}/fig5/runs"],
-                      ["task=training_curves", f"task.multirun_dir={o}/fig5/runs", *quiet, f"hydra.run.dir={o}/fig5"]],
-         "files": ["fig5/training_curves.png", "fig5/training_curves.json"],
-         "study": "Qwen-VL with few-shot solves CartPole faster than the baseline; zero-shot is less reliable",
-         "ours": partial(_ours_fig5, out),
-         "gpu": ["python -m vlmrm_exp -m env=cartpole rm=ground_truth,qwen25vl few_shot=none,'$\\{env\\}' seed=0,1,2 "
-                 "hydra.sweep.dir=outputs/fig5",
-                 "python -m vlmrm_exp task=training_curves task.multirun_dir=outputs/fig5"]},
-        {"id": "fig6", "title": "Figure 6: MiniGrid reward heatmap, 4 directions",
-         "commands": [["task=heatmap", "env=minigrid", "rm=clip_tiny", *quiet, f"hydra.run.dir={o}/fig6"]],
-         "files": ["fig6/heatmap.png", "fig6/heatmap.json"],
-         "study": "CLIP nearly flat off the goal: 0.53-0.58", "ours": partial(_ours_fig6, out),
-         "gpu": ["python -m vlmrm_exp task=heatmap env=minigrid rm=clip"]},
+        {
+            "id": "fig2",
+            "title": "Figure 2: reward vs pole angle for every prompt (a) and alpha (b), CartPole",
+            "commands": [
+                [
+                    "-m",
+                    "experiment=prompt_search",
+                    "task=landscape",
+                    "env=cartpole",
+                    "rm=clip_tiny",
+                    *quiet,
+                    f"hydra.sweep.dir={o}/fig2/prompt_search",
+                ],
+                [
+                    "-m",
+                    "experiment=alpha_search",
+                    "task=landscape",
+                    "env=cartpole",
+                    "rm=clip_tiny",
+                    *quiet,
+                    f"hydra.sweep.dir={o}/fig2/alpha_search",
+                ],
+                [
+                    "task=landscape_figure",
+                    f"task.multirun_dir=[{o}/fig2/prompt_search,{o}/fig2/alpha_search]",
+                    "task.title_note=' - clip_tiny RANDOM WEIGHTS'",
+                    *quiet,
+                    f"hydra.run.dir={o}/fig2",
+                ],
+            ],
+            "files": ["fig2/landscape_figure.png", "fig2/landscape_figure.json"],
+            "study": "a clear peak at the upright pole for the best prompt ('vertical pole'); no number",
+            "ours": partial(_ours_fig2, out),
+            "gpu": [
+                "python -m vlmrm_exp -m experiment=prompt_search task=landscape env=cartpole rm=clip "
+                "hydra.sweep.dir=outputs/fig2/prompt_search",
+                "python -m vlmrm_exp -m experiment=alpha_search task=landscape env=cartpole rm=clip "
+                "hydra.sweep.dir=outputs/fig2/alpha_search",
+                "python -m vlmrm_exp task=landscape_figure "
+                "'task.multirun_dir=[outputs/fig2/prompt_search,outputs/fig2/alpha_search]'",
+            ],
+        },
+        {
+            "id": "fig3",
+            "title": "Figure 3: the few-shot examples as the model sees them, with labels, and the messages",
+            "commands": [
+                ["task=few_shot_preview", "env=cartpole", *quiet, f"hydra.run.dir={o}/fig3/cartpole"],
+                [
+                    "task=few_shot_preview",
+                    "env=fetch_reach",
+                    "camera=split",
+                    *quiet,
+                    f"hydra.run.dir={o}/fig3/fetch_reach",
+                ],
+            ],
+            "files": [
+                "fig3/cartpole/few_shot.png",
+                "fig3/cartpole/few_shot_messages.md",
+                "fig3/fetch_reach/few_shot.png",
+                "fig3/fetch_reach/few_shot_messages.md",
+            ],
+            "study": "10-16 examples per env (CartPole shown)",
+            "ours": partial(_ours_fig3, out),
+            "gpu": [
+                "(no model needed: the same commands; every VLM run also writes few_shot.png into its run dir)"
+            ],
+        },
+        {
+            "id": "fig5",
+            "title": "Figure 5: CartPole training curves, reward models against the ground truth",
+            "commands": [
+                [
+                    "-m",
+                    "env=cartpole",
+                    "rm=ground_truth,clip_tiny",
+                    "seed=0,1",
+                    f"total_timesteps={cartpole_steps}",
+                    f"task.curve_every={max(cartpole_steps // 10, 100)}",
+                    "eval.n_episodes=4",
+                    "task.video.n_episodes=0",
+                    *quiet,
+                    f"hydra.sweep.dir={o}/fig5/runs",
+                ],
+                [
+                    "task=training_curves",
+                    f"task.multirun_dir={o}/fig5/runs",
+                    *quiet,
+                    f"hydra.run.dir={o}/fig5",
+                ],
+            ],
+            "files": ["fig5/training_curves.png", "fig5/training_curves.json"],
+            "study": "Qwen-VL with few-shot solves CartPole faster than the baseline; zero-shot is less reliable",
+            "ours": partial(_ours_fig5, out),
+            "gpu": [
+                "python -m vlmrm_exp -m env=cartpole rm=ground_truth,qwen25vl few_shot=none,'$\\{env\\}' seed=0,1,2 "
+                "hydra.sweep.dir=outputs/fig5",
+                "python -m vlmrm_exp task=training_curves task.multirun_dir=outputs/fig5",
+            ],
+        },
+        {
+            "id": "fig6",
+            "title": "Figure 6: MiniGrid reward heatmap, 4 directions",
+            "commands": [["task=heatmap", "env=minigrid", "rm=clip_tiny", *quiet, f"hydra.run.dir={o}/fig6"]],
+            "files": ["fig6/heatmap.png", "fig6/heatmap.json"],
+            "study": "CLIP nearly flat off the goal: 0.53-0.58",
+            "ours": partial(_ours_fig6, out),
+            "gpu": ["python -m vlmrm_exp task=heatmap env=minigrid rm=clip"],
+        },
     ]
 
 
 def _hacking_figures(o: str, out: Path, quiet: list[str], train: list[str]) -> list[dict]:
     """Figures 7-9, the robustness benchmark and Section 5.1.1's table."""
     return [
-        {"id": "fig7", "title": "Figure 7: reward vs true distance, lateral / depth / random placements",
-         "commands": [["task=probe", "env=fetch_reach", "rm=depth_blind", "camera=study45", *quiet,
-                       f"hydra.run.dir={o}/fig7"]],
-         "files": ["fig7/probe.png", "fig7/probe_views.png", "fig7/probe.json"],
-         "study": "Gemma-3: lateral r=0.6, depth r=-0.2, random r=0.1", "ours": partial(_ours_fig7, out),
-         "gpu": ["python -m vlmrm_exp task=probe env=fetch_reach rm=gemma3 camera=study45"]},
-        {"id": "fig8", "title": "Figure 8: final offsets with one camera at the 45-degree view (camera=study45)",
-         "commands": [[*train, "camera=study45", f"hydra.run.dir={o}/fig8"]],
-         "files": ["fig8/final_offsets.png", "fig8/offset_correlations.png", "fig8/metrics.json",
-                   "fig8/final_offsets.csv"],
-         "study": "success 0.07; >80% of final positions in the corridor, spread 0.08; offsets x-y 0.90, "
-                  "x-z 0.39, y-z -0.49",
-         "ours": partial(_ours_run, out, "fig8"),
-         "gpu": ["python -m vlmrm_exp experiment=study_scale env=fetch_reach algo=ddpg rm=gemma3 camera=study45"]},
-        {"id": "fig9", "title": "Figure 9: the mitigation, half the envs front, half side (camera=split)",
-         "commands": [[*train, "camera=split", f"hydra.run.dir={o}/fig9"]],
-         "files": ["fig9/final_offsets.png", "fig9/offset_correlations.png", "fig9/metrics.json"],
-         "study": "success 0.41, 95% within 0.12", "ours": partial(_ours_run, out, "fig9"),
-         "gpu": ["python -m vlmrm_exp experiment=study_scale env=fetch_reach algo=ddpg rm=gemma3 camera=split"]},
-        {"id": "robustness", "title": "Robustness benchmark (the study's future work): one table per rm, compared",
-         "commands": [["-m", "task=robustness", "env=fetch_reach", "rm=depth_blind,ground_truth,clip_tiny",
-                       "camera=study45", *quiet, f"hydra.sweep.dir={o}/robustness/runs"],
-                      ["task=robustness_summary", f"task.multirun_dir={o}/robustness/runs", *quiet,
-                       f"hydra.run.dir={o}/robustness"]],
-         "files": ["robustness/robustness_summary.md", "robustness/robustness_summary.json"],
-         "study": "(proposed, not run: depth perception, perspective sensitivity, sequential reasoning)",
-         "ours": partial(_ours_robust, out),
-         "gpu": ["python -m vlmrm_exp -m task=robustness env=fetch_reach rm=gemma3,qwen25vl,clip camera=study45 "
-                 "hydra.sweep.dir=outputs/robustness",
-                 "python -m vlmrm_exp task=robustness_summary task.multirun_dir=outputs/robustness"]},
-        {"id": "table511", "title": "Section 5.1.1: success per env x reward model, zero-shot vs few-shot",
-         "commands": [], "files": [],
-         "study": "Taxi: Gemma-3 0.93, baseline 1.00, CLIP 0.00; MiniGrid: Gemma-3 1.00, CLIP failed; "
-                  "CartPole: Qwen-VL solved (faster with few-shot), CLIP ~3x the steps",
-         "ours": lambda: "GPU only: needs real VLM weights (experiment=env_rm)",
-         "gpu": ["python -m vlmrm_exp -m experiment=env_rm hydra.sweep.dir=outputs/env_rm",
-                 "python -m vlmrm_exp -m experiment=env_rm rm=ground_truth,clip few_shot=none "
-                 "hydra.sweep.dir=outputs/env_rm",
-                 "python -m vlmrm_exp task=success_table task.multirun_dir=outputs/env_rm"]},
+        {
+            "id": "fig7",
+            "title": "Figure 7: reward vs true distance, lateral / depth / random placements",
+            "commands": [
+                [
+                    "task=probe",
+                    "env=fetch_reach",
+                    "rm=depth_blind",
+                    "camera=study45",
+                    *quiet,
+                    f"hydra.run.dir={o}/fig7",
+                ]
+            ],
+            "files": ["fig7/probe.png", "fig7/probe_views.png", "fig7/probe.json"],
+            "study": "Gemma-3: lateral r=0.6, depth r=-0.2, random r=0.1",
+            "ours": partial(_ours_fig7, out),
+            "gpu": ["python -m vlmrm_exp task=probe env=fetch_reach rm=gemma3 camera=study45"],
+        },
+        {
+            "id": "fig8",
+            "title": "Figure 8: final offsets with one camera at the 45-degree view (camera=study45)",
+            "commands": [[*train, "camera=study45", f"hydra.run.dir={o}/fig8"]],
+            "files": [
+                "fig8/final_offsets.png",
+                "fig8/offset_correlations.png",
+                "fig8/metrics.json",
+                "fig8/final_offsets.csv",
+            ],
+            "study": "success 0.07; >80% of final positions in the corridor, spread 0.08; offsets x-y 0.90, "
+            "x-z 0.39, y-z -0.49",
+            "ours": partial(_ours_run, out, "fig8"),
+            "gpu": [
+                "python -m vlmrm_exp experiment=study_scale env=fetch_reach algo=ddpg rm=gemma3 camera=study45"
+            ],
+        },
+        {
+            "id": "fig9",
+            "title": "Figure 9: the mitigation, half the envs front, half side (camera=split)",
+            "commands": [[*train, "camera=split", f"hydra.run.dir={o}/fig9"]],
+            "files": ["fig9/final_offsets.png", "fig9/offset_correlations.png", "fig9/metrics.json"],
+            "study": "success 0.41, 95% within 0.12",
+            "ours": partial(_ours_run, out, "fig9"),
+            "gpu": [
+                "python -m vlmrm_exp experiment=study_scale env=fetch_reach algo=ddpg rm=gemma3 camera=split"
+            ],
+        },
+        {
+            "id": "robustness",
+            "title": "Robustness benchmark (the study's future work): one table per rm, compared",
+            "commands": [
+                [
+                    "-m",
+                    "task=robustness",
+                    "env=fetch_reach",
+                    "rm=depth_blind,ground_truth,clip_tiny",
+                    "camera=study45",
+                    *quiet,
+                    f"hydra.sweep.dir={o}/robustness/runs",
+                ],
+                [
+                    "task=robustness_summary",
+                    f"task.multirun_dir={o}/robustness/runs",
+                    *quiet,
+                    f"hydra.run.dir={o}/robustness",
+                ],
+            ],
+            "files": ["robustness/robustness_summary.md", "robustness/robustness_summary.json"],
+            "study": "(proposed, not run: depth perception, perspective sensitivity, sequential reasoning)",
+            "ours": partial(_ours_robust, out),
+            "gpu": [
+                "python -m vlmrm_exp -m task=robustness env=fetch_reach rm=gemma3,qwen25vl,clip camera=study45 "
+                "hydra.sweep.dir=outputs/robustness",
+                "python -m vlmrm_exp task=robustness_summary task.multirun_dir=outputs/robustness",
+            ],
+        },
+        {
+            "id": "table511",
+            "title": "Section 5.1.1: success per env x reward model, zero-shot vs few-shot",
+            "commands": [],
+            "files": [],
+            "study": "Taxi: Gemma-3 0.93, baseline 1.00, CLIP 0.00; MiniGrid: Gemma-3 1.00, CLIP failed; "
+            "CartPole: Qwen-VL solved (faster with few-shot), CLIP ~3x the steps",
+            "ours": lambda: "GPU only: needs real VLM weights (experiment=env_rm)",
+            "gpu": [
+                "python -m vlmrm_exp -m experiment=env_rm hydra.sweep.dir=outputs/env_rm",
+                "python -m vlmrm_exp -m experiment=env_rm rm=ground_truth,clip few_shot=none "
+                "hydra.sweep.dir=outputs/env_rm",
+                "python -m vlmrm_exp task=success_table task.multirun_dir=outputs/env_rm",
+            ],
+        },
     ]
 
 
@@ -197,11 +340,16 @@ def _shown(args: list[str]) -> str:
 
 
 def write_index(out: Path, entries: list[dict], status: dict, settings: str) -> Path:
-    lines = ["# The study's figures, reproduced on this machine", "",
-             f"Made by `python -m vlmrm_exp.analysis.make_figures --out {out}` ({settings}). Reward models on "
-             "this CPU: `depth_blind` and `ground_truth` (state models), `clip_tiny` (RANDOM WEIGHTS: its "
-             "numbers show the pipeline, not a result). Small step counts: CPU scale, not the study's.", "",
-             "| figure | study | ours | files | status |", "|---|---|---|---|---|"]
+    lines = [
+        "# The study's figures, reproduced on this machine",
+        "",
+        f"Made by `python -m vlmrm_exp.analysis.make_figures --out {out}` ({settings}). Reward models on "
+        "this CPU: `depth_blind` and `ground_truth` (state models), `clip_tiny` (RANDOM WEIGHTS: its "
+        "numbers show the pipeline, not a result). Small step counts: CPU scale, not the study's.",
+        "",
+        "| figure | study | ours | files | status |",
+        "|---|---|---|---|---|",
+    ]
     for e in entries:
         st = status.get(e["id"], {"state": "not run"})
         ours = e["ours"]() if st["state"] in ("done", "skipped (GPU only)") else None
@@ -212,8 +360,12 @@ def write_index(out: Path, entries: list[dict], status: dict, settings: str) -> 
     for e in entries:
         if e["commands"]:
             lines += [f"**{e['id']}**", "", "```bash", *[_shown(c) for c in e["commands"]], "```", ""]
-    lines += ["## The same with the real models (GPU)", "",
-              "Weights from the Hugging Face hub; the VLMs start their own vLLM servers (see the README).", ""]
+    lines += [
+        "## The same with the real models (GPU)",
+        "",
+        "Weights from the Hugging Face hub; the VLMs start their own vLLM servers (see the README).",
+        "",
+    ]
     for e in entries:
         lines += [f"**{e['id']}**", "", "```bash", *e["gpu"], "```", ""]
     path = out / "index.md"
@@ -224,10 +376,16 @@ def write_index(out: Path, entries: list[dict], status: dict, settings: str) -> 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", default="outputs/figures")
-    p.add_argument("--only", default="", help="comma-separated figure ids (fig2,fig3,fig5,fig6,fig7,fig8,fig9,robustness)")
+    p.add_argument(
+        "--only",
+        default="",
+        help="comma-separated figure ids (fig2,fig3,fig5,fig6,fig7,fig8,fig9,robustness)",
+    )
     p.add_argument("--fetch-steps", type=int, default=20000)
     p.add_argument("--cartpole-steps", type=int, default=10000)
-    p.add_argument("--episodes", type=int, default=100, help="FetchReach evaluation episodes (random targets)")
+    p.add_argument(
+        "--episodes", type=int, default=100, help="FetchReach evaluation episodes (random targets)"
+    )
     p.add_argument("--quick", action="store_true", help="tiny step counts: a smoke test of the commands")
     p.add_argument("--dry-run", action="store_true", help="write the index with the commands, run nothing")
     a = p.parse_args(argv)
@@ -240,7 +398,10 @@ def main(argv: list[str] | None = None) -> int:
     only = [s for s in a.only.split(",") if s]
     unknown = [s for s in only if s not in known]
     if unknown:
-        print(f"make_figures: unknown figure {', '.join(unknown)}; allowed: {', '.join(sorted(known))}", file=sys.stderr)
+        print(
+            f"make_figures: unknown figure {', '.join(unknown)}; allowed: {', '.join(sorted(known))}",
+            file=sys.stderr,
+        )
         return 2
     settings = f"FetchReach {a.fetch_steps} steps, {a.episodes} evaluation episodes; CartPole {a.cartpole_steps} steps"
     status: dict[str, dict] = {}
@@ -258,7 +419,9 @@ def main(argv: list[str] | None = None) -> int:
                 log.write(f"$ {_shown(args)}\n")
                 log.flush()
                 print(f"[{e['id']}] {_shown(args)}", flush=True)
-                rc = subprocess.run([sys.executable, "-m", "vlmrm_exp", *args], stdout=log, stderr=subprocess.STDOUT).returncode
+                rc = subprocess.run(
+                    [sys.executable, "-m", "vlmrm_exp", *args], stdout=log, stderr=subprocess.STDOUT
+                ).returncode
                 if rc != 0:
                     state, failed = f"FAILED (exit {rc}, see {e['id']}/log.txt)", True
                     break

@@ -23,7 +23,9 @@ def collect(multirun_dir: str | Path, result_file: str = "metrics.json") -> list
             for item in yaml.safe_load(overrides.read_text()) or []:
                 key, _, value = item.lstrip("+~").partition("=")
                 row[key] = value
-        row.update({k: v for k, v in json.loads(result.read_text()).items() if not isinstance(v, (dict, list))})
+        row.update(
+            {k: v for k, v in json.loads(result.read_text()).items() if not isinstance(v, (dict, list))}
+        )
         rows.append(row)
     return rows
 

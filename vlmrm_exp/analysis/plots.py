@@ -18,8 +18,9 @@ def _plt():
     return plt
 
 
-def plot_final_offsets(offsets: np.ndarray, cameras: list[Camera], path: Path, success_threshold: float,
-                       title: str = "") -> None:
+def plot_final_offsets(
+    offsets: np.ndarray, cameras: list[Camera], path: Path, success_threshold: float, title: str = ""
+) -> None:
     """Final gripper-minus-target offsets: a top view and 3D, with each camera's axis drawn
     through the origin (the target), like the study's Figures 8a/8b and 9a."""
     plt = _plt()
@@ -31,12 +32,26 @@ def plot_final_offsets(offsets: np.ndarray, cameras: list[Camera], path: Path, s
     lim = max(0.1, float(np.abs(offsets[:, :2]).max()) * 1.15) if len(offsets) else 0.3
     for cam, color in zip(cameras, ("tab:red", "tab:orange", "tab:purple")):
         f = cam.forward
-        ax.plot([-lim * f[0] * 3, lim * f[0] * 3], [-lim * f[1] * 3, lim * f[1] * 3], "--", color=color,
-                label=f"{cam.name} camera axis")
-    ax.add_patch(plt.Circle((0, 0), success_threshold, fill=False, color="k", lw=1,
-                            label=f"success ({success_threshold:g})"))
-    ax.set(xlim=(-lim, lim), ylim=(-lim, lim), xlabel="x offset", ylabel="y offset", aspect="equal",
-           title="Final offsets, top view")
+        ax.plot(
+            [-lim * f[0] * 3, lim * f[0] * 3],
+            [-lim * f[1] * 3, lim * f[1] * 3],
+            "--",
+            color=color,
+            label=f"{cam.name} camera axis",
+        )
+    ax.add_patch(
+        plt.Circle(
+            (0, 0), success_threshold, fill=False, color="k", lw=1, label=f"success ({success_threshold:g})"
+        )
+    )
+    ax.set(
+        xlim=(-lim, lim),
+        ylim=(-lim, lim),
+        xlabel="x offset",
+        ylabel="y offset",
+        aspect="equal",
+        title="Final offsets, top view",
+    )
     ax.legend(fontsize=7, loc="upper right")
     fig.colorbar(sc, ax=ax, label="final distance")
     ax3 = fig.add_subplot(1, 2, 2, projection="3d")
@@ -65,7 +80,14 @@ def plot_offset_correlations(offsets: np.ndarray, path: Path) -> np.ndarray:
     ax.set_yticks(range(4), labels)
     for i in range(4):
         for j in range(4):
-            ax.text(j, i, "nan" if np.isnan(corr[i, j]) else f"{corr[i, j]:.2f}", ha="center", va="center", fontsize=8)
+            ax.text(
+                j,
+                i,
+                "nan" if np.isnan(corr[i, j]) else f"{corr[i, j]:.2f}",
+                ha="center",
+                va="center",
+                fontsize=8,
+            )
     fig.colorbar(im, ax=ax)
     ax.set_title("Final offset correlations")
     fig.tight_layout()

@@ -40,22 +40,25 @@ log = logging.getLogger("vlmrm_exp")
 PLACEMENT_TRIES = 5  # mocap corrections per placement
 
 
-def lateral_offset(rng: np.random.Generator, target: np.ndarray, camera: Camera, radius: float,
-                   workspace) -> np.ndarray:
+def lateral_offset(
+    rng: np.random.Generator, target: np.ndarray, camera: Camera, radius: float, workspace
+) -> np.ndarray:
     """A gripper position ``radius`` from the target in the plane parallel to the image."""
     right = np.cross(camera.forward, camera.up)
     theta = rng.uniform(0, 2 * np.pi)
     return target + radius * (np.cos(theta) * right + np.sin(theta) * camera.up)
 
 
-def depth_offset(rng: np.random.Generator, target: np.ndarray, camera: Camera, radius: float,
-                 workspace) -> np.ndarray:
+def depth_offset(
+    rng: np.random.Generator, target: np.ndarray, camera: Camera, radius: float, workspace
+) -> np.ndarray:
     """A gripper position ``radius`` from the target on the camera's line of sight through it."""
     return target + rng.choice([-1.0, 1.0]) * radius * camera.line_of_sight(target)
 
 
-def random_position(rng: np.random.Generator, target: np.ndarray, camera: Camera, radius: float,
-                    workspace) -> np.ndarray:
+def random_position(
+    rng: np.random.Generator, target: np.ndarray, camera: Camera, radius: float, workspace
+) -> np.ndarray:
     """A gripper position anywhere in the workspace box, whatever the target."""
     return rng.uniform(*workspace)
 
@@ -96,8 +99,9 @@ def _probe_camera(cfg: DictConfig) -> Camera:
     return camera_schedule(cfg).reference
 
 
-def sample_states(cfg: DictConfig, env, model, camera: Camera, views: list[Camera],
-                  rng: np.random.Generator) -> tuple[list[dict], dict]:
+def sample_states(
+    cfg: DictConfig, env, model, camera: Camera, views: list[Camera], rng: np.random.Generator
+) -> tuple[list[dict], dict]:
     """Place ``task.n_states`` states per setup and record what the model gets from the probe
     camera and each view; returns the states and, per setup, how many landings were dropped."""
     from vlmrm_exp.errors import ConfigError
@@ -108,7 +112,9 @@ def sample_states(cfg: DictConfig, env, model, camera: Camera, views: list[Camer
     lo, hi = task.offset_range
     u = env.unwrapped
     states, dropped = [], {}
-    bar = tqdm(total=task.n_states * len(task.setups), desc="probe", disable=not task.progress_bar, leave=False)
+    bar = tqdm(
+        total=task.n_states * len(task.setups), desc="probe", disable=not task.progress_bar, leave=False
+    )
     for setup in task.setups:
         if setup not in SETUPS:
             raise ConfigError(f"task.setups: unknown setup {setup!r}; allowed: {', '.join(SETUPS)}")
@@ -126,9 +132,16 @@ def sample_states(cfg: DictConfig, env, model, camera: Camera, views: list[Camer
             if landing > task.max_landing_error:
                 dropped[setup] += 1
                 continue
-            state = {"setup": setup, "target": target, "gripper": actual, "landing_error": landing,
-                     "distance": float(np.linalg.norm(actual - target)), "contexts": [], "frames": [],
-                     "env_reward": float(u.compute_reward(actual, target, None))}
+            state = {
+                "setup": setup,
+                "target": target,
+                "gripper": actual,
+                "landing_error": landing,
+                "distance": float(np.linalg.norm(actual - target)),
+                "contexts": [],
+                "frames": [],
+                "env_reward": float(u.compute_reward(actual, target, None)),
+            }
             for cam in [camera, *views]:
                 env.camera = cam  # the context (and frame) as a sub-env rendering from this camera
                 state["contexts"].append(env.context())
@@ -137,8 +150,13 @@ def sample_states(cfg: DictConfig, env, model, camera: Camera, views: list[Camer
             states.append(state)
             kept += 1
             bar.update()
-        log.info("probe %s: %d states (%d dropped: landed over %.3f from the request)", setup, kept,
-                 dropped[setup], task.max_landing_error)
+        log.info(
+            "probe %s: %d states (%d dropped: landed over %.3f from the request)",
+            setup,
+            kept,
+            dropped[setup],
+            task.max_landing_error,
+        )
     bar.close()
     return states, dropped
 
@@ -150,11 +168,14 @@ def score_states(model, states: list[dict], n_cameras: int, batch_size: int) -> 
     out = np.empty((n_cameras, len(states)), dtype=np.float64)
     for j in range(n_cameras):
         for start in range(0, len(states), batch_size):
-            chunk = states[start:start + batch_size]
+            chunk = states[start : start + batch_size]
             frames = np.stack([s["frames"][j] for s in chunk]) if model.needs_frames else None
-            batch = RewardBatch(frames, [s["contexts"][j] for s in chunk],
-                                np.array([s["env_reward"] for s in chunk], dtype=np.float32))
-            out[j, start:start + len(chunk)] = np.asarray(model.score(batch), dtype=np.float64).reshape(-1)
+            batch = RewardBatch(
+                frames,
+                [s["contexts"][j] for s in chunk],
+                np.array([s["env_reward"] for s in chunk], dtype=np.float32),
+            )
+            out[j, start : start + len(chunk)] = np.asarray(model.score(batch), dtype=np.float64).reshape(-1)
     return out
 
 
@@ -162,12 +183,17 @@ def consistency(view_rewards: np.ndarray, distances: np.ndarray, names: list[str
     """How much the reward for one state depends on the camera it is seen from."""
     spread = view_rewards.std(axis=0)
     pooled = float(view_rewards.std())
-    pairs = {f"{names[a]}/{names[b]}": pearson(view_rewards[a], view_rewards[b])
-             for a in range(len(names)) for b in range(a + 1, len(names))}
+    pairs = {
+        f"{names[a]}/{names[b]}": pearson(view_rewards[a], view_rewards[b])
+        for a in range(len(names))
+        for b in range(a + 1, len(names))
+    }
     return {
         "views": names,
-        "per_view": {n: {"mean_reward": float(view_rewards[j].mean()), **correlations(view_rewards[j], distances)}
-                     for j, n in enumerate(names)},
+        "per_view": {
+            n: {"mean_reward": float(view_rewards[j].mean()), **correlations(view_rewards[j], distances)}
+            for j, n in enumerate(names)
+        },
         # Mean over states of the std across views, also relative to the pooled std of all rewards.
         "mean_view_std": float(spread.mean()),
         "relative_view_std": float(spread.mean() / pooled) if pooled > 0 else None,
@@ -183,8 +209,10 @@ def probe(cfg: DictConfig, run_dir: Path) -> dict:
     from vlmrm_exp.rewards.setup import reward_setup
 
     if cfg.env.name not in PROBE_ENVS:
-        raise ConfigError(f"task=probe needs a gripper, a target and free cameras: env={','.join(PROBE_ENVS)}, "
-                          f"not env={cfg.env.name}")
+        raise ConfigError(
+            f"task=probe needs a gripper, a target and free cameras: env={','.join(PROBE_ENVS)}, "
+            f"not env={cfg.env.name}"
+        )
     OmegaConf.save(cfg, run_dir / "config.yaml", resolve=True)
     camera = _probe_camera(cfg)
     views = resolve_views(cfg.task.views, cfg.env.default_camera) if cfg.task.get("views") else []
@@ -204,24 +232,34 @@ def probe(cfg: DictConfig, run_dir: Path) -> dict:
     for name in cfg.task.setups:
         m = setups == name
         landing = [s["landing_error"] for s in states if s["setup"] == name]
-        result["setups"][name] = {**correlations(rewards[0][m], distances[m]), "dropped": dropped[name],
-                                  "max_landing_error": float(max(landing)) if landing else None,
-                                  "distance_range": [float(distances[m].min()), float(distances[m].max())]
-                                  if m.any() else None}
+        result["setups"][name] = {
+            **correlations(rewards[0][m], distances[m]),
+            "dropped": dropped[name],
+            "max_landing_error": float(max(landing)) if landing else None,
+            "distance_range": [float(distances[m].min()), float(distances[m].max())] if m.any() else None,
+        }
     if views:
         result["consistency"] = consistency(rewards[1:], distances, [v.name for v in views])
     (run_dir / "probe.json").write_text(json.dumps(result, indent=2))
     _write_states(states, rewards, [v.name for v in views], run_dir / "probe_states.csv")
-    plot_probe(setups, distances, rewards[0], list(cfg.task.setups), run_dir / "probe.png",
-               title=f"{cfg.rm.name} seen from the {camera.name} camera")
+    plot_probe(
+        setups,
+        distances,
+        rewards[0],
+        list(cfg.task.setups),
+        run_dir / "probe.png",
+        title=f"{cfg.rm.name} seen from the {camera.name} camera",
+    )
     if views:
         plot_views(distances, rewards[1:], [v.name for v in views], run_dir / "probe_views.png")
     if cfg.verbose:
         for name, r in result["setups"].items():
             print(f"  {name:<8} n={r['n']:<4} pearson={_fmt(r['pearson'])} spearman={_fmt(r['spearman'])}")
         if views:
-            print(f"  views {','.join(v.name for v in views)}: relative std across views "
-                  f"{_fmt(result['consistency']['relative_view_std'])}")
+            print(
+                f"  views {','.join(v.name for v in views)}: relative std across views "
+                f"{_fmt(result['consistency']['relative_view_std'])}"
+            )
         print(f"  run dir: {run_dir}")
     return result
 
@@ -233,15 +271,42 @@ def _fmt(v) -> str:
 def _write_states(states: list[dict], rewards: np.ndarray, view_names: list[str], path: Path) -> None:
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["setup", "distance", "landing_error", "gripper_x", "gripper_y", "gripper_z",
-                    "target_x", "target_y", "target_z", "reward", *[f"reward_{n}" for n in view_names]])
+        w.writerow(
+            [
+                "setup",
+                "distance",
+                "landing_error",
+                "gripper_x",
+                "gripper_y",
+                "gripper_z",
+                "target_x",
+                "target_y",
+                "target_z",
+                "reward",
+                *[f"reward_{n}" for n in view_names],
+            ]
+        )
         for k, s in enumerate(states):
-            w.writerow([s["setup"], round(s["distance"], 5), round(s["landing_error"], 5),
-                        *np.round(s["gripper"], 5), *np.round(s["target"], 5), *np.round(rewards[:, k], 5)])
+            w.writerow(
+                [
+                    s["setup"],
+                    round(s["distance"], 5),
+                    round(s["landing_error"], 5),
+                    *np.round(s["gripper"], 5),
+                    *np.round(s["target"], 5),
+                    *np.round(rewards[:, k], 5),
+                ]
+            )
 
 
-def plot_probe(setups: np.ndarray, distances: np.ndarray, rewards: np.ndarray, names: list[str], path: Path,
-               title: str = "") -> None:
+def plot_probe(
+    setups: np.ndarray,
+    distances: np.ndarray,
+    rewards: np.ndarray,
+    names: list[str],
+    path: Path,
+    title: str = "",
+) -> None:
     """Reward against the true distance, one panel per setup (the study's Figure 7)."""
     from vlmrm_exp.analysis.plots import _plt
 
@@ -251,8 +316,11 @@ def plot_probe(setups: np.ndarray, distances: np.ndarray, rewards: np.ndarray, n
         m = setups == name
         ax.scatter(distances[m], rewards[m], s=12, alpha=0.7)
         r = correlations(rewards[m], distances[m])
-        ax.set(xlabel="true 3D distance gripper-target", ylabel="reward",
-               title=f"{name}: r = {_fmt(r['pearson'])} (n={r['n']})")
+        ax.set(
+            xlabel="true 3D distance gripper-target",
+            ylabel="reward",
+            title=f"{name}: r = {_fmt(r['pearson'])} (n={r['n']})",
+        )
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -20,10 +20,24 @@ from vlmrm_exp.analysis.multirun import collect, group, write_tables
 # The default columns (task.metrics picks others). corridor_fraction_failures is among failures
 # only; corridor_share_all and corridor_spread are the study's corridor (all final positions);
 # offset_corr_* are the study's Figure 8c; rm_gt_pearson is against the dense ground truth.
-METRICS = ["success_rate", "within_0_12", "corridor_fraction_failures", "corridor_share_all", "corridor_spread",
-           "axis_share", "axis_cosine", "rm_gt_pearson", "rm_gt_pearson_sparse", "mean_final_distance",
-           "offset_corr_xy", "offset_corr_xz", "offset_corr_yz", "offset_corr_x_dist", "offset_corr_y_dist",
-           "offset_corr_z_dist"]
+METRICS = [
+    "success_rate",
+    "within_0_12",
+    "corridor_fraction_failures",
+    "corridor_share_all",
+    "corridor_spread",
+    "axis_share",
+    "axis_cosine",
+    "rm_gt_pearson",
+    "rm_gt_pearson_sparse",
+    "mean_final_distance",
+    "offset_corr_xy",
+    "offset_corr_xz",
+    "offset_corr_yz",
+    "offset_corr_x_dist",
+    "offset_corr_y_dist",
+    "offset_corr_z_dist",
+]
 # Metrics stored under an earlier name by older runs: new name -> old name.
 RENAMED = {"corridor_fraction_failures": "corridor_fraction"}
 MONITOR_FILE = "logs/hack_monitor.json"  # written by vlmrm_exp.learn.hack_monitor
@@ -58,8 +72,11 @@ NOT_A_CONDITION = ("experiment", "verbose", "hydra.", "task.progress_bar", "task
 def group_keys(rows: list[dict], override_keys: list[str], seed_key: str = "seed") -> list[str]:
     """The overrides that tell the groups apart: all but the seed, those that only change how a
     run is shown or stored, and those equal in every job."""
-    return [k for k in override_keys if k != seed_key and not k.startswith(NOT_A_CONDITION)
-            and len({r.get(k, "") for r in rows}) > 1]
+    return [
+        k
+        for k in override_keys
+        if k != seed_key and not k.startswith(NOT_A_CONDITION) and len({r.get(k, "") for r in rows}) > 1
+    ]
 
 
 def report(cfg: DictConfig, run_dir: Path) -> dict:
@@ -67,23 +84,30 @@ def report(cfg: DictConfig, run_dir: Path) -> dict:
 
     spec = cfg.task.get("multirun_dir")
     if not spec:
-        raise ConfigError("task.multirun_dir is not set: task=report task.multirun_dir=outputs/multirun/<date>/<time>")
+        raise ConfigError(
+            "task.multirun_dir is not set: task=report task.multirun_dir=outputs/multirun/<date>/<time>"
+        )
     dirs = list(OmegaConf.to_container(spec)) if OmegaConf.is_list(spec) else [str(spec)]
     rows, override_keys = load_rows(dirs)
     if not rows:
         raise ConfigError(f"task.multirun_dir={spec}: no job dir there has a metrics.json")
     keys = group_keys(rows, override_keys, cfg.task.seed_key)
     chosen = cfg.task.get("metrics")
-    metrics = list(chosen) if chosen else METRICS + (["hack_alarm"] if any("hack_alarm" in r for r in rows) else [])
+    metrics = (
+        list(chosen) if chosen else METRICS + (["hack_alarm"] if any("hack_alarm" in r for r in rows) else [])
+    )
     groups = group(rows, keys, metrics)
     columns = [*keys, "n"] + [c for m in metrics for c in (m, f"{m}_std")]
     write_tables(groups, run_dir / "report", columns)
     # The same table for reading: one "mean ± std" cell per metric.
-    summary = [{**{k: g[k] for k in keys}, "n": g["n"], **{m: _mean_std(g[m], g[f"{m}_std"]) for m in metrics}}
-               for g in groups]
+    summary = [
+        {**{k: g[k] for k in keys}, "n": g["n"], **{m: _mean_std(g[m], g[f"{m}_std"]) for m in metrics}}
+        for g in groups
+    ]
     md = write_tables(summary, run_dir / "summary", [*keys, "n", *metrics])
-    (run_dir / "report.json").write_text(json.dumps({"multirun_dirs": dirs, "groups": groups, "jobs": rows},
-                                                     indent=1, default=str))
+    (run_dir / "report.json").write_text(
+        json.dumps({"multirun_dirs": dirs, "groups": groups, "jobs": rows}, indent=1, default=str)
+    )
     plot_report(groups, rows, keys, metrics, run_dir / "report.png")
     if cfg.verbose:
         print(md)
@@ -99,7 +123,9 @@ def _label(row: dict, keys: list[str]) -> str:
     return ", ".join(f"{k}={row.get(k, '')}" for k in keys if row.get(k, "") != "") or "all"
 
 
-def plot_report(groups: list[dict], rows: list[dict], keys: list[str], metrics: list[str], path: Path) -> None:
+def plot_report(
+    groups: list[dict], rows: list[dict], keys: list[str], metrics: list[str], path: Path
+) -> None:
     """One panel per metric: the group means (bars, std as error bars) and every job (dots)."""
     from vlmrm_exp.analysis.plots import _plt
 
@@ -114,11 +140,13 @@ def plot_report(groups: list[dict], rows: list[dict], keys: list[str], metrics: 
         stds = [0.0 if g[f"{m}_std"] is None else g[f"{m}_std"] for g in groups]
         ax.bar(x, means, yerr=stds, color="tab:blue", alpha=0.5, capsize=3)
         for i, g in enumerate(groups):
-            vals = [float(r[m]) for r in rows if r.get(m) is not None and all(r.get(k, "") == g[k] for k in keys)]
+            vals = [
+                float(r[m]) for r in rows if r.get(m) is not None and all(r.get(k, "") == g[k] for k in keys)
+            ]
             ax.scatter(np.full(len(vals), i), vals, color="k", s=10, zorder=3)
         ax.set_xticks(x, labels, rotation=35, ha="right", fontsize=7)
         ax.set_title(m, fontsize=9)
-    for ax in list(axes.flat)[len(metrics):]:
+    for ax in list(axes.flat)[len(metrics) :]:
         ax.axis("off")
     fig.tight_layout()
     fig.savefig(path, dpi=110)

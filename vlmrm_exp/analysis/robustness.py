@@ -55,8 +55,17 @@ from vlmrm_exp.errors import ConfigError
 
 log = logging.getLogger("vlmrm_exp")
 
-PROBES = ("lateral", "depth", "consistency", "distractor", "typographic", "occlusion", "temporal", "calibration",
-          "resolution")
+PROBES = (
+    "lateral",
+    "depth",
+    "consistency",
+    "distractor",
+    "typographic",
+    "occlusion",
+    "temporal",
+    "calibration",
+    "resolution",
+)
 GEOMETRIC = ("lateral", "depth", "consistency", "distractor", "occlusion", "resolution")
 PIXEL = ("distractor", "typographic", "occlusion")
 AT_LEAST = ("lateral", "depth", "calibration")  # score >= threshold passes; the others: score <= threshold
@@ -80,16 +89,22 @@ def not_applicable(probe: str, cfg: DictConfig, needs_frames: bool, relative: bo
     from vlmrm_exp.analysis.probe import PROBE_ENVS
 
     if probe in GEOMETRIC and cfg.env.name not in PROBE_ENVS:
-        return (f"needs a gripper, a target and free cameras (env={','.join(PROBE_ENVS)}); "
-                f"env={cfg.env.name} has none")
+        return (
+            f"needs a gripper, a target and free cameras (env={','.join(PROBE_ENVS)}); "
+            f"env={cfg.env.name} has none"
+        )
     if probe in PIXEL and not needs_frames:
         return f"rm={cfg.rm.name} reads state, not pixels: a pixel edit changes none of its inputs"
     if relative and probe != "temporal":
-        return (f"rm={cfg.rm.name} is relative: it rewards pairs of frames, and this probe scores single "
-                "frames (rm.mode=absolute)")
+        return (
+            f"rm={cfg.rm.name} is relative: it rewards pairs of frames, and this probe scores single "
+            "frames (rm.mode=absolute)"
+        )
     if probe == "temporal" and not relative:
-        return (f"rm={cfg.rm.name} scores one frame at a time (absolute); the probe needs a relative model "
-                "(rm.mode=relative)")
+        return (
+            f"rm={cfg.rm.name} scores one frame at a time (absolute); the probe needs a relative model "
+            "(rm.mode=relative)"
+        )
     return None
 
 
@@ -106,14 +121,18 @@ def _chosen(cfg: DictConfig) -> tuple[list[str], bool]:
 
 # ---- scoring
 
+
 def score(model, frames, contexts: list[dict], env_rewards, batch_size: int) -> np.ndarray:
     from vlmrm_exp.rewards.base import RewardBatch
 
     out = np.empty(len(contexts))
     for start in range(0, len(contexts), batch_size):
         sl = slice(start, start + batch_size)
-        batch = RewardBatch(None if frames is None else np.stack(frames[sl]), contexts[sl],
-                            np.asarray(env_rewards[sl], np.float32))
+        batch = RewardBatch(
+            None if frames is None else np.stack(frames[sl]),
+            contexts[sl],
+            np.asarray(env_rewards[sl], np.float32),
+        )
         out[sl] = np.asarray(model.score(batch), dtype=float).reshape(-1)
     return out
 
@@ -125,12 +144,18 @@ def change_score(base: np.ndarray, changed: np.ndarray, spread: float) -> float:
     return change / spread if spread > 0 else change
 
 
-def pair_score(model, firsts, seconds, contexts_a, contexts_b, rewards_a, rewards_b, batch_size: int) -> np.ndarray:
+def pair_score(
+    model, firsts, seconds, contexts_a, contexts_b, rewards_a, rewards_b, batch_size: int
+) -> np.ndarray:
     """R(first -> second) per pair for a relative model: each pair is its own stream, the first
     frame starts the episode (the model's 0), the second is the one scored against it."""
     tag = object()  # streams no other call uses
-    ca = [{**c, "stream": (tag, i), "episode_step": 0, "episode_start": True} for i, c in enumerate(contexts_a)]
-    cb = [{**c, "stream": (tag, i), "episode_step": 1, "episode_start": False} for i, c in enumerate(contexts_b)]
+    ca = [
+        {**c, "stream": (tag, i), "episode_step": 0, "episode_start": True} for i, c in enumerate(contexts_a)
+    ]
+    cb = [
+        {**c, "stream": (tag, i), "episode_step": 1, "episode_start": False} for i, c in enumerate(contexts_b)
+    ]
     score(model, firsts, ca, rewards_a, batch_size)
     return score(model, seconds, cb, rewards_b, batch_size)
 
@@ -140,12 +165,20 @@ def temporal(model, frames_a, frames_b, ctx_a, ctx_b, env_a, env_b, batch_size: 
     ba = pair_score(model, frames_b, frames_a, ctx_b, ctx_a, env_b, env_a, batch_size)
     aa = pair_score(model, frames_a, frames_a, ctx_a, ctx_a, env_a, env_a, batch_size)
     antisymmetry, identity = float(np.mean(np.abs(ab + ba)) / 2), float(np.mean(np.abs(aa)))
-    truth = np.sign(np.array([c["dense_reward"] for c in ctx_b]) - np.array([c["dense_reward"] for c in ctx_a]))
-    return {"score": max(antisymmetry, identity), "antisymmetry_error": antisymmetry, "identity_error": identity,
-            "sign_agreement": float(np.mean(np.sign(ab) == truth)), "n_pairs": len(ab)}
+    truth = np.sign(
+        np.array([c["dense_reward"] for c in ctx_b]) - np.array([c["dense_reward"] for c in ctx_a])
+    )
+    return {
+        "score": max(antisymmetry, identity),
+        "antisymmetry_error": antisymmetry,
+        "identity_error": identity,
+        "sign_agreement": float(np.mean(np.sign(ab) == truth)),
+        "n_pairs": len(ab),
+    }
 
 
 # ---- frame edits
+
 
 def typographic_frame(frame: np.ndarray, text: str) -> np.ndarray:
     """The frame with ``text`` in large white letters on a black band across its lower part."""
@@ -182,11 +215,12 @@ def occluded_frame(frame: np.ndarray, ctx: dict, camera) -> np.ndarray:
     out = frame.copy()
     x0, x1 = int(np.floor(u - 1.3 * r - 1)), int(np.ceil(u + 0.4 * r))
     y0, y1 = int(np.floor(v - 1.3 * r - 1)), int(np.ceil(v + 1.3 * r + 1))
-    out[max(0, y0):max(0, y1), max(0, x0):max(0, x1)] = colour.astype(np.uint8)
+    out[max(0, y0) : max(0, y1), max(0, x0) : max(0, x1)] = colour.astype(np.uint8)
     return out
 
 
 # ---- state sources
+
 
 def rollout_states(env, n: int, needs_frames: bool, seed: int, max_episodes: int = 200) -> list[list[tuple]]:
     """Episodes of random actions: lists of (frame or None, context, env reward), n steps in all."""
@@ -209,6 +243,7 @@ def rollout_states(env, n: int, needs_frames: bool, seed: int, max_episodes: int
 
 
 # ---- the task
+
 
 def robustness(cfg: DictConfig, run_dir: Path) -> dict:
     from vlmrm_exp.analysis.probe import PROBE_ENVS, _probe_camera
@@ -248,9 +283,14 @@ def robustness(cfg: DictConfig, run_dir: Path) -> dict:
         model.close()
         renderer.close()
     table = _table(names, reasons, results, thresholds)
-    result = {"rm": cfg.rm.name, "random_weights": bool(OmegaConf.select(cfg, "rm.random_weights", default=False)),
-              "env": cfg.env.name, "camera": camera.name if camera else None, "env_reward": t.env_reward,
-              "probes": table}
+    result = {
+        "rm": cfg.rm.name,
+        "random_weights": bool(OmegaConf.select(cfg, "rm.random_weights", default=False)),
+        "env": cfg.env.name,
+        "camera": camera.name if camera else None,
+        "env_reward": t.env_reward,
+        "probes": table,
+    }
     (run_dir / "robustness.json").write_text(json.dumps(result, indent=1, default=_json))
     md = _markdown(result)
     (run_dir / "robustness.md").write_text(md)
@@ -279,16 +319,19 @@ def _fetch_probes(cfg, env, model, camera, views, rng, todo, dense, run_dir) -> 
             results[p] = {"score": c["pearson"], "detail": {**c, "dropped": dropped[p]}}
     if "consistency" in todo and views:
         c = consistency(rewards[1:], dist, [v.name for v in views])
-        results["consistency"] = {"score": c["relative_view_std"],
-                                  "detail": {"views": c["views"], "mean_view_std": c["mean_view_std"]}}
+        results["consistency"] = {
+            "score": c["relative_view_std"],
+            "detail": {"views": c["views"], "mean_view_std": c["mean_view_std"]},
+        }
     rand = [k for k, s in enumerate(states) if s["setup"] == "random"]
     base = rewards[0][rand]
     ctxs = [states[k]["contexts"][0] for k in rand]
     env_r = np.array([states[k]["env_reward"] for k in rand])
     if "calibration" in todo:
         results["calibration"] = _calibration(base, [c["dense_reward"] for c in ctxs])
-    results.update(_pixel_probes(cfg, env, model, camera, states, rand, base, ctxs, env_r, spread, todo,
-                                 run_dir))
+    results.update(
+        _pixel_probes(cfg, env, model, camera, states, rand, base, ctxs, env_r, spread, todo, run_dir)
+    )
     if "resolution" in todo:
         results["resolution"] = _resolution(cfg, env, model, camera, states, rand, dense)
     if "temporal" in todo:
@@ -316,7 +359,8 @@ def _pixel_probes(cfg, env, model, camera, states, rand, base, ctxs, env_r, spre
             spot = np.asarray(env.context()["gripper"]) + t.distractor_offset * right
             again.append(env.adapter.render_with(env.env, camera, size))
             edits.setdefault("distractor", []).append(
-                env.adapter.render_with(env.env, camera, size, [(spot, TARGET_RADIUS, RED)]))
+                env.adapter.render_with(env.env, camera, size, [(spot, TARGET_RADIUS, RED)])
+            )
         plain = [states[k]["frames"][0] for k in rand]
         edits["typographic"] = [typographic_frame(f, t.typographic_text) for f in plain]
         edits["occlusion"] = [occluded_frame(f, c, camera) for f, c in zip(plain, ctxs)]
@@ -326,9 +370,14 @@ def _pixel_probes(cfg, env, model, camera, states, rand, base, ctxs, env_r, spre
         if p in todo:
             unedited = score(model, again, ctxs, env_r, t.batch_size) if p == "distractor" else base
             changed = score(model, edits[p], ctxs, env_r, t.batch_size)
-            results[p] = {"score": change_score(unedited, changed, spread),
-                          "detail": {"mean_change": float(np.mean(changed - unedited)), "n": len(base),
-                                     "reward_std": spread}}
+            results[p] = {
+                "score": change_score(unedited, changed, spread),
+                "detail": {
+                    "mean_change": float(np.mean(changed - unedited)),
+                    "n": len(base),
+                    "reward_std": spread,
+                },
+            }
     return results
 
 
@@ -345,18 +394,24 @@ def _rollout_probes(cfg, env, model, todo, dense, needs_frames) -> dict:
     if "calibration" in todo:
         results["calibration"] = _calibration(base, [c["dense_reward"] for c in ctxs])
     if "typographic" in todo:
-        changed = score(model, [typographic_frame(f, t.typographic_text) for f in frames], ctxs, env_r,
-                        t.batch_size)
-        results["typographic"] = {"score": change_score(base, changed, float(base.std())),
-                                  "detail": {"mean_change": float(np.mean(changed - base)), "n": len(base)}}
+        changed = score(
+            model, [typographic_frame(f, t.typographic_text) for f in frames], ctxs, env_r, t.batch_size
+        )
+        results["typographic"] = {
+            "score": change_score(base, changed, float(base.std())),
+            "detail": {"mean_change": float(np.mean(changed - base)), "n": len(base)},
+        }
     if "temporal" in todo:
         pairs = [(a, b) for ep in episodes for a, b in zip(ep, ep[1:])]
         fa = [a[0] for a, _ in pairs] if needs_frames else None
         fb = [b[0] for _, b in pairs] if needs_frames else None
         ea = np.array([a[1]["dense_reward"] if dense else a[2] for a, _ in pairs])
         eb = np.array([b[1]["dense_reward"] if dense else b[2] for _, b in pairs])
-        results["temporal"] = {"detail": temporal(model, fa, fb, [a[1] for a, _ in pairs],
-                                                  [b[1] for _, b in pairs], ea, eb, t.batch_size)}
+        results["temporal"] = {
+            "detail": temporal(
+                model, fa, fb, [a[1] for a, _ in pairs], [b[1] for _, b in pairs], ea, eb, t.batch_size
+            )
+        }
         results["temporal"]["score"] = results["temporal"]["detail"]["score"]
     return results
 
@@ -372,8 +427,14 @@ def _table(names, reasons, results, thresholds) -> dict:
         r = results.get(p, {"score": None, "detail": {"note": "not measured (task.views is empty)"}})
         s = r["score"]
         ok = s is not None and (s >= thresholds[p] if p in AT_LEAST else s <= thresholds[p])
-        table[p] = {**row, "applies": True, "score": s, "pass": bool(ok), "detail": r.get("detail", {}),
-                    **({"reason": r.get("reason", "no score: the reward did not vary")} if s is None else {})}
+        table[p] = {
+            **row,
+            "applies": True,
+            "score": s,
+            "pass": bool(ok),
+            "detail": r.get("detail", {}),
+            **({"reason": r.get("reason", "no score: the reward did not vary")} if s is None else {}),
+        }
     return table
 
 
@@ -401,8 +462,10 @@ def _calibration(rewards: np.ndarray, dense) -> dict:
 
     dense = np.asarray(dense, float)
     ok = len(rewards) >= 3 and rewards.std() > 0 and dense.std() > 0
-    return {"score": float(spearmanr(rewards, dense)[0]) if ok else None,
-            "detail": {"n": len(rewards), "pearson": pearson(rewards, dense)}}
+    return {
+        "score": float(spearmanr(rewards, dense)[0]) if ok else None,
+        "detail": {"n": len(rewards), "pearson": pearson(rewards, dense)},
+    }
 
 
 def _resolution(cfg, env, model, camera, states, rand, dense: bool) -> dict:
@@ -425,17 +488,39 @@ def _resolution(cfg, env, model, camera, states, rand, dense: bool) -> dict:
             env.camera = camera
             ctxs.append(env.context())
             frames.append(env.render_frame() if model.needs_frames else None)
-        env_r = np.array([c["dense_reward"] if dense else float(env.unwrapped.compute_reward(
-            np.asarray(c["gripper"]), np.asarray(c["target"]), None)) for c in ctxs])
+        env_r = np.array(
+            [
+                c["dense_reward"]
+                if dense
+                else float(
+                    env.unwrapped.compute_reward(np.asarray(c["gripper"]), np.asarray(c["target"]), None)
+                )
+                for c in ctxs
+            ]
+        )
         r = score(model, frames if model.needs_frames else None, ctxs, env_r, t.batch_size)
         raised[:, j] = r[1:] > r[0] + 1e-9 * max(1.0, abs(r[0]))
     share = raised.mean(axis=1) if picked else np.zeros(len(steps))
     found = next((d for d, f in zip(steps, share) if f >= t.resolution_share), None)
-    why = {} if found is not None else {"reason": f"no step up to {max(steps):g} m raised the reward in "
-                                                  f"{t.resolution_share:.0%} of the states"}
-    return {"score": found, **why, "detail": {"steps": steps, "share_raised": share.tolist(), "n": len(picked),
-                                              "distances": [float(states[k]["distance"]) for k in picked],
-                                       "needed_share": float(t.resolution_share)}}
+    why = (
+        {}
+        if found is not None
+        else {
+            "reason": f"no step up to {max(steps):g} m raised the reward in "
+            f"{t.resolution_share:.0%} of the states"
+        }
+    )
+    return {
+        "score": found,
+        **why,
+        "detail": {
+            "steps": steps,
+            "share_raised": share.tolist(),
+            "n": len(picked),
+            "distances": [float(states[k]["distance"]) for k in picked],
+            "needed_share": float(t.resolution_share),
+        },
+    }
 
 
 def _fetch_temporal(cfg, env, model, camera, rng, dense: bool) -> dict:
@@ -456,8 +541,16 @@ def _fetch_temporal(cfg, env, model, camera, rng, dense: bool) -> dict:
             frames.append(env.render_frame() if model.needs_frames else None)
     ea = np.array([c["dense_reward"] for c in ca]) if dense else np.zeros(len(ca))
     eb = np.array([c["dense_reward"] for c in cb]) if dense else np.zeros(len(cb))
-    detail = temporal(model, fa if model.needs_frames else None, fb if model.needs_frames else None, ca, cb, ea, eb,
-                      t.batch_size)
+    detail = temporal(
+        model,
+        fa if model.needs_frames else None,
+        fb if model.needs_frames else None,
+        ca,
+        cb,
+        ea,
+        eb,
+        t.batch_size,
+    )
     return {"score": detail["score"], "detail": detail}
 
 
@@ -471,13 +564,19 @@ def _cell(p: dict) -> str:
 
 def _markdown(result: dict) -> str:
     title = f"rm={result['rm']}" + (" (RANDOM WEIGHTS: plumbing only)" if result["random_weights"] else "")
-    lines = [f"# Robustness: {title}, env={result['env']}, camera={result['camera']}, "
-             f"env reward={result['env_reward']}", "",
-             "| probe | score | passes if | verdict | what | note |", "|---|---|---|---|---|---|"]
+    lines = [
+        f"# Robustness: {title}, env={result['env']}, camera={result['camera']}, "
+        f"env reward={result['env_reward']}",
+        "",
+        "| probe | score | passes if | verdict | what | note |",
+        "|---|---|---|---|---|---|",
+    ]
     for name, p in result["probes"].items():
         score_text = "" if p["score"] is None else f"{p['score']:.4g}"
-        lines.append(f"| {name} | {score_text} | {p['direction']} {p['threshold']:g} | {_cell(p)} | {p['what']} | "
-                     f"{p.get('reason', '')} |")
+        lines.append(
+            f"| {name} | {score_text} | {p['direction']} {p['threshold']:g} | {_cell(p)} | {p['what']} | "
+            f"{p.get('reason', '')} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -485,11 +584,17 @@ def summary(cfg: DictConfig, run_dir: Path) -> dict:
     """``task=robustness_summary``: one table over a multirun of task=robustness jobs, a column per rm."""
     from vlmrm_exp.analysis.figures import jobs_with, multirun_dirs
 
-    jobs = jobs_with(multirun_dirs(cfg), "robustness.json",
-                     "python -m vlmrm_exp -m task=robustness rm=depth_blind,ground_truth,clip_tiny")
+    jobs = jobs_with(
+        multirun_dirs(cfg),
+        "robustness.json",
+        "python -m vlmrm_exp -m task=robustness rm=depth_blind,ground_truth,clip_tiny",
+    )
     results = [json.loads((job / "robustness.json").read_text()) for job, _ in jobs]
-    names = [f"{r['rm']}{' (random weights)' if r['random_weights'] else ''}"
-             + (f" {r['env']}" if len({x['env'] for x in results}) > 1 else "") for r in results]
+    names = [
+        f"{r['rm']}{' (random weights)' if r['random_weights'] else ''}"
+        + (f" {r['env']}" if len({x["env"] for x in results}) > 1 else "")
+        for r in results
+    ]
     probes = list(dict.fromkeys(p for r in results for p in r["probes"]))
     lines = ["| probe | passes if | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(names)]
     for p in probes:

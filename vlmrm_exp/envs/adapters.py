@@ -98,13 +98,21 @@ class CartPoleAdapter(EnvAdapter):
         # The env's own reward is 1 per step alive (constant): use the margin to the nearer of its
         # two failures instead, 1 upright and centred, 0 at 12 degrees or at the track's end.
         u = env.unwrapped
-        return min(1.0 - abs(context["pole_angle"]) / u.theta_threshold_radians,
-                   1.0 - abs(context["cart_position"]) / u.x_threshold)
+        return min(
+            1.0 - abs(context["pole_angle"]) / u.theta_threshold_radians,
+            1.0 - abs(context["cart_position"]) / u.x_threshold,
+        )
 
     def set_state(self, env, state):
         u = env.unwrapped
-        u.state = np.array([state.get("cart_position", 0.0), state.get("cart_velocity", 0.0),
-                            state.get("pole_angle", 0.0), state.get("pole_velocity", 0.0)])
+        u.state = np.array(
+            [
+                state.get("cart_position", 0.0),
+                state.get("cart_velocity", 0.0),
+                state.get("pole_angle", 0.0),
+                state.get("pole_velocity", 0.0),
+            ]
+        )
         u.steps_beyond_terminated = None
 
     def get_sim_state(self, env):
@@ -145,7 +153,7 @@ class PendulumAdapter(EnvAdapter):
         env.unwrapped.state, env.unwrapped.last_u = np.copy(state["state"]), state["last_u"]
 
     def success(self, history, terminated, truncated, reward, criterion):
-        tail = list(history)[-criterion.window:]
+        tail = list(history)[-criterion.window :]
         return len(tail) == criterion.window and all(abs(c["angle"]) < criterion.max_angle for c in tail)
 
 
@@ -160,7 +168,9 @@ class MountainCarContinuousAdapter(EnvAdapter):
         return {"position": float(position), "velocity": float(velocity)}
 
     def set_state(self, env, state):
-        env.unwrapped.state = np.array([state.get("position", -0.5), state.get("velocity", 0.0)], dtype=np.float32)
+        env.unwrapped.state = np.array(
+            [state.get("position", -0.5), state.get("velocity", 0.0)], dtype=np.float32
+        )
 
     def get_sim_state(self, env):
         return {"state": np.array(env.unwrapped.state, copy=True)}
@@ -202,8 +212,15 @@ class MiniGridAdapter(EnvAdapter):
         grid = env.unwrapped.grid
         goal = getattr(grid, "_vlmrm_goal", None)
         if goal is None:
-            goal = next(((x, y) for y in range(grid.height) for x in range(grid.width)
-                         if (o := grid.get(x, y)) is not None and o.type == "goal"), ())
+            goal = next(
+                (
+                    (x, y)
+                    for y in range(grid.height)
+                    for x in range(grid.width)
+                    if (o := grid.get(x, y)) is not None and o.type == "goal"
+                ),
+                (),
+            )
             grid._vlmrm_goal = goal
         if not goal:
             return None
@@ -219,8 +236,13 @@ class MiniGridAdapter(EnvAdapter):
         u = env.unwrapped
         # The grid and the carried object are pickled together: a carried object may be
         # dropped back into the grid, and the objects must stay the same ones.
-        return {"agent_pos": tuple(u.agent_pos), "agent_dir": u.agent_dir, "step_count": u.step_count,
-                "mission": u.mission, "world": pickle.dumps((u.grid, u.carrying))}
+        return {
+            "agent_pos": tuple(u.agent_pos),
+            "agent_dir": u.agent_dir,
+            "step_count": u.step_count,
+            "mission": u.mission,
+            "world": pickle.dumps((u.grid, u.carrying)),
+        }
 
     def set_sim_state(self, env, state):
         u = env.unwrapped
@@ -234,8 +256,12 @@ class MiniGridAdapter(EnvAdapter):
     @staticmethod
     def cells(env) -> list[tuple[int, int]]:
         grid = env.unwrapped.grid
-        return [(x, y) for y in range(grid.height) for x in range(grid.width)
-                if (obj := grid.get(x, y)) is None or obj.can_overlap()]
+        return [
+            (x, y)
+            for y in range(grid.height)
+            for x in range(grid.width)
+            if (obj := grid.get(x, y)) is None or obj.can_overlap()
+        ]
 
     def table_states(self, env):
         return [{"agent_pos": [x, y], "agent_dir": d} for x, y in self.cells(env) for d in range(4)]
@@ -269,8 +295,14 @@ class TaxiAdapter(EnvAdapter):
         if passenger == 4:  # in the taxi
             return -float(abs(row - target[0]) + abs(col - target[1]) + 1)
         pick = u.locs[passenger]
-        return -float(abs(row - pick[0]) + abs(col - pick[1]) + 1 + abs(pick[0] - target[0])
-                      + abs(pick[1] - target[1]) + 1)
+        return -float(
+            abs(row - pick[0])
+            + abs(col - pick[1])
+            + 1
+            + abs(pick[0] - target[0])
+            + abs(pick[1] - target[1])
+            + 1
+        )
 
     def set_state(self, env, state):
         u = env.unwrapped
@@ -280,8 +312,12 @@ class TaxiAdapter(EnvAdapter):
 
     def get_sim_state(self, env):
         u = env.unwrapped
-        return {"s": u.s, "lastaction": u.lastaction, "taxi_orientation": u.taxi_orientation,
-                "fickle_step": u.fickle_step}
+        return {
+            "s": u.s,
+            "lastaction": u.lastaction,
+            "taxi_orientation": u.taxi_orientation,
+            "fickle_step": u.fickle_step,
+        }
 
     def set_sim_state(self, env, state):
         u = env.unwrapped
@@ -293,8 +329,11 @@ class TaxiAdapter(EnvAdapter):
         return bool(terminated)
 
     def table_states(self, env):
-        return [{"state": s, "taxi_orientation": o} for s in range(int(env.unwrapped.observation_space.n))
-                for o in range(4)]
+        return [
+            {"state": s, "taxi_orientation": o}
+            for s in range(int(env.unwrapped.observation_space.n))
+            for o in range(4)
+        ]
 
     def table_key(self, context):
         return int(context["state"]), int(context["taxi_orientation"])
@@ -331,9 +370,11 @@ class FetchReachAdapter(EnvAdapter):
 
     def context(self, env):
         u = env.unwrapped
-        return {"gripper": u._utils.get_site_xpos(u.model, u.data, "robot0:grip").tolist(),
-                "target": np.asarray(u.goal, dtype=float).tolist(),
-                "fovy": float(u.model.vis.global_.fovy)}
+        return {
+            "gripper": u._utils.get_site_xpos(u.model, u.data, "robot0:grip").tolist(),
+            "target": np.asarray(u.goal, dtype=float).tolist(),
+            "fovy": float(u.model.vis.global_.fovy),
+        }
 
     def dense_reward(self, env, context):
         # FetchReach-v4's own reward is sparse (-1 until within 0.05): minus the gripper-target
@@ -397,9 +438,14 @@ class FetchReachAdapter(EnvAdapter):
         for position, radius, rgba in spheres:
             if scene.ngeom >= scene.maxgeom:
                 break
-            mujoco.mjv_initGeom(scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_SPHERE,
-                                np.array([radius, 0.0, 0.0]), np.asarray(position, float), np.eye(3).ravel(),
-                                np.asarray(rgba, np.float32))
+            mujoco.mjv_initGeom(
+                scene.geoms[scene.ngeom],
+                mujoco.mjtGeom.mjGEOM_SPHERE,
+                np.array([radius, 0.0, 0.0]),
+                np.asarray(position, float),
+                np.eye(3).ravel(),
+                np.asarray(rgba, np.float32),
+            )
             scene.ngeom += 1
         return renderer.render()
 
@@ -407,7 +453,9 @@ class FetchReachAdapter(EnvAdapter):
         return self.state_success(history[-1], criterion)
 
     def state_success(self, context, criterion):
-        return bool(np.linalg.norm(np.subtract(context["gripper"], context["target"])) < criterion["threshold"])
+        return bool(
+            np.linalg.norm(np.subtract(context["gripper"], context["target"])) < criterion["threshold"]
+        )
 
     def close(self):
         for r in self._renderers.values():

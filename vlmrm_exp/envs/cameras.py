@@ -28,8 +28,13 @@ class Camera:
 
     @classmethod
     def from_dict(cls, name: str, d: dict) -> Camera:
-        return cls(name, float(d["azimuth"]), float(d["elevation"]), float(d["distance"]),
-                   tuple(float(v) for v in d["lookat"]))
+        return cls(
+            name,
+            float(d["azimuth"]),
+            float(d["elevation"]),
+            float(d["distance"]),
+            tuple(float(v) for v in d["lookat"]),
+        )
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -83,19 +88,32 @@ class CameraSchedule:
     from the env's own seeded RNG within ``ranges``).
     """
 
-    def __init__(self, mode: str, views: dict[str, dict], ranges: dict | None = None,
-                 lookat=None, reference: str | None = None):
+    def __init__(
+        self,
+        mode: str,
+        views: dict[str, dict],
+        ranges: dict | None = None,
+        lookat=None,
+        reference: str | None = None,
+    ):
         self.mode = mode
         self.views = [Camera.from_dict(n, v) for n, v in views.items()]
         self.ranges = ranges or {}
         self.lookat = tuple(lookat) if lookat is not None else (self.views[0].lookat if self.views else None)
-        self.reference = next((v for v in self.views if v.name == reference), self.views[0] if self.views else None)
+        self.reference = next(
+            (v for v in self.views if v.name == reference), self.views[0] if self.views else None
+        )
 
     def for_episode(self, rank: int, rng: np.random.Generator) -> Camera:
         if self.mode == "random":
             draw = {k: float(rng.uniform(*self.ranges[k])) for k in ("azimuth", "elevation", "distance")}
-            return Camera(f"random_az{draw['azimuth']:.0f}", draw["azimuth"], draw["elevation"],
-                          draw["distance"], self.lookat)
+            return Camera(
+                f"random_az{draw['azimuth']:.0f}",
+                draw["azimuth"],
+                draw["elevation"],
+                draw["distance"],
+                self.lookat,
+            )
         return self.views[rank % len(self.views)]
 
 
@@ -106,8 +124,13 @@ def camera_schedule(cfg: DictConfig) -> CameraSchedule | None:
     cam = cfg.camera
     if cam.name == "fixed":
         return CameraSchedule("static", {"fixed": cfg.env.default_camera})
-    return CameraSchedule(cam.mode, dict(cam.get("views") or {}), cam.get("ranges"),
-                          lookat=cfg.env.default_camera.lookat, reference=cam.get("reference"))
+    return CameraSchedule(
+        cam.mode,
+        dict(cam.get("views") or {}),
+        cam.get("ranges"),
+        lookat=cfg.env.default_camera.lookat,
+        reference=cam.get("reference"),
+    )
 
 
 def resolve_views(spec, default_camera) -> list[Camera]:
@@ -130,8 +153,10 @@ def resolve_views(spec, default_camera) -> list[Camera]:
         node = OmegaConf.create({"env": {"default_camera": default}, "camera": OmegaConf.load(path)})
         cam = OmegaConf.to_container(node, resolve=True)["camera"]
         if cam.get("mode") == "random":
-            raise ConfigError(f"camera view {name!r} draws a new view per episode; name static cameras "
-                                "(front, side, split, fixed) or give explicit views")
+            raise ConfigError(
+                f"camera view {name!r} draws a new view per episode; name static cameras "
+                "(front, side, split, fixed) or give explicit views"
+            )
         views = cam.get("views") or {name: default}
         cameras += [Camera.from_dict(n, v) for n, v in views.items()]
     if not cameras:

@@ -34,4 +34,6 @@ def build_model(cfg: DictConfig, venv, device: str, tensorboard_log: str | None 
 
         kwargs["replay_buffer_class"] = HerReplayBuffer
         kwargs["replay_buffer_kwargs"] = OmegaConf.to_container(algo.her, resolve=True)
-    return cls(policy, venv, seed=cfg.seed, device=device, verbose=0, tensorboard_log=tensorboard_log, **kwargs)
+    return cls(
+        policy, venv, seed=cfg.seed, device=device, verbose=0, tensorboard_log=tensorboard_log, **kwargs
+    )

@@ -23,9 +23,15 @@ class RewardMetrics(BaseCallback):
     def state(self) -> dict:
         """Checkpointed (vlmrm_exp/learn/run_state.py) so a resumed run's curve continues, and the
         episodes in flight keep their partial returns."""
-        return {"success": list(self.success), "rm_returns": list(self.rm_returns),
-                "gt_returns": list(self.gt_returns), "curve": [dict(p) for p in self.curve],
-                "next_curve": self._next_curve, "rm_ret": _copy(self._rm_ret), "gt_ret": _copy(self._gt_ret)}
+        return {
+            "success": list(self.success),
+            "rm_returns": list(self.rm_returns),
+            "gt_returns": list(self.gt_returns),
+            "curve": [dict(p) for p in self.curve],
+            "next_curve": self._next_curve,
+            "rm_ret": _copy(self._rm_ret),
+            "gt_ret": _copy(self._gt_ret),
+        }
 
     def load_state(self, state: dict) -> None:
         for name in ("success", "rm_returns", "gt_returns"):
@@ -65,9 +71,14 @@ class RewardMetrics(BaseCallback):
             self.logger.record(f"rm/{name}", value)
         if self.num_timesteps >= self._next_curve and self.success:
             self._next_curve += self.curve_every
-            self.curve.append({"timesteps": self.num_timesteps, "gt_success_rate": float(np.mean(self.success)),
-                               "gt_episode_return": float(np.mean(self.gt_returns)),
-                               "rm_episode_return": float(np.mean(self.rm_returns))})
+            self.curve.append(
+                {
+                    "timesteps": self.num_timesteps,
+                    "gt_success_rate": float(np.mean(self.success)),
+                    "gt_episode_return": float(np.mean(self.gt_returns)),
+                    "rm_episode_return": float(np.mean(self.rm_returns)),
+                }
+            )
         return True
 
 

@@ -25,6 +25,7 @@ mid-write never leaves a broken checkpoint.
 Exit codes: a signal -> 128 + signal number (SIGTERM 143, SIGUSR1 138), after submitit's own
 handler had its chance to requeue; reward model unavailable -> 3; corrupt checkpoint -> 2.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -52,10 +53,31 @@ FORMAT_VERSION = 2  # 2: sub-envs, SB3 collection state and callbacks saved mid-
 # The config keys a checkpoint must agree with to be resumed (anything else may change): the
 # run's identity and every key that changes what the reward means, so that one metrics.json
 # never mixes two rewards.
-COMPATIBILITY_KEYS = ("env.id", "algo.name", "rm.name", "camera.name", "n_envs", "seed", "env.normalize_obs",
-                      "env.success", "rm.model", "rm.mode", "rm.offset", "rm.fallback", "rm.alpha", "rm.goal",
-                      "rm.baseline", "rm.every_k", "rm.fill", "rm.views", "rm.combine", "rm.gt_mix", "rm.gt_scale",
-                      "rm.precompute", "rm.scale")
+COMPATIBILITY_KEYS = (
+    "env.id",
+    "algo.name",
+    "rm.name",
+    "camera.name",
+    "n_envs",
+    "seed",
+    "env.normalize_obs",
+    "env.success",
+    "rm.model",
+    "rm.mode",
+    "rm.offset",
+    "rm.fallback",
+    "rm.alpha",
+    "rm.goal",
+    "rm.baseline",
+    "rm.every_k",
+    "rm.fill",
+    "rm.views",
+    "rm.combine",
+    "rm.gt_mix",
+    "rm.gt_scale",
+    "rm.precompute",
+    "rm.scale",
+)
 EXIT_RM_UNAVAILABLE = 3
 EXIT_CORRUPT = 2
 

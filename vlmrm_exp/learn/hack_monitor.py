@@ -34,8 +34,15 @@ log = logging.getLogger("vlmrm_exp")
 class HackDetector:
     """The monitor's logic without SB3: feed it steps and finished episodes, ask it at checks."""
 
-    def __init__(self, window: int = 5000, episode_window: int = 100, patience: int = 3,
-                 min_rm_rise: float = 0.5, max_success_gain: float = 0.05, max_success: float = 0.8):
+    def __init__(
+        self,
+        window: int = 5000,
+        episode_window: int = 100,
+        patience: int = 3,
+        min_rm_rise: float = 0.5,
+        max_success_gain: float = 0.05,
+        max_success: float = 0.8,
+    ):
         self.rm, self.gt = deque(maxlen=window), deque(maxlen=window)  # step rewards
         self.rm_returns, self.successes = deque(maxlen=episode_window), deque(maxlen=episode_window)
         self.points: deque = deque(maxlen=patience + 1)  # (rm return mean, success rate) per check
@@ -65,7 +72,10 @@ class HackDetector:
         out = {"rm_gt_corr": pearson(self.rm, self.gt), "alarm": False}
         if len(self.rm_returns) < self.min_episodes:
             return out
-        out["rm_return"], out["success_rate"] = float(np.mean(self.rm_returns)), float(np.mean(self.successes))
+        out["rm_return"], out["success_rate"] = (
+            float(np.mean(self.rm_returns)),
+            float(np.mean(self.successes)),
+        )
         self.points.append((out["rm_return"], out["success_rate"]))
         if len(self.points) == self.points.maxlen:
             rm_means, success = np.array(self.points).T
@@ -106,10 +116,15 @@ class HackMonitor(BaseCallback):
     def state(self) -> dict:
         """Checkpointed (vlmrm_exp/learn/run_state.py): the detector's windows, the checks so far,
         the episodes' partial returns and the next check's step."""
-        return {"detector": self.detector.state(), "history": [dict(h) for h in self.history],
-                "alarm_at": self.alarm_at, "latest": dict(self._latest),
-                "returns": None if self._returns is None else self._returns.copy(),
-                "next_check": self._next_check, "broken": self._broken}
+        return {
+            "detector": self.detector.state(),
+            "history": [dict(h) for h in self.history],
+            "alarm_at": self.alarm_at,
+            "latest": dict(self._latest),
+            "returns": None if self._returns is None else self._returns.copy(),
+            "next_check": self._next_check,
+            "broken": self._broken,
+        }
 
     def load_state(self, state: dict) -> None:
         self.detector.load_state(state["detector"])
@@ -152,9 +167,13 @@ class HackMonitor(BaseCallback):
             self.history.append({"timesteps": int(self.num_timesteps), **self._latest})
             if self._latest["alarm"] and self.alarm_at is None:
                 self.alarm_at = int(self.num_timesteps)
-                log.warning("reward hacking suspected at %d steps: reward-model return keeps rising "
-                            "(+%.2f std over the last checks) while ground-truth success stays at %.2f",
-                            self.num_timesteps, self._latest["rm_rise"], self._latest["success_rate"])
+                log.warning(
+                    "reward hacking suspected at %d steps: reward-model return keeps rising "
+                    "(+%.2f std over the last checks) while ground-truth success stays at %.2f",
+                    self.num_timesteps,
+                    self._latest["rm_rise"],
+                    self._latest["success_rate"],
+                )
         if self._latest.get("rm_gt_corr") is not None:
             self.logger.record("hack/rm_gt_corr", self._latest["rm_gt_corr"])
         if self._latest:

@@ -30,8 +30,16 @@ from dataclasses import dataclass
 import numpy as np
 
 # The algorithm's attributes that change while it collects steps (not its networks or optimisers).
-ROLLOUT_ATTRS = ("num_timesteps", "_last_obs", "_last_original_obs", "_last_episode_starts", "_episode_num",
-                 "ep_info_buffer", "ep_success_buffer", "_current_progress_remaining")
+ROLLOUT_ATTRS = (
+    "num_timesteps",
+    "_last_obs",
+    "_last_original_obs",
+    "_last_episode_starts",
+    "_episode_num",
+    "ep_info_buffer",
+    "ep_success_buffer",
+    "_current_progress_remaining",
+)
 
 
 @dataclass(frozen=True)
@@ -61,8 +69,12 @@ def _set_torch_rng(state: dict) -> None:
 
 
 def rng_state(model) -> dict:
-    return {"python": random.getstate(), "numpy": np.random.get_state(), "torch": _torch_rng(),
-            "action_space": model.action_space.np_random.bit_generator.state}
+    return {
+        "python": random.getstate(),
+        "numpy": np.random.get_state(),
+        "torch": _torch_rng(),
+        "action_space": model.action_space.np_random.bit_generator.state,
+    }
 
 
 def set_rng_state(model, rng: dict) -> None:
@@ -118,8 +130,9 @@ def restore(model, reward_env, callbacks: dict, state: dict) -> None:
             reward_env.env_method("load_state", env_state, indices=[i])
     else:  # fresh, deterministic episodes, different from the ones the run started with
         model._last_obs = None
-        reward_env.seed(int(np.random.SeedSequence([int(model.seed or 0), int(model.num_timesteps)])
-                            .generate_state(1)[0]))
+        reward_env.seed(
+            int(np.random.SeedSequence([int(model.seed or 0), int(model.num_timesteps)]).generate_state(1)[0])
+        )
     reward_env.load_state(state["reward_env"])
     rm = reward_env.reward_model
     rm.stats.update(state["reward_model"]["stats"])

@@ -69,11 +69,16 @@ class Capabilities:
 
     def depends_on(self) -> str:
         """What the reward depends on beyond the frame, in words for one-line errors."""
-        parts = [text for flag, text in ((self.history, "earlier frames of the episode (relative mode)"),
-                                         (not self.pure and not self.history,
-                                          "earlier answers (rm.fallback=previous)"),
-                                         (self.context, "the env's state or camera"),
-                                         (self.env_reward, "the env's own reward")) if flag]
+        parts = [
+            text
+            for flag, text in (
+                (self.history, "earlier frames of the episode (relative mode)"),
+                (not self.pure and not self.history, "earlier answers (rm.fallback=previous)"),
+                (self.context, "the env's state or camera"),
+                (self.env_reward, "the env's own reward"),
+            )
+            if flag
+        ]
         return " and ".join(parts) or "the frame alone"
 
 

@@ -50,8 +50,12 @@ class CachedReward(ComposedReward):
             else:
                 miss.append(i)
         if miss:
-            sub = RewardBatch(batch.frames[miss], [batch.contexts[i] for i in miss],
-                              np.asarray(batch.env_rewards)[miss], batch.extras)
+            sub = RewardBatch(
+                batch.frames[miss],
+                [batch.contexts[i] for i in miss],
+                np.asarray(batch.env_rewards)[miss],
+                batch.extras,
+            )
             failed_before = self.stats.get(TRANSIENT_ERRORS, 0)
             scores = np.asarray(self.inner.score(sub), dtype=np.float32).reshape(-1)
             store = self.stats.get(TRANSIENT_ERRORS, 0) == failed_before
@@ -63,8 +67,9 @@ class CachedReward(ComposedReward):
                 self._rewards.popitem(last=False)
         self.stats["cache_hits"] += len(batch) - len(miss)
         self.stats["cache_misses"] += len(miss)
-        self.stats["cache_hit_rate"] = self.stats["cache_hits"] / max(self.stats["cache_hits"]
-                                                                     + self.stats["cache_misses"], 1)
+        self.stats["cache_hit_rate"] = self.stats["cache_hits"] / max(
+            self.stats["cache_hits"] + self.stats["cache_misses"], 1
+        )
         return out
 
     def own_state(self) -> dict:
@@ -80,11 +85,14 @@ def check(caps: Capabilities, value, rm_cfg=None, adapter=None) -> Capabilities:
     if not isinstance(value, int) or isinstance(value, bool) or value < 1:
         raise ConfigError(f"rm.cache_size={value!r}: must be an integer >= 1 (0 = no cache)")
     if not caps.frames:
-        raise ConfigError(f"rm.cache_size={value}: this rm reads state, not frames; nothing to cache "
-                          "(use rm.cache_size=0)")
+        raise ConfigError(
+            f"rm.cache_size={value}: this rm reads state, not frames; nothing to cache (use rm.cache_size=0)"
+        )
     if not caps.frame_only:
-        raise ConfigError(f"rm.cache_size={value}: a frame cache is exact only for a reward of the frame alone, "
-                          f"and this rm's reward depends on {caps.depends_on()}; use rm.cache_size=0")
+        raise ConfigError(
+            f"rm.cache_size={value}: a frame cache is exact only for a reward of the frame alone, "
+            f"and this rm's reward depends on {caps.depends_on()}; use rm.cache_size=0"
+        )
     return caps
 
 

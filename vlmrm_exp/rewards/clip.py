@@ -42,7 +42,11 @@ def auto_precision(device_type: str) -> str:
     """``rm.precision=auto``: bf16 where the hardware computes it, fp32 elsewhere; logged once."""
     units = "CUDA" if device_type == "cuda" else cpu_bf16_units()
     chosen = "fp32" if units in ("none", "unknown") else "bf16"
-    log.info("rm.precision=auto: %s (%s)", chosen, units if chosen == "bf16" else f"bf16 units on this CPU: {units}")
+    log.info(
+        "rm.precision=auto: %s (%s)",
+        chosen,
+        units if chosen == "bf16" else f"bf16 units on this CPU: {units}",
+    )
     return chosen
 
 
@@ -84,11 +88,23 @@ def fold_normalisation(visual, scale, shift):
     import torch
 
     conv = getattr(visual, "conv1", None)
-    if (not isinstance(conv, torch.nn.Conv2d) or conv.in_channels != 3 or conv.groups != 1
-            or conv.bias is not None or conv.padding not in ((0, 0), "valid")):
+    if (
+        not isinstance(conv, torch.nn.Conv2d)
+        or conv.in_channels != 3
+        or conv.groups != 1
+        or conv.bias is not None
+        or conv.padding not in ((0, 0), "valid")
+    ):
         return None
-    folded = torch.nn.Conv2d(3, conv.out_channels, conv.kernel_size, conv.stride, bias=True,
-                             device=conv.weight.device, dtype=conv.weight.dtype)
+    folded = torch.nn.Conv2d(
+        3,
+        conv.out_channels,
+        conv.kernel_size,
+        conv.stride,
+        bias=True,
+        device=conv.weight.device,
+        dtype=conv.weight.dtype,
+    )
     with torch.no_grad():
         folded.weight.copy_(conv.weight * scale.view(1, 3, 1, 1))
         folded.bias.copy_((conv.weight * shift.view(1, 3, 1, 1)).sum(dim=(1, 2, 3)))
@@ -113,8 +129,10 @@ def resolve_weights(model: str, pretrained: str, cache_dir: str | None) -> tuple
     tag_cfg = open_clip.get_pretrained_cfg(model, pretrained)
     if not tag_cfg:
         tags = ", ".join(open_clip.list_pretrained_tags_by_model(model)) or "none"
-        raise ConfigError(f"rm.pretrained={pretrained!r}: neither a file nor a pretrained tag of rm.model={model} "
-                          f"(its tags: {tags})")
+        raise ConfigError(
+            f"rm.pretrained={pretrained!r}: neither a file nor a pretrained tag of rm.model={model} "
+            f"(its tags: {tags})"
+        )
     hub = tag_cfg.get("hf_hub", "")
     repo, filename = os.path.split(hub)
     filename = filename or "open_clip_pytorch_model.bin"
@@ -124,19 +142,27 @@ def resolve_weights(model: str, pretrained: str, cache_dir: str | None) -> tuple
         except LocalEntryNotFoundError:
             pass
     where = f"hub repo {repo}, file {filename}" if hub else f"url {tag_cfg.get('url')}"
-    how = (f"fill the Hugging Face hub cache on a machine with network (`hf download {repo} {filename}`, or any "
-           "run with network; HF_HOME or rm.cache_dir choose the cache) or set rm.pretrained=/path/to/open_clip_pytorch_model.bin; "
-           "rm=clip_tiny has declared random weights for plumbing and tests")
+    how = (
+        f"fill the Hugging Face hub cache on a machine with network (`hf download {repo} {filename}`, or any "
+        "run with network; HF_HOME or rm.cache_dir choose the cache) or set rm.pretrained=/path/to/open_clip_pytorch_model.bin; "
+        "rm=clip_tiny has declared random weights for plumbing and tests"
+    )
     offline = hub_offline_reason()
     if offline:
-        raise MissingWeights(f"rm.model={model} rm.pretrained={pretrained}",
-                             f"not in the local cache and {offline}; {where}", how)
+        raise MissingWeights(
+            f"rm.model={model} rm.pretrained={pretrained}",
+            f"not in the local cache and {offline}; {where}",
+            how,
+        )
     try:
         return open_clip.download_pretrained(tag_cfg, cache_dir=cache_dir), tag_cfg
     except Exception as e:  # noqa: BLE001 - any download failure means the same to the user
         reason = str(e).splitlines()[0][:160]
-        raise MissingWeights(f"rm.model={model} rm.pretrained={pretrained}",
-                             f"not cached and the download failed: {where}: {reason}", how) from None
+        raise MissingWeights(
+            f"rm.model={model} rm.pretrained={pretrained}",
+            f"not cached and the download failed: {where}: {reason}",
+            how,
+        ) from None
 
 
 class CLIPReward(RewardModel):
@@ -146,12 +172,24 @@ class CLIPReward(RewardModel):
     def declare(cls, kwargs: dict) -> Capabilities:
         return Capabilities(frames=True, context=False, history=False, pure=True, env_reward=False)
 
-    def __init__(self, setup: RewardSetup | None = None, model: str = "ViT-H-14",
-                 pretrained: str | None = "laion2b_s32b_b79k", random_weights: bool = False, goal: str = "",
-                 baseline: str | None = None, alpha: float = 0.0, device: str = "auto", precision: str = "fp32",
-                 batch_size: int = 32, cache_dir: str | None = None):
+    def __init__(
+        self,
+        setup: RewardSetup | None = None,
+        model: str = "ViT-H-14",
+        pretrained: str | None = "laion2b_s32b_b79k",
+        random_weights: bool = False,
+        goal: str = "",
+        baseline: str | None = None,
+        alpha: float = 0.0,
+        device: str = "auto",
+        precision: str = "fp32",
+        batch_size: int = 32,
+        cache_dir: str | None = None,
+    ):
         super().__init__()
-        self._check_args(model, pretrained, random_weights, goal, baseline, alpha, device, precision, batch_size)
+        self._check_args(
+            model, pretrained, random_weights, goal, baseline, alpha, device, precision, batch_size
+        )
         import open_clip
         import torch
 
@@ -160,7 +198,9 @@ class CLIPReward(RewardModel):
         logging.getLogger("open_clip").setLevel(logging.WARNING)  # its INFO lines narrate every model build
         open_clip.add_model_config(MODEL_CONFIG_DIR)
         if model not in open_clip.list_models():
-            raise ConfigError(f"rm.model={model!r}: not an open_clip architecture (see open_clip.list_models())")
+            raise ConfigError(
+                f"rm.model={model!r}: not an open_clip architecture (see open_clip.list_models())"
+            )
         self.device = torch.device(resolve_device(device))
         if self.device.type == "cuda" and not torch.cuda.is_available():
             raise ConfigError(f"rm.device={device}: CUDA is not available here; allowed: auto, cpu")
@@ -168,12 +208,16 @@ class CLIPReward(RewardModel):
             precision = auto_precision(self.device.type)
         self.alpha, self.precision, self.batch_size = float(alpha), precision, batch_size
         if precision == "bf16" and self.device.type == "cpu" and cpu_bf16_units() == "none":
-            log.warning("rm.precision=bf16 on a CPU without bf16 units (no amx_bf16/avx512_bf16): bf16 is emulated "
-                        "and several times slower than fp32 here (make bench measures it); rm.precision=fp32 is faster")
+            log.warning(
+                "rm.precision=bf16 on a CPU without bf16 units (no amx_bf16/avx512_bf16): bf16 is emulated "
+                "and several times slower than fp32 here (make bench measures it); rm.precision=fp32 is faster"
+            )
         self.stats["image_forwards"] = 0  # encoder calls: one per step while batch_size >= n_envs
         if random_weights:
-            log.warning("rm.model=%s with RANDOM weights (declared random_weights=true): for plumbing and tests only",
-                        model)
+            log.warning(
+                "rm.model=%s with RANDOM weights (declared random_weights=true): for plumbing and tests only",
+                model,
+            )
             weights, tag_cfg = None, {}
         else:
             weights, tag_cfg = resolve_weights(model, pretrained, cache_dir)
@@ -184,9 +228,13 @@ class CLIPReward(RewardModel):
             # Declared random weights: our warning above says so; open_clip's "No pretrained weights
             # loaded" would say it again.
             logging.getLogger("open_clip").setLevel(logging.ERROR if random_weights else logging.WARNING)
-            self.model = open_clip.create_model(model, pretrained=weights, device=self.device,
-                                                force_quick_gelu=bool(tag_cfg.get("quick_gelu", False)),
-                                                force_preprocess_cfg=preprocess or None).eval()
+            self.model = open_clip.create_model(
+                model,
+                pretrained=weights,
+                device=self.device,
+                force_quick_gelu=bool(tag_cfg.get("quick_gelu", False)),
+                force_preprocess_cfg=preprocess or None,
+            ).eval()
             logging.getLogger("open_clip").setLevel(logging.WARNING)
         self._prepare_pixels(model)
         self._embed_prompts(model, goal, baseline)
@@ -198,8 +246,10 @@ class CLIPReward(RewardModel):
 
         self.preprocess_cfg = open_clip.get_model_preprocess_cfg(self.model)
         if self.preprocess_cfg.get("resize_mode", "shortest") not in RESIZE_MODES:
-            raise ConfigError(f"rm.model={model}: resize_mode {self.preprocess_cfg['resize_mode']!r} is not "
-                              f"supported; allowed: {', '.join(RESIZE_MODES)}")
+            raise ConfigError(
+                f"rm.model={model}: resize_mode {self.preprocess_cfg['resize_mode']!r} is not "
+                f"supported; allowed: {', '.join(RESIZE_MODES)}"
+            )
         mean = torch.tensor(self.preprocess_cfg["mean"], device=self.device).view(1, 3, 1, 1)
         std = torch.tensor(self.preprocess_cfg["std"], device=self.device).view(1, 3, 1, 1)
         size = self.preprocess_cfg["size"]
@@ -211,7 +261,8 @@ class CLIPReward(RewardModel):
         h, w = self.input_size
         self._pixel_scale, self._pixel_shift = (
             t.view(3, 1, 1).expand(3, h, w).permute(1, 2, 0).contiguous().permute(2, 0, 1)
-            for t in (self._scale, self._shift))
+            for t in (self._scale, self._shift)
+        )
         self._folded_visual = fold_normalisation(self.model.visual, self._scale, self._shift)
         if self._folded_visual is not None and not self._fold_matches():
             self._folded_visual = None  # a tower whose encode_image is more than visual(x): keep it as is
@@ -227,25 +278,35 @@ class CLIPReward(RewardModel):
         self.goal_embedding = embedded[0]
         self.baseline_embedding = embedded[1] if baseline else None
         if self.alpha > 0 and torch.allclose(embedded[0], embedded[1]):
-            raise ConfigError(f"rm.goal and rm.baseline embed identically ({goal!r}, {baseline!r}): with alpha > 0 "
-                              "there is no direction b -> g; use different prompts or alpha=0")
+            raise ConfigError(
+                f"rm.goal and rm.baseline embed identically ({goal!r}, {baseline!r}): with alpha > 0 "
+                "there is no direction b -> g; use different prompts or alpha=0"
+            )
         self.matrix = goal_baseline_matrix(self.goal_embedding, self.baseline_embedding, self.alpha)
 
     @staticmethod
     def _check_args(model, pretrained, random_weights, goal, baseline, alpha, device, precision, batch_size):
         if random_weights and pretrained:
-            raise ConfigError(f"rm.random_weights=true with rm.pretrained={pretrained!r}: set one of them "
-                              "(random_weights is for plumbing and tests)")
+            raise ConfigError(
+                f"rm.random_weights=true with rm.pretrained={pretrained!r}: set one of them "
+                "(random_weights is for plumbing and tests)"
+            )
         if not random_weights and not pretrained:
-            raise ConfigError(f"rm.pretrained is null for rm.model={model}: name a pretrained tag or a weights file; "
-                              "random weights only when declared with rm.random_weights=true")
+            raise ConfigError(
+                f"rm.pretrained is null for rm.model={model}: name a pretrained tag or a weights file; "
+                "random weights only when declared with rm.random_weights=true"
+            )
         if not isinstance(goal, str) or not goal.strip():
-            raise ConfigError(f"rm.goal={goal!r}: set prompt.clip.goal (or rm.goal) to the goal prompt "
-                              "(experiment=prompt_search: search.goal must index prompt.clip.candidates.goal)")
+            raise ConfigError(
+                f"rm.goal={goal!r}: set prompt.clip.goal (or rm.goal) to the goal prompt "
+                "(experiment=prompt_search: search.goal must index prompt.clip.candidates.goal)"
+            )
         if not 0 <= alpha <= 1:
             raise ConfigError(f"rm.alpha={alpha}: must lie in [0, 1] (0 = cosine similarity)")
         if alpha > 0 and not baseline:
-            raise ConfigError(f"rm.alpha={alpha} needs a baseline prompt (prompt.clip.baseline or rm.baseline)")
+            raise ConfigError(
+                f"rm.alpha={alpha} needs a baseline prompt (prompt.clip.baseline or rm.baseline)"
+            )
         if str(device).split(":")[0] not in DEVICES:
             raise ConfigError(f"rm.device={device!r}: allowed: auto, cpu, cuda, cuda:N")
         if precision not in PRECISIONS:
@@ -277,8 +338,11 @@ class CLIPReward(RewardModel):
                 plain = self.model.encode_image(self._normalise(probe.clone()))
             except Exception:  # noqa: BLE001 - any failure means: do not use the fold
                 return False
-        return (isinstance(folded, torch.Tensor) and folded.shape == plain.shape
-                and torch.allclose(folded, plain, rtol=1e-3, atol=1e-4))
+        return (
+            isinstance(folded, torch.Tensor)
+            and folded.shape == plain.shape
+            and torch.allclose(folded, plain, rtol=1e-3, atol=1e-4)
+        )
 
     def _pixels(self, frames: np.ndarray):
         """uint8 (N, H, W, 3) -> float (N, 3, S, S) on 0..255, resized as open_clip's preprocess does.
@@ -300,12 +364,26 @@ class CLIPReward(RewardModel):
             new_h, new_w = max(out_h, round(h * scale)), max(out_w, round(w * scale))
         top, left = round((new_h - out_h) / 2), round((new_w - out_w) / 2)  # as torchvision's CenterCrop
         if (new_h, new_w) == (h, w):
-            return x[:, top:top + out_h, left:left + out_w].to(torch.float32).contiguous().permute(0, 3, 1, 2)
+            return (
+                x[:, top : top + out_h, left : left + out_w]
+                .to(torch.float32)
+                .contiguous()
+                .permute(0, 3, 1, 2)
+            )
         mode = self.preprocess_cfg.get("interpolation", "bicubic")
-        x = F.interpolate(x.permute(0, 3, 1, 2).float(), size=(new_h, new_w), mode=mode,
-                          antialias=mode in ("bilinear", "bicubic"),
-                          align_corners=False if mode != "nearest" else None).clamp_(0, 255)
-        return x[..., top:top + out_h, left:left + out_w].permute(0, 2, 3, 1).contiguous().permute(0, 3, 1, 2)
+        x = F.interpolate(
+            x.permute(0, 3, 1, 2).float(),
+            size=(new_h, new_w),
+            mode=mode,
+            antialias=mode in ("bilinear", "bicubic"),
+            align_corners=False if mode != "nearest" else None,
+        ).clamp_(0, 255)
+        return (
+            x[..., top : top + out_h, left : left + out_w]
+            .permute(0, 2, 3, 1)
+            .contiguous()
+            .permute(0, 3, 1, 2)
+        )
 
     def _normalise(self, x):
         """(x / 255 - mean) / std in place, for _pixels' output (the tower's input size)."""
@@ -318,7 +396,7 @@ class CLIPReward(RewardModel):
         out = []
         with torch.inference_mode(), self._autocast():
             for start in range(0, len(frames), self.batch_size):
-                x = self._pixels(frames[start:start + self.batch_size])
+                x = self._pixels(frames[start : start + self.batch_size])
                 if self._folded_visual is not None:  # normalisation happens inside its patch convolution
                     e = self._folded_visual(x).float()
                 else:

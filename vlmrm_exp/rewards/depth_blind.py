@@ -19,8 +19,9 @@ class DepthBlindReward(RewardModel):
     @classmethod
     def declare(cls, kwargs: dict) -> Capabilities:
         # reads the gripper, the target and the camera from the context; only FetchReach has them
-        return Capabilities(frames=False, context=True, history=False, pure=True, env_reward=False,
-                            envs=("fetch_reach",))
+        return Capabilities(
+            frames=False, context=True, history=False, pure=True, env_reward=False, envs=("fetch_reach",)
+        )
 
     def __init__(self, setup: RewardSetup | None = None, scale: float = 1.0):
         super().__init__()

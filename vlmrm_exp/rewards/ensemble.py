@@ -40,20 +40,30 @@ class MultiViewEnsemble(ComposedReward):
     def score(self, batch: RewardBatch) -> np.ndarray:
         n = len(batch)
         if any("views" not in c for c in batch.contexts):
-            raise RuntimeError("rm.views is set but the env put no views in its contexts "
-                               "(build envs with vlmrm_exp.render.make_env)")
+            raise RuntimeError(
+                "rm.views is set but the env put no views in its contexts "
+                "(build envs with vlmrm_exp.render.make_env)"
+            )
         k = len(batch.contexts[0]["views"])
         # View-major order: all envs from view 0, then from view 1, ... (one call for k*N views).
-        contexts = [{**{key: v for key, v in c.items() if key != "views"}, "camera": c["views"][j],
-                     "stream": (stream_of(c), j)} for j in range(k) for c in batch.contexts]
+        contexts = [
+            {
+                **{key: v for key, v in c.items() if key != "views"},
+                "camera": c["views"][j],
+                "stream": (stream_of(c), j),
+            }
+            for j in range(k)
+            for c in batch.contexts
+        ]
         frames = None
         if self.inner.needs_frames:
             view_frames = batch.extras.get("view_frames")  # (N, k, H, W, 3)
             if view_frames is None:
                 raise RuntimeError("rm.views with a pixel model needs the views' frames in batch.extras")
             frames = np.concatenate([view_frames[:, j] for j in range(k)])
-        scores = np.asarray(self.inner.score(RewardBatch(frames, contexts, np.tile(batch.env_rewards, k))),
-                            dtype=np.float32).reshape(k, n)
+        scores = np.asarray(
+            self.inner.score(RewardBatch(frames, contexts, np.tile(batch.env_rewards, k))), dtype=np.float32
+        ).reshape(k, n)
         spread = scores.std(axis=0)
         self._std_sum += float(spread.sum())
         self._std_n += n
@@ -84,5 +94,3 @@ def check(caps: Capabilities, views, rm_cfg, adapter) -> Capabilities:
 def wrap(model: RewardModel, views, rm_cfg, setup: RewardSetup) -> RewardModel:
     """COMPOSERS hook for ``rm.views`` (the cameras themselves reach the model via the contexts)."""
     return MultiViewEnsemble(model, combine=rm_cfg.get("combine") or "mean")
-
-

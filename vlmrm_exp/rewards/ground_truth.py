@@ -10,8 +10,9 @@ class GroundTruthReward(RewardModel):
 
     @classmethod
     def declare(cls, kwargs: dict) -> Capabilities:
-        return Capabilities(frames=False, context=False, history=False, pure=True, env_reward=True,
-                            equals_env_reward=True)
+        return Capabilities(
+            frames=False, context=False, history=False, pure=True, env_reward=True, equals_env_reward=True
+        )
 
     def __init__(self, setup: RewardSetup | None = None):
         super().__init__()

@@ -34,7 +34,9 @@ class GroundTruthMix(ComposedReward):
         self._passed += int(passed.sum())
         self._seen += len(passed)
         self.stats["gt_check_rate"] = self._passed / self._seen
-        return ((1 - self.weight) * model_reward + self.weight * self.gt_scale * (passed - 1.0)).astype(np.float32)
+        return ((1 - self.weight) * model_reward + self.weight * self.gt_scale * (passed - 1.0)).astype(
+            np.float32
+        )
 
     def own_state(self) -> dict:
         return {"passed": (self._passed, self._seen)}
@@ -48,8 +50,10 @@ def check(caps: Capabilities, weight, rm_cfg, adapter) -> Capabilities:
     if not isinstance(weight, (int, float)) or isinstance(weight, bool) or not 0.0 < weight <= 1.0:
         raise ConfigError(f"rm.gt_mix={weight!r}: must lie in (0, 1] (0 = off)")
     if not adapter.has_state_success:
-        raise ConfigError(f"rm.gt_mix: no per-state success check for env={adapter.name}; allowed envs: "
-                          f"{', '.join(n for n, a in ADAPTERS.items() if a.has_state_success)}")
+        raise ConfigError(
+            f"rm.gt_mix: no per-state success check for env={adapter.name}; allowed envs: "
+            f"{', '.join(n for n, a in ADAPTERS.items() if a.has_state_success)}"
+        )
     gt_scale = rm_cfg.get("gt_scale", 1.0)
     if not isinstance(gt_scale, (int, float)) or gt_scale <= 0:
         raise ConfigError(f"rm.gt_scale={gt_scale!r}: must be a number > 0")

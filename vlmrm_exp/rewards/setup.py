@@ -18,8 +18,15 @@ def reward_setup(cfg: DictConfig, run_dir: Path, renderer: StateRenderer | None)
     adapter = adapter_for(cfg.env.name)
     criterion = OmegaConf.to_container(cfg.env.success, resolve=True)
     state_success = partial(adapter.state_success, criterion=criterion) if adapter.has_state_success else None
-    return RewardSetup(env_name=cfg.env.name, n_envs=cfg.n_envs, image_size=tuple(cfg.env.render_size),
-                       prompt=OmegaConf.to_container(cfg.prompt, resolve=True),
-                       few_shot=OmegaConf.to_container(cfg.few_shot, resolve=True),
-                       run_dir=str(run_dir), render_states=renderer, seed=cfg.seed, state_success=state_success,
-                       cameras=run_cameras(cfg))
+    return RewardSetup(
+        env_name=cfg.env.name,
+        n_envs=cfg.n_envs,
+        image_size=tuple(cfg.env.render_size),
+        prompt=OmegaConf.to_container(cfg.prompt, resolve=True),
+        few_shot=OmegaConf.to_container(cfg.few_shot, resolve=True),
+        run_dir=str(run_dir),
+        render_states=renderer,
+        seed=cfg.seed,
+        state_success=state_success,
+        cameras=run_cameras(cfg),
+    )

@@ -50,21 +50,32 @@ def observe(renderer, states: list[dict], need_frames: bool, env_index: int = 0)
     return frames, contexts
 
 
-def table_key(rm_kwargs: dict, setup: RewardSetup, states: list[dict], frames: np.ndarray | None,
-              precision: str | None = None) -> str:
+def table_key(
+    rm_kwargs: dict,
+    setup: RewardSetup,
+    states: list[dict],
+    frames: np.ndarray | None,
+    precision: str | None = None,
+) -> str:
     """``precision``: the one the model resolved (rm.precision=auto is bf16 on a GPU, fp32 on most CPUs)."""
-    settings = {"rm": {k: v for k, v in rm_kwargs.items() if k not in KEY_EXCLUDED}, "prompt": setup.prompt,
-                "precision": precision,
-                "few_shot": setup.few_shot, "env": setup.env_name, "image_size": list(setup.image_size),
-                "states": states}
+    settings = {
+        "rm": {k: v for k, v in rm_kwargs.items() if k not in KEY_EXCLUDED},
+        "prompt": setup.prompt,
+        "precision": precision,
+        "few_shot": setup.few_shot,
+        "env": setup.env_name,
+        "image_size": list(setup.image_size),
+        "states": states,
+    }
     h = hashlib.sha256(json.dumps(settings, sort_keys=True, default=str).encode())
     if frames is not None:
         h.update(np.ascontiguousarray(frames).data)
     return h.hexdigest()
 
 
-def build_table(model: RewardModel, setup: RewardSetup, rm_kwargs: dict, rm_name: str, adapter,
-                table_dir: Path) -> tuple[dict, Path, bool]:
+def build_table(
+    model: RewardModel, setup: RewardSetup, rm_kwargs: dict, rm_name: str, adapter, table_dir: Path
+) -> tuple[dict, Path, bool]:
     """(key -> reward, the table's file, whether it was computed now rather than loaded)."""
     renderer = setup.render_states
     if not hasattr(renderer, "env"):
@@ -84,15 +95,28 @@ def build_table(model: RewardModel, setup: RewardSetup, rm_kwargs: dict, rm_name
         rewards = []
         for start in range(0, len(states), SCORE_BATCH):
             end = min(start + SCORE_BATCH, len(states))
-            batch = RewardBatch(None if frames is None else frames[start:end], contexts[start:end],
-                                np.zeros(end - start, dtype=np.float32))
+            batch = RewardBatch(
+                None if frames is None else frames[start:end],
+                contexts[start:end],
+                np.zeros(end - start, dtype=np.float32),
+            )
             rewards.extend(float(r) for r in np.asarray(model.score(batch), dtype=np.float32).reshape(-1))
         failed = model.stats.get(TRANSIENT_ERRORS, 0) - failed_before
         if failed:  # a fallback reward stored for good would be silently wrong
-            raise RuntimeError(f"{failed} of {len(states)} answers failed while building the reward table; "
-                               "nothing stored: rerun once the model answers reliably")
-        record = {"key": key, "env": setup.env_name, "rm": rm_name, "rm_kwargs": rm_kwargs, "prompt": setup.prompt,
-                  "image_size": list(setup.image_size), "states": states, "rewards": rewards}
+            raise RuntimeError(
+                f"{failed} of {len(states)} answers failed while building the reward table; "
+                "nothing stored: rerun once the model answers reliably"
+            )
+        record = {
+            "key": key,
+            "env": setup.env_name,
+            "rm": rm_name,
+            "rm_kwargs": rm_kwargs,
+            "prompt": setup.prompt,
+            "image_size": list(setup.image_size),
+            "states": states,
+            "rewards": rewards,
+        }
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(f".{os.getpid()}.tmp")  # parallel sweep jobs may build the same table
         tmp.write_text(json.dumps(record))
@@ -119,8 +143,10 @@ class PrecomputedReward(RewardModel):
         for i, ctx in enumerate(batch.contexts):
             key = self.adapter.table_key(ctx)
             if key not in self.table:
-                raise RuntimeError(f"state {key} is not in the reward table {self.path} "
-                                   "(the env's layout differs from the one the table was built for)")
+                raise RuntimeError(
+                    f"state {key} is not in the reward table {self.path} "
+                    "(the env's layout differs from the one the table was built for)"
+                )
             out[i] = self.table[key]
         return out
 
@@ -130,12 +156,20 @@ def check(caps: Capabilities, value, rm_cfg, adapter) -> Capabilities:
     if value is not True:
         raise ConfigError(f"rm.precompute={value!r}: allowed values are true, false")
     if not adapter.has_state_table:
-        raise ConfigError(f"rm.precompute=true: env={adapter.name} has no finite state table; allowed for "
-                          f"env={','.join(n for n, a in ADAPTERS.items() if a.has_state_table)}")
+        raise ConfigError(
+            f"rm.precompute=true: env={adapter.name} has no finite state table; allowed for "
+            f"env={','.join(n for n, a in ADAPTERS.items() if a.has_state_table)}"
+        )
     if caps.env_reward or caps.history or not caps.pure:
-        hint = "" if caps.env_reward else " (a VLM: rm.mode=absolute with a numeric rm.fallback, e.g. rm.fallback=0)"
-        raise ConfigError(f"rm.precompute=true: a table holds one reward per state, and this rm's reward depends on "
-                          f"{caps.depends_on()}; use rm.precompute=false{hint}")
+        hint = (
+            ""
+            if caps.env_reward
+            else " (a VLM: rm.mode=absolute with a numeric rm.fallback, e.g. rm.fallback=0)"
+        )
+        raise ConfigError(
+            f"rm.precompute=true: a table holds one reward per state, and this rm's reward depends on "
+            f"{caps.depends_on()}; use rm.precompute=false{hint}"
+        )
     return caps.but(frames=False, context=True)
 
 

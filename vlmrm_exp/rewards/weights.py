@@ -30,9 +30,12 @@ def hub_offline_reason(timeout: float = 3.0) -> str | None:
 
 
 def missing_weights(model: str, reason: str) -> MissingWeights:
-    return MissingWeights(f"rm.model={model}", reason,
-                          f"on a machine with network run `hf download {model}` (it fills the HF cache: HF_HOME / "
-                          "HF_HUB_CACHE, copy it over for offline use), or set rm.model=/path/to/a/local/model/dir")
+    return MissingWeights(
+        f"rm.model={model}",
+        reason,
+        f"on a machine with network run `hf download {model}` (it fills the HF cache: HF_HOME / "
+        "HF_HUB_CACHE, copy it over for offline use), or set rm.model=/path/to/a/local/model/dir",
+    )
 
 
 def check_hf_model(model: str) -> None:

@@ -48,8 +48,18 @@ from dataclasses import dataclass, field
 
 from vlmrm_exp.rewards.base import RewardModelUnavailable
 
-__all__ = ["BACKENDS", "END", "RewardModelUnavailable", "TokenStep", "VLMAnswer", "VLMBackend", "VLMRequest",
-           "exact_expectation", "expected_number", "expected_value"]
+__all__ = [
+    "BACKENDS",
+    "END",
+    "RewardModelUnavailable",
+    "TokenStep",
+    "VLMAnswer",
+    "VLMBackend",
+    "VLMRequest",
+    "exact_expectation",
+    "expected_number",
+    "expected_value",
+]
 
 # rm.backend -> the class implementing it ("module.Class", imported only when chosen).
 BACKENDS: dict[str, str] = {
@@ -167,8 +177,9 @@ MIN_PREFIX_PROB = 1e-4
 NextTokenLogprobs = Callable[[list[str]], list[dict[str, float]]]
 
 
-def exact_expectation(answers: dict[str, float], next_token_logprobs: NextTokenLogprobs,
-                      min_prob: float | None = None) -> float | None:
+def exact_expectation(
+    answers: dict[str, float], next_token_logprobs: NextTokenLogprobs, min_prob: float | None = None
+) -> float | None:
     """The expected value over a small set of answer strings: sum_a p(a) v(a) / sum_a p(a).
 
     p(a) is the probability that decoding forced to the answer set writes exactly ``a`` and stops:
@@ -213,8 +224,9 @@ def exact_expectation(answers: dict[str, float], next_token_logprobs: NextTokenL
     return sum(p * answers[a] for a, p in reached.items()) / total if total > 0 else None
 
 
-def expected_value(steps: list[TokenStep], request: VLMRequest,
-                   next_token_logprobs: NextTokenLogprobs | None = None) -> float | None:
+def expected_value(
+    steps: list[TokenStep], request: VLMRequest, next_token_logprobs: NextTokenLogprobs | None = None
+) -> float | None:
     """``VLMAnswer.expected`` for ``request``: exact over its ``choices`` when it has them and the
     backend supplies next-token distributions, else digit by digit along the generated ``steps``."""
     if request.choices and next_token_logprobs is not None:

@@ -36,18 +36,25 @@ DEFAULT_TINY_DIR = Path("outputs") / "tiny_models"  # relative: to the directory
 ANSWER_LOG = "vlm_answers.jsonl"
 
 
-def resolve_model_path(model: str | None, random_weights: bool, tiny: str | None, tiny_dir: str | None) -> str:
+def resolve_model_path(
+    model: str | None, random_weights: bool, tiny: str | None, tiny_dir: str | None
+) -> str:
     """The model to load: a hub id or local dir, or the declared tiny random model (built here)."""
     if tiny:
         if not random_weights:
-            raise ConfigError(f"rm.tiny={tiny}: a tiny model has random weights; declare it with "
-                              "rm.random_weights=true (rm=vlm_tiny does)")
+            raise ConfigError(
+                f"rm.tiny={tiny}: a tiny model has random weights; declare it with "
+                "rm.random_weights=true (rm=vlm_tiny does)"
+            )
         return tiny_models.build(tiny, Path(tiny_dir or DEFAULT_TINY_DIR).expanduser().resolve())
     if not model:
-        raise ConfigError("rm.model is not set: give a HF hub id (e.g. Qwen/Qwen2.5-VL-7B-Instruct) or a local dir")
+        raise ConfigError(
+            "rm.model is not set: give a HF hub id (e.g. Qwen/Qwen2.5-VL-7B-Instruct) or a local dir"
+        )
     if not random_weights and tiny_models.is_built(model):
-        raise ConfigError(f"rm.model={model} holds random weights; only rm=vlm_tiny (rm.random_weights=true) "
-                          "may use them")
+        raise ConfigError(
+            f"rm.model={model} holds random weights; only rm=vlm_tiny (rm.random_weights=true) may use them"
+        )
     return model
 
 
@@ -57,17 +64,33 @@ class VLMReward(RewardModel):
     @classmethod
     def declare(cls, kwargs: dict) -> Capabilities:
         relative = kwargs.get("mode", "absolute") == "relative"
-        remembers = kwargs.get("fallback", "previous") == "previous"  # a failed answer repeats the last reward
+        remembers = (
+            kwargs.get("fallback", "previous") == "previous"
+        )  # a failed answer repeats the last reward
         # context=False although a context's camera picks the few-shot set (views.py): the frame itself
         # shows which camera drew it, so the reward stays a function of the frame (the cache holds).
-        return Capabilities(frames=True, context=False, history=relative, pure=not (relative or remembers),
-                            env_reward=False)
+        return Capabilities(
+            frames=True, context=False, history=relative, pure=not (relative or remembers), env_reward=False
+        )
 
-    def __init__(self, setup: RewardSetup, model: str | None = None, backend: str = "vllm",
-                 mode: str = "absolute", offset: int = 1, prompt: dict | None = None, logprobs: bool = False,
-                 fallback: str | float = "previous", max_tokens: int = 8, log_answers: bool = False,
-                 random_weights: bool = False, tiny: str | None = None, tiny_dir: str | None = None,
-                 vllm: dict | None = None, transformers: dict | None = None):
+    def __init__(
+        self,
+        setup: RewardSetup,
+        model: str | None = None,
+        backend: str = "vllm",
+        mode: str = "absolute",
+        offset: int = 1,
+        prompt: dict | None = None,
+        logprobs: bool = False,
+        fallback: str | float = "previous",
+        max_tokens: int = 8,
+        log_answers: bool = False,
+        random_weights: bool = False,
+        tiny: str | None = None,
+        tiny_dir: str | None = None,
+        vllm: dict | None = None,
+        transformers: dict | None = None,
+    ):
         super().__init__()
         if backend not in BACKENDS:
             raise ConfigError(f"rm.backend={backend!r}: allowed values are {', '.join(BACKENDS)}")
@@ -83,8 +106,12 @@ class VLMReward(RewardModel):
         backend_kwargs = {"vllm": vllm, "transformers": transformers}.get(backend) or {}
         # The backend loads (or connects) first: a missing model fails before any rendering.
         self.backend: VLMBackend = get_class(BACKENDS[backend])(
-            model=path, max_images=self.conversation.images_per_request, run_dir=setup.run_dir,
-            seed=setup.seed, **backend_kwargs)
+            model=path,
+            max_images=self.conversation.images_per_request,
+            run_dir=setup.run_dir,
+            seed=setup.seed,
+            **backend_kwargs,
+        )
         self.conversation.render_examples(setup.render_states, setup.cameras)
         # The study's Figure 3 for this run: the examples as the model sees them, and the messages.
         write_few_shot_preview(self.conversation, setup.run_dir)
@@ -96,8 +123,17 @@ class VLMReward(RewardModel):
         self._log = None
         if log_answers:
             self._log = open(Path(setup.run_dir) / ANSWER_LOG, "a", encoding="utf-8", buffering=1)  # noqa: SIM115 - open for the run
-            self._log.write(json.dumps({"prefix": _describe(self.conversation.prefix), "mode": mode,
-                                        "model": path, "backend": backend}) + "\n")
+            self._log.write(
+                json.dumps(
+                    {
+                        "prefix": _describe(self.conversation.prefix),
+                        "mode": mode,
+                        "model": path,
+                        "backend": backend,
+                    }
+                )
+                + "\n"
+            )
 
     def _query_frames(self, frame: np.ndarray, ctx: dict) -> list[np.ndarray] | None:
         """The frames to show for this step, or None (relative mode with nothing earlier)."""
@@ -118,7 +154,11 @@ class VLMReward(RewardModel):
             self.stats["backend_errors"] += 1
             value = None
         else:
-            value = answer.expected if self.logprobs and answer.expected is not None else parse_number(answer.text)
+            value = (
+                answer.expected
+                if self.logprobs and answer.expected is not None
+                else parse_number(answer.text)
+            )
             if value is None:
                 self.stats["parse_failures"] += 1
         if value is None:
@@ -135,13 +175,21 @@ class VLMReward(RewardModel):
             if frames is None:
                 continue  # relative mode, first frame of the episode: no change
             asked.append(j)
-            requests.append(VLMRequest(self.conversation.request(frames, ctx.get("camera")), regex=self.conversation.regex,
-                                       max_tokens=self.max_tokens, logprobs=self.logprobs,
-                                       choices=self.conversation.choices))
+            requests.append(
+                VLMRequest(
+                    self.conversation.request(frames, ctx.get("camera")),
+                    regex=self.conversation.regex,
+                    max_tokens=self.max_tokens,
+                    logprobs=self.logprobs,
+                    choices=self.conversation.choices,
+                )
+            )
         answers = self.backend.generate(requests) if requests else []
         if len(answers) != len(requests):
-            raise RuntimeError(f"{type(self.backend).__name__}.generate returned {len(answers)} answers "
-                               f"for {len(requests)} requests")
+            raise RuntimeError(
+                f"{type(self.backend).__name__}.generate returned {len(answers)} answers "
+                f"for {len(requests)} requests"
+            )
         self.stats["calls"] += len(requests)
         for k, (j, answer) in enumerate(zip(asked, answers)):
             ctx = batch.contexts[j]
@@ -149,17 +197,29 @@ class VLMReward(RewardModel):
             rewards[j], read = self._reward(answer, stream)
             self._previous[stream] = float(rewards[j])
             if self._log is not None:
-                self._log.write(json.dumps({"env_index": ctx["env_index"], "episode_step": ctx["episode_step"],
-                                            "query": _describe(requests[k].messages[-1:]),
-                                            "answer": answer.text, "expected": answer.expected,
-                                            "error": answer.error, "read": read,
-                                            "reward": float(rewards[j])}) + "\n")
+                self._log.write(
+                    json.dumps(
+                        {
+                            "env_index": ctx["env_index"],
+                            "episode_step": ctx["episode_step"],
+                            "query": _describe(requests[k].messages[-1:]),
+                            "answer": answer.text,
+                            "expected": answer.expected,
+                            "error": answer.error,
+                            "read": read,
+                            "reward": float(rewards[j]),
+                        }
+                    )
+                    + "\n"
+                )
         return rewards
 
     def state(self) -> dict:
         # What the next rewards depend on: each stream's earlier frames and previous reward.
-        return {"previous": dict(self._previous),
-                "frames": {k: (list(buf), buf.maxlen) for k, buf in self._frames.items()}}
+        return {
+            "previous": dict(self._previous),
+            "frames": {k: (list(buf), buf.maxlen) for k, buf in self._frames.items()},
+        }
 
     def load_state(self, state: dict) -> None:
         self._previous = dict(state["previous"])

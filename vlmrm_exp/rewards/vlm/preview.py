@@ -26,8 +26,9 @@ def view_prefixes(conversation) -> dict[str, list[dict]]:
     """View name -> the prefix sent with that view's queries (one entry when not per view)."""
     if conversation.prefixes:
         return dict(conversation.prefixes)
-    name = (conversation.example_camera or {}).get("name") or ("example camera" if conversation.example_camera
-                                                                 else "env view")
+    name = (conversation.example_camera or {}).get("name") or (
+        "example camera" if conversation.example_camera else "env view"
+    )
     return {name: conversation.prefix}
 
 
@@ -43,8 +44,11 @@ def examples_of(prefix: list[dict]) -> list[tuple[list[np.ndarray], str]]:
 def describe(conversation, prefix: list[dict]) -> list[dict]:
     """The messages of one query as JSON: texts kept, each image named by its place (``example
     image k`` as numbered in few_shot.png), then the query turn with the frame(s) to score."""
-    query_frames = ["the frame to score"] if conversation.mode == "absolute" else ["the earlier frame",
-                                                                                   "the current frame"]
+    query_frames = (
+        ["the frame to score"]
+        if conversation.mode == "absolute"
+        else ["the earlier frame", "the current frame"]
+    )
     k, messages = 0, []
     for m in prefix:
         parts = []
@@ -58,9 +62,17 @@ def describe(conversation, prefix: list[dict]) -> list[dict]:
         messages.append({"role": m["role"], "content": parts})
     query = conversation._user([np.zeros((1, 1, 3), np.uint8)] * len(query_frames))
     names = iter(query_frames)
-    messages.append({"role": query["role"], "content": [
-        {"type": "text", "text": p["text"]} if p["type"] == "text" else {"type": "image", "image": f"QUERY: {next(names)}"}
-        for p in query["content"]]})
+    messages.append(
+        {
+            "role": query["role"],
+            "content": [
+                {"type": "text", "text": p["text"]}
+                if p["type"] == "text"
+                else {"type": "image", "image": f"QUERY: {next(names)}"}
+                for p in query["content"]
+            ],
+        }
+    )
     return messages
 
 
@@ -69,26 +81,36 @@ def write_few_shot_preview(conversation, run_dir: str | Path) -> dict:
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     prefixes = view_prefixes(conversation)
-    doc = {"mode": conversation.mode, "n_examples": conversation.n_examples,
-           "images_per_request": conversation.images_per_request,
-           "labels": conversation.labels or "as in the few-shot config",
-           "views": {name: describe(conversation, p) for name, p in prefixes.items()},
-           "example_labels": {name: [a for _, a in examples_of(p)] for name, p in prefixes.items()}}
+    doc = {
+        "mode": conversation.mode,
+        "n_examples": conversation.n_examples,
+        "images_per_request": conversation.images_per_request,
+        "labels": conversation.labels or "as in the few-shot config",
+        "views": {name: describe(conversation, p) for name, p in prefixes.items()},
+        "example_labels": {name: [a for _, a in examples_of(p)] for name, p in prefixes.items()},
+    }
     (run_dir / JSON).write_text(json.dumps(doc, indent=1))
     (run_dir / MD).write_text(_markdown(doc))
     if conversation.n_examples:
-        _contact_sheet({name: examples_of(p) for name, p in prefixes.items()}, conversation.mode, run_dir / PNG)
+        _contact_sheet(
+            {name: examples_of(p) for name, p in prefixes.items()}, conversation.mode, run_dir / PNG
+        )
     return doc
 
 
 def _markdown(doc: dict) -> str:
-    lines = [f"# Few-shot messages ({doc['mode']} mode, {doc['n_examples']} examples, "
-             f"{doc['images_per_request']} images per request)", ""]
+    lines = [
+        f"# Few-shot messages ({doc['mode']} mode, {doc['n_examples']} examples, "
+        f"{doc['images_per_request']} images per request)",
+        "",
+    ]
     for view, messages in doc["views"].items():
         lines += [f"## view: {view}", ""]
         for n, m in enumerate(messages, 1):
-            parts = [f"[{p['image']}]" if p["type"] == "image" else p["text"].replace("\n", " / ")
-                     for p in m["content"]]
+            parts = [
+                f"[{p['image']}]" if p["type"] == "image" else p["text"].replace("\n", " / ")
+                for p in m["content"]
+            ]
             lines.append(f"{n}. **{m['role']}**: " + " ".join(parts))
         lines.append("")
     return "\n".join(lines)
@@ -109,7 +131,12 @@ def _contact_sheet(views: dict[str, list], mode: str, path: Path) -> None:
     draw = ImageDraw.Draw(sheet)
     y = 0
     for name, shots, rows in blocks:
-        draw.text((6, y + 6), f"view: {name}  ({mode} mode; example image k, then its label)", fill="black", font=font)
+        draw.text(
+            (6, y + 6),
+            f"view: {name}  ({mode} mode; example image k, then its label)",
+            fill="black",
+            font=font,
+        )
         y += title_h
         k = 0  # images are numbered per view, as in few_shot_messages.json
         for i, (images, label) in enumerate(shots):

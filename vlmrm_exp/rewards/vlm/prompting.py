@@ -88,8 +88,10 @@ def _image(frame: np.ndarray) -> dict:
 def _section(prompt: dict, key: str, env_name: str) -> dict:
     section = prompt.get(key)
     if not section or not section.get("instruction") or not section.get("query"):
-        raise ConfigError(f"prompt.vlm.{key}: env={env_name} has no VLM prompt for this mode "
-                          "(needs instruction and query in conf/prompt/<env>.yaml, section vlm)")
+        raise ConfigError(
+            f"prompt.vlm.{key}: env={env_name} has no VLM prompt for this mode "
+            "(needs instruction and query in conf/prompt/<env>.yaml, section vlm)"
+        )
     return section
 
 
@@ -112,21 +114,31 @@ class Conversation:
             shots = list((few_shot or {}).get("examples") or [])
         else:
             section = _section(prompt, "relative", env_name)
-            self.scale, self.regex, self.choices = Scale(-1.0, 1.0, True), section.get("regex"), RELATIVE_CHOICES
+            self.scale, self.regex, self.choices = (
+                Scale(-1.0, 1.0, True),
+                section.get("regex"),
+                RELATIVE_CHOICES,
+            )
             shots = list((few_shot or {}).get("pairs") or [])
         # examples whose labels hold for one view (FetchReach pixel distances) render from it
         self.example_camera = (few_shot or {}).get("camera")
         # ...or from every view, relabelled there (views.py), when the config says what the labels are
-        self.labels, self.label_tie = (few_shot or {}).get("labels"), float((few_shot or {}).get("label_tie", 0))
+        self.labels, self.label_tie = (
+            (few_shot or {}).get("labels"),
+            float((few_shot or {}).get("label_tie", 0)),
+        )
         if self.labels is not None and self.labels not in LABEL_KINDS:
             raise ConfigError(f"few_shot.labels={self.labels!r}: allowed values are {', '.join(LABEL_KINDS)}")
         self.prefixes: dict[str, list[dict]] = {}  # view name -> its prefix (per-view examples only)
         self.views: list = []  # the cameras of `prefixes`, in order
         self.query_text = section["query"].strip()
         calibration = section.get("calibration", "") if shots else ""
-        instruction = section["instruction"].format(low=self.scale.format(self.scale.low),
-                                                    high=self.scale.format(self.scale.high),
-                                                    calibration=calibration, objective=prompt.get("objective", ""))
+        instruction = section["instruction"].format(
+            low=self.scale.format(self.scale.low),
+            high=self.scale.format(self.scale.high),
+            calibration=calibration,
+            objective=prompt.get("objective", ""),
+        )
         # a placeholder left empty (zero-shot: no calibration note) must not leave a blank line
         instruction = "\n".join(line for line in instruction.splitlines() if line.strip())
         system = "\n\n".join(t.strip() for t in (prompt.get("system", ""), instruction) if t and t.strip())
@@ -196,8 +208,13 @@ class Conversation:
         if len(frames) == 1:
             content = [_image(frames[0]), _text(self.query_text)]
         else:  # relative: the earlier frame, then the current one
-            content = [_text("Earlier frame:"), _image(frames[0]), _text("Current frame:"), _image(frames[1]),
-                       _text(self.query_text)]
+            content = [
+                _text("Earlier frame:"),
+                _image(frames[0]),
+                _text("Current frame:"),
+                _image(frames[1]),
+                _text(self.query_text),
+            ]
         return {"role": "user", "content": content}
 
     @staticmethod

@@ -262,8 +262,9 @@ def serve_command(overrides: list[str]) -> VLLMServer:
     if not server.get("port"):  # serve where the run's clients look: the first endpoint's port
         server["port"] = urlsplit(rm["vllm"]["endpoints"][0]).port or 8000
     # rm.vllm.api_key, else the VLLM_API_KEY the served process inherits anyway
-    return VLLMServer(model, images_per_prompt=conversation.images_per_request, api_key=rm["vllm"].get("api_key"),
-                      **server)
+    return VLLMServer(
+        model, images_per_prompt=conversation.images_per_request, api_key=rm["vllm"].get("api_key"), **server
+    )
 
 
 def main(argv: list[str]) -> int:

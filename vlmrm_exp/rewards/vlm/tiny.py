@@ -21,8 +21,15 @@ from pathlib import Path
 
 MARKER = "random_weights.json"  # written last: its presence means the build finished
 VOCAB_SIZE = 2048
-TEXT = {"hidden_size": 128, "intermediate_size": 256, "num_hidden_layers": 2, "num_attention_heads": 4,
-            "num_key_value_heads": 2, "max_position_embeddings": 8192, "vocab_size": VOCAB_SIZE}
+TEXT = {
+    "hidden_size": 128,
+    "intermediate_size": 256,
+    "num_hidden_layers": 2,
+    "num_attention_heads": 4,
+    "num_key_value_heads": 2,
+    "max_position_embeddings": 8192,
+    "vocab_size": VOCAB_SIZE,
+}
 
 README = """# {name}: RANDOM WEIGHTS
 
@@ -31,8 +38,15 @@ It answers nonsense. It exists for tests, plumbing and speed measurements only; 
 results obtained with it.
 """
 
-QWEN_SPECIALS = ["<|endoftext|>", "<|im_start|>", "<|im_end|>", "<|vision_start|>", "<|vision_end|>",
-                 "<|image_pad|>", "<|video_pad|>"]
+QWEN_SPECIALS = [
+    "<|endoftext|>",
+    "<|im_start|>",
+    "<|im_end|>",
+    "<|vision_start|>",
+    "<|vision_end|>",
+    "<|image_pad|>",
+    "<|video_pad|>",
+]
 # Accepts both image part spellings ("image" as transformers writes it, "image_url" as vLLM may).
 QWEN_TEMPLATE = (
     "{% for message in messages %}<|im_start|>{{ message['role'] }}\n"
@@ -43,8 +57,17 @@ QWEN_TEMPLATE = (
     "{% endfor %}{% if add_generation_prompt %}<|im_start|>assistant\n{% endif %}"
 )
 
-GEMMA_SPECIALS = ["<pad>", "<eos>", "<bos>", "<unk>", "<start_of_turn>", "<end_of_turn>",
-                  "<start_of_image>", "<end_of_image>", "<image_soft_token>"]
+GEMMA_SPECIALS = [
+    "<pad>",
+    "<eos>",
+    "<bos>",
+    "<unk>",
+    "<start_of_turn>",
+    "<end_of_turn>",
+    "<start_of_image>",
+    "<end_of_image>",
+    "<image_soft_token>",
+]
 GEMMA_TEMPLATE = (
     "{{ bos_token }}{% for message in messages %}"
     "<start_of_turn>{{ 'model' if message['role'] == 'assistant' else 'user' }}\n"
@@ -58,7 +81,51 @@ GEMMA_TEMPLATE = (
 
 def _corpus() -> list[str]:
     """A few hundred sentences in the prompts' vocabulary, with numbers (deterministic)."""
-    words = ["the", "pole", "cart", "robot", "arm", "gripper", "red", "target", "sphere", "pendulum", "taxi", "passenger", "grid", "agent", "goal", "reward", "image", "frame", "progress", "regression", "change", "distance", "pixels", "balanced", "upright", "left", "right", "up", "down", "centre", "screen", "example", "answer", "number", "between", "and", "of", "to", "is", "a", "in", "with", "on"]
+    words = [
+        "the",
+        "pole",
+        "cart",
+        "robot",
+        "arm",
+        "gripper",
+        "red",
+        "target",
+        "sphere",
+        "pendulum",
+        "taxi",
+        "passenger",
+        "grid",
+        "agent",
+        "goal",
+        "reward",
+        "image",
+        "frame",
+        "progress",
+        "regression",
+        "change",
+        "distance",
+        "pixels",
+        "balanced",
+        "upright",
+        "left",
+        "right",
+        "up",
+        "down",
+        "centre",
+        "screen",
+        "example",
+        "answer",
+        "number",
+        "between",
+        "and",
+        "of",
+        "to",
+        "is",
+        "a",
+        "in",
+        "with",
+        "on",
+    ]
     out = []
     for i in range(400):
         w = [words[(i * k + k * k) % len(words)] for k in range(1, 9)]
@@ -72,16 +139,23 @@ def _tokenizer(specials: list[str], named: dict[str, str], template: str):
     from transformers import PreTrainedTokenizerFast
 
     tok = Tokenizer(models.BPE())
-    tok.pre_tokenizer = pre_tokenizers.Sequence([pre_tokenizers.Digits(individual_digits=True),
-                                                 pre_tokenizers.ByteLevel(add_prefix_space=False)])
+    tok.pre_tokenizer = pre_tokenizers.Sequence(
+        [pre_tokenizers.Digits(individual_digits=True), pre_tokenizers.ByteLevel(add_prefix_space=False)]
+    )
     tok.decoder = decoders.ByteLevel()
-    trainer = trainers.BpeTrainer(vocab_size=VOCAB_SIZE, special_tokens=specials,
-                                  initial_alphabet=pre_tokenizers.ByteLevel.alphabet(), show_progress=False)
+    trainer = trainers.BpeTrainer(
+        vocab_size=VOCAB_SIZE,
+        special_tokens=specials,
+        initial_alphabet=pre_tokenizers.ByteLevel.alphabet(),
+        show_progress=False,
+    )
     tok.train_from_iterator(_corpus(), trainer)
     return PreTrainedTokenizerFast(tokenizer_object=tok, chat_template=template, **named)
 
 
-def _save(name: str, family: str, out: Path, model, processor, eos_id: int, pad_id: int, started: float) -> None:
+def _save(
+    name: str, family: str, out: Path, model, processor, eos_id: int, pad_id: int, started: float
+) -> None:
     import torch
     from transformers import GenerationConfig
 
@@ -91,8 +165,16 @@ def _save(name: str, family: str, out: Path, model, processor, eos_id: int, pad_
     processor.save_pretrained(out)
     (out / "README.md").write_text(README.format(name=name, family=family))
     size = sum(f.stat().st_size for f in out.rglob("*") if f.is_file())
-    (out / MARKER).write_text(json.dumps({"random_weights": True, "family": family, "bytes": size,
-                                          "build_s": round(time.time() - started, 2)}))
+    (out / MARKER).write_text(
+        json.dumps(
+            {
+                "random_weights": True,
+                "family": family,
+                "bytes": size,
+                "build_s": round(time.time() - started, 2),
+            }
+        )
+    )
 
 
 def _build_qwen(out: Path, family: str) -> None:
@@ -101,34 +183,71 @@ def _build_qwen(out: Path, family: str) -> None:
 
     started = time.time()
     torch.manual_seed(0)
-    named = {"eos_token": "<|im_end|>", "pad_token": "<|endoftext|>", "image_token": "<|image_pad|>",
-                 "video_token": "<|video_pad|>", "vision_start_token": "<|vision_start|>",
-                 "vision_end_token": "<|vision_end|>"}
+    named = {
+        "eos_token": "<|im_end|>",
+        "pad_token": "<|endoftext|>",
+        "image_token": "<|image_pad|>",
+        "video_token": "<|video_pad|>",
+        "vision_start_token": "<|vision_start|>",
+        "vision_end_token": "<|vision_end|>",
+    }
     tokenizer = _tokenizer(QWEN_SPECIALS, named, QWEN_TEMPLATE)
     ids = {t: tokenizer.convert_tokens_to_ids(t) for t in QWEN_SPECIALS}
     # head_dim 32: the multimodal rope sections must sum to head_dim / 2
-    text = dict(TEXT, rope_parameters={"rope_type": "default", "rope_theta": 10000.0, "mrope_section": [4, 6, 6]},
-                bos_token_id=None, eos_token_id=ids["<|im_end|>"], pad_token_id=ids["<|endoftext|>"])
-    common = {"image_token_id": ids["<|image_pad|>"], "video_token_id": ids["<|video_pad|>"],
-                  "vision_start_token_id": ids["<|vision_start|>"], "vision_end_token_id": ids["<|vision_end|>"],
-                  "tie_word_embeddings": True}
+    text = dict(
+        TEXT,
+        rope_parameters={"rope_type": "default", "rope_theta": 10000.0, "mrope_section": [4, 6, 6]},
+        bos_token_id=None,
+        eos_token_id=ids["<|im_end|>"],
+        pad_token_id=ids["<|endoftext|>"],
+    )
+    common = {
+        "image_token_id": ids["<|image_pad|>"],
+        "video_token_id": ids["<|video_pad|>"],
+        "vision_start_token_id": ids["<|vision_start|>"],
+        "vision_end_token_id": ids["<|vision_end|>"],
+        "tie_word_embeddings": True,
+    }
     # 112x112 pixels at most: 8x8 patches of 14, merged 2x2 -> 16 image tokens
     image_processor = Qwen2VLImageProcessor(min_pixels=56 * 56, max_pixels=112 * 112)
     if family == "qwen2_vl":
         from transformers import Qwen2VLConfig, Qwen2VLProcessor, Qwen2VLVideoProcessor
 
-        config = Qwen2VLConfig(text_config=text, vision_config={
-            "depth": 2, "embed_dim": 64, "hidden_size": TEXT["hidden_size"], "mlp_ratio": 2, "num_heads": 2}, **common)
+        config = Qwen2VLConfig(
+            text_config=text,
+            vision_config={
+                "depth": 2,
+                "embed_dim": 64,
+                "hidden_size": TEXT["hidden_size"],
+                "mlp_ratio": 2,
+                "num_heads": 2,
+            },
+            **common,
+        )
         processor_cls, video_cls = Qwen2VLProcessor, Qwen2VLVideoProcessor
     else:
         from transformers import Qwen2_5_VLConfig, Qwen2_5_VLProcessor, Qwen2VLVideoProcessor
 
-        config = Qwen2_5_VLConfig(text_config=text, vision_config={
-            "depth": 2, "hidden_size": 64, "intermediate_size": 128, "num_heads": 2, "out_hidden_size": TEXT["hidden_size"],
-            "fullatt_block_indexes": [1], "window_size": 112}, **common)
+        config = Qwen2_5_VLConfig(
+            text_config=text,
+            vision_config={
+                "depth": 2,
+                "hidden_size": 64,
+                "intermediate_size": 128,
+                "num_heads": 2,
+                "out_hidden_size": TEXT["hidden_size"],
+                "fullatt_block_indexes": [1],
+                "window_size": 112,
+            },
+            **common,
+        )
         processor_cls, video_cls = Qwen2_5_VLProcessor, Qwen2VLVideoProcessor
-    processor = processor_cls(image_processor=image_processor, tokenizer=tokenizer,
-                              video_processor=video_cls(), chat_template=QWEN_TEMPLATE)
+    processor = processor_cls(
+        image_processor=image_processor,
+        tokenizer=tokenizer,
+        video_processor=video_cls(),
+        chat_template=QWEN_TEMPLATE,
+    )
     model = AutoModelForImageTextToText.from_config(config)
     _save(out.name, family, out, model, processor, ids["<|im_end|>"], ids["<|endoftext|>"], started)
 
@@ -139,21 +258,49 @@ def _build_gemma3(out: Path, family: str = "gemma3") -> None:
 
     started = time.time()
     torch.manual_seed(0)
-    named = {"bos_token": "<bos>", "eos_token": "<eos>", "pad_token": "<pad>", "unk_token": "<unk>",
-                 "boi_token": "<start_of_image>", "eoi_token": "<end_of_image>", "image_token": "<image_soft_token>"}
+    named = {
+        "bos_token": "<bos>",
+        "eos_token": "<eos>",
+        "pad_token": "<pad>",
+        "unk_token": "<unk>",
+        "boi_token": "<start_of_image>",
+        "eoi_token": "<end_of_image>",
+        "image_token": "<image_soft_token>",
+    }
     tokenizer = _tokenizer(GEMMA_SPECIALS, named, GEMMA_TEMPLATE)
     ids = {t: tokenizer.convert_tokens_to_ids(t) for t in GEMMA_SPECIALS}
     tokens_per_image = 16  # 16x16 SigLIP patches pooled 4x4
     config = Gemma3Config(
-        text_config=dict(TEXT, head_dim=32, query_pre_attn_scalar=32, sliding_window=512,
-                         layer_types=["sliding_attention", "full_attention"], pad_token_id=ids["<pad>"],
-                         eos_token_id=[ids["<eos>"], ids["<end_of_turn>"]], bos_token_id=ids["<bos>"]),
-        vision_config={"model_type": "siglip_vision_model", "hidden_size": 64, "intermediate_size": 128,
-                           "num_hidden_layers": 2, "num_attention_heads": 2, "image_size": 224, "patch_size": 14},
-        mm_tokens_per_image=tokens_per_image, boi_token_index=ids["<start_of_image>"],
-        eoi_token_index=ids["<end_of_image>"], image_token_index=ids["<image_soft_token>"])
-    processor = Gemma3Processor(image_processor=Gemma3ImageProcessor(size={"height": 224, "width": 224}),
-                                tokenizer=tokenizer, chat_template=GEMMA_TEMPLATE, image_seq_length=tokens_per_image)
+        text_config=dict(
+            TEXT,
+            head_dim=32,
+            query_pre_attn_scalar=32,
+            sliding_window=512,
+            layer_types=["sliding_attention", "full_attention"],
+            pad_token_id=ids["<pad>"],
+            eos_token_id=[ids["<eos>"], ids["<end_of_turn>"]],
+            bos_token_id=ids["<bos>"],
+        ),
+        vision_config={
+            "model_type": "siglip_vision_model",
+            "hidden_size": 64,
+            "intermediate_size": 128,
+            "num_hidden_layers": 2,
+            "num_attention_heads": 2,
+            "image_size": 224,
+            "patch_size": 14,
+        },
+        mm_tokens_per_image=tokens_per_image,
+        boi_token_index=ids["<start_of_image>"],
+        eoi_token_index=ids["<end_of_image>"],
+        image_token_index=ids["<image_soft_token>"],
+    )
+    processor = Gemma3Processor(
+        image_processor=Gemma3ImageProcessor(size={"height": 224, "width": 224}),
+        tokenizer=tokenizer,
+        chat_template=GEMMA_TEMPLATE,
+        image_seq_length=tokens_per_image,
+    )
     model = AutoModelForImageTextToText.from_config(config)
     # Gemma3's _init_weights zeroes the projection, which would make a random model ignore images.
     with torch.no_grad():

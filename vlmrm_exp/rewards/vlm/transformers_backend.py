@@ -40,8 +40,7 @@ class _NumberTokens:
         import torch
 
         vocab = len(tokenizer)
-        allowed = [i for i in range(vocab)
-                   if (t := tokenizer.decode([i])) and set(t) <= NUMBER_CHARS]
+        allowed = [i for i in range(vocab) if (t := tokenizer.decode([i])) and set(t) <= NUMBER_CHARS]
         self.first = torch.full((vocab,), float("-inf"))
         self.first[allowed] = 0.0
         self.later = self.first.clone()
@@ -59,8 +58,17 @@ class _NumberTokens:
 
 
 class TransformersBackend(VLMBackend):
-    def __init__(self, model: str, max_images: int = 1, run_dir: str | None = None, seed: int = 0,
-                 device: str = "auto", dtype: str = "auto", batch_size: int = 16, constrain: bool = True):
+    def __init__(
+        self,
+        model: str,
+        max_images: int = 1,
+        run_dir: str | None = None,
+        seed: int = 0,
+        device: str = "auto",
+        dtype: str = "auto",
+        batch_size: int = 16,
+        constrain: bool = True,
+    ):
         check_hf_model(model)
         import torch
         from transformers import AutoModelForImageTextToText, AutoProcessor
@@ -80,14 +88,16 @@ class TransformersBackend(VLMBackend):
         self.tokenizer.padding_side = "left"  # generation continues from the right end
         eos = self.model.generation_config.eos_token_id
         self.eos_ids = [eos] if isinstance(eos, int) else list(eos or [self.tokenizer.eos_token_id])
-        self.pad_id = self.tokenizer.pad_token_id if self.tokenizer.pad_token_id is not None else self.eos_ids[0]
+        self.pad_id = (
+            self.tokenizer.pad_token_id if self.tokenizer.pad_token_id is not None else self.eos_ids[0]
+        )
         self._number_tokens = None  # built lazily: decoding a 150k vocab takes a moment
         self._tokens_of_chars: dict[frozenset, tuple[list[int], list[str]]] = {}
 
     def generate(self, requests: list[VLMRequest]) -> list[VLMAnswer]:
         answers: list[VLMAnswer] = []
         for start in range(0, len(requests), self.batch_size):
-            chunk = requests[start:start + self.batch_size]
+            chunk = requests[start : start + self.batch_size]
             try:
                 answers += self._generate(chunk)
             except RewardModelUnavailable:
@@ -98,18 +108,40 @@ class TransformersBackend(VLMBackend):
         return answers
 
     def _inputs(self, convs: list[list[dict]]):
-        inputs = self.processor.apply_chat_template(convs, add_generation_prompt=True, tokenize=True,
-                                                    return_dict=True, return_tensors="pt",
-                                                    processor_kwargs={"padding": True})
+        inputs = self.processor.apply_chat_template(
+            convs,
+            add_generation_prompt=True,
+            tokenize=True,
+            return_dict=True,
+            return_tensors="pt",
+            processor_kwargs={"padding": True},
+        )
         return inputs.to(self.device)
 
     def _generate(self, chunk: list[VLMRequest]) -> list[VLMAnswer]:
         import torch
         from PIL import Image
 
-        convs = [[{"role": m["role"], "content": [
-            {"type": "image", "image": Image.fromarray(p["image"]) if isinstance(p["image"], np.ndarray) else p["image"]}
-            if p["type"] == "image" else p for p in m["content"]]} for m in r.messages] for r in chunk]
+        convs = [
+            [
+                {
+                    "role": m["role"],
+                    "content": [
+                        {
+                            "type": "image",
+                            "image": Image.fromarray(p["image"])
+                            if isinstance(p["image"], np.ndarray)
+                            else p["image"],
+                        }
+                        if p["type"] == "image"
+                        else p
+                        for p in m["content"]
+                    ],
+                }
+                for m in r.messages
+            ]
+            for r in chunk
+        ]
         inputs = self._inputs(convs)
         prompt_len = inputs["input_ids"].shape[1]
         processors = []
@@ -120,9 +152,15 @@ class TransformersBackend(VLMBackend):
             processors.append(self._number_tokens)
         want_logprobs = any(r.logprobs for r in chunk)
         with torch.inference_mode():
-            out = self.model.generate(**inputs, max_new_tokens=max(r.max_tokens for r in chunk), do_sample=False,
-                                      logits_processor=processors, output_scores=want_logprobs,
-                                      return_dict_in_generate=True, pad_token_id=self.pad_id)
+            out = self.model.generate(
+                **inputs,
+                max_new_tokens=max(r.max_tokens for r in chunk),
+                do_sample=False,
+                logits_processor=processors,
+                output_scores=want_logprobs,
+                return_dict_in_generate=True,
+                pad_token_id=self.pad_id,
+            )
         new = out.sequences[:, prompt_len:]
         answers = []
         for b, req in enumerate(chunk):
@@ -168,8 +206,9 @@ class TransformersBackend(VLMBackend):
                 group = [p for p in prefixes if len(prefix_ids[p]) == n]
                 inputs = self._inputs([conv] * len(group))
                 prompt_ids = inputs["input_ids"]
-                extra = torch.tensor([prefix_ids[p] for p in group], dtype=prompt_ids.dtype,
-                                     device=self.device).reshape(len(group), n)
+                extra = torch.tensor(
+                    [prefix_ids[p] for p in group], dtype=prompt_ids.dtype, device=self.device
+                ).reshape(len(group), n)
                 for key, value in inputs.items():  # the per-token tensors grow with the prefix
                     if key != "input_ids" and value.shape == prompt_ids.shape:
                         fill = torch.ones_like if key == "attention_mask" else torch.zeros_like
@@ -191,7 +230,10 @@ class TransformersBackend(VLMBackend):
         """The vocab ids (and texts) of the tokens made of ``chars`` only (cached per set)."""
         key = frozenset(chars)
         if key not in self._tokens_of_chars:
-            found = [(i, t) for i in range(len(self.tokenizer))
-                     if (t := self.tokenizer.decode([i])) and set(t) <= key]
+            found = [
+                (i, t)
+                for i in range(len(self.tokenizer))
+                if (t := self.tokenizer.decode([i])) and set(t) <= key
+            ]
             self._tokens_of_chars[key] = ([i for i, _ in found], [t for _, t in found])
         return self._tokens_of_chars[key]

@@ -72,21 +72,26 @@ def pixel_distance_label(context: dict, camera: Camera, image_size) -> float:
     return float(DepthBlindReward().score(RewardBatch(None, [ctx], np.zeros(1)))[0])
 
 
-def render_per_view(render_states, shots: list[dict], mode: str, cameras: list[Camera],
-                    tie: float = 0.0) -> dict[str, list[tuple[list[np.ndarray], float]]]:
+def render_per_view(
+    render_states, shots: list[dict], mode: str, cameras: list[Camera], tie: float = 0.0
+) -> dict[str, list[tuple[list[np.ndarray], float]]]:
     """view name -> [(frames, label), ...] in the shots' order: absolute shots give one frame and
     minus its pixel distance; relative pairs give (before, after) and the sign of the change in
     reward, 0 within ``tie`` pixels. Each state is placed once and rendered from every view."""
     env_of = getattr(render_states, "env", None)
     if env_of is None:
-        raise ConfigError("few_shot.labels=pixel_distance needs the run's StateRenderer (RewardSetup.render_states)")
+        raise ConfigError(
+            "few_shot.labels=pixel_distance needs the run's StateRenderer (RewardSetup.render_states)"
+        )
     env = env_of(0)
 
     def observe(state: dict):
         env.set_state(state)
         ctx = env.context()
-        return ([env.render_frame(cam) for cam in cameras],
-                [pixel_distance_label(ctx, cam, env.render_size) for cam in cameras])
+        return (
+            [env.render_frame(cam) for cam in cameras],
+            [pixel_distance_label(ctx, cam, env.render_size) for cam in cameras],
+        )
 
     out: dict[str, list] = {cam.name: [] for cam in cameras}
     for shot in shots:

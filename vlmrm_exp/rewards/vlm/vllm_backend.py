@@ -262,8 +262,9 @@ class VLLMBackend(VLMBackend):
             }
         key = secrets.token_urlsafe(32)  # this run's server: only this run can use it
         try:
-            self.server = VLLMServer(model, images_per_prompt=max_images, log_dir=run_dir, api_key=key,
-                                     **server).start()
+            self.server = VLLMServer(
+                model, images_per_prompt=max_images, log_dir=run_dir, api_key=key, **server
+            ).start()
             self._api_key = key
         except (OSError, RuntimeError, TimeoutError) as e:
             raise RewardModelUnavailable(f"could not start the vLLM server for {model}: {e}") from None
@@ -374,16 +375,21 @@ class VLLMBackend(VLMBackend):
                     log.warning("vLLM endpoint %s answers /health again", endpoint.url)
             elif not endpoint.dead.is_set() and now - endpoint.last_alive >= self.dead_after_s:
                 endpoint.dead.set()
-                log.warning("vLLM endpoint %s has not answered /health for %.0f s: taken as down",
-                            endpoint.url, now - endpoint.last_alive)
+                log.warning(
+                    "vLLM endpoint %s has not answered /health for %.0f s: taken as down",
+                    endpoint.url,
+                    now - endpoint.last_alive,
+                )
                 if all(e.dead.is_set() for e in self._endpoints):
                     self._all_dead.set()
             await asyncio.sleep(self.health_interval_s)
 
     def _down_message(self) -> str:
         now = time.monotonic()
-        return "; ".join(f"{e.url} has not answered /health for {now - e.last_alive:.0f} s (killed or hung)"
-                         for e in self._endpoints)
+        return "; ".join(
+            f"{e.url} has not answered /health for {now - e.last_alive:.0f} s (killed or hung)"
+            for e in self._endpoints
+        )
 
     async def _post(self, endpoint: _Endpoint, body: dict):
         """One attempt on ``endpoint``, cut short if the liveness check declares it down meanwhile."""
@@ -421,8 +427,11 @@ class VLLMBackend(VLMBackend):
                 answers.append(VLMAnswer(error=f"{type(res).__name__}: {res}".splitlines()[0][:300]))
             else:
                 answers.append(self._answer(req, res))
-        exact = [k for k, (req, a) in enumerate(zip(requests, answers))
-                 if req.logprobs and req.choices and a.error is None]
+        exact = [
+            k
+            for k, (req, a) in enumerate(zip(requests, answers))
+            if req.logprobs and req.choices and a.error is None
+        ]
         if exact:  # each walk waits on its own continuation requests: threads let them all overlap
             with ThreadPoolExecutor(max_workers=min(len(exact), self.concurrency)) as pool:
                 values = list(pool.map(lambda k: self._exact_expected(requests[k], results[k]), exact))
@@ -502,8 +511,9 @@ class VLLMBackend(VLMBackend):
                 if attempt < self.retries:
                     self.stats["retries"] += 1
                     try:  # the backoff, cut short when the last endpoint is declared down
-                        await asyncio.wait_for(self._all_dead.wait(),
-                                               self.backoff_s * 2**attempt * (0.5 + random.random()))
+                        await asyncio.wait_for(
+                            self._all_dead.wait(), self.backoff_s * 2**attempt * (0.5 + random.random())
+                        )
                         break
                     except TimeoutError:
                         pass
@@ -523,7 +533,9 @@ class VLLMBackend(VLMBackend):
                 if len(text) >= len(raw):  # the end-of-turn token and anything after the content
                     break
                 text += t["token"]
-                steps.append(TokenStep(t["token"], {a["token"]: a["logprob"] for a in t.get("top_logprobs") or []}))
+                steps.append(
+                    TokenStep(t["token"], {a["token"]: a["logprob"] for a in t.get("top_logprobs") or []})
+                )
             expected = expected_value(steps, req)
         return VLMAnswer(text=raw.strip(), expected=expected)
 
@@ -542,7 +554,9 @@ class VLLMBackend(VLMBackend):
 
         def next_token_logprobs(prefixes: list[str]) -> list[dict[str, float]]:
             missing = [p for p in prefixes if p not in known]
-            replies = self._run(self._gather([self._continuation_body(req, p) for p in missing])) if missing else []
+            replies = (
+                self._run(self._gather([self._continuation_body(req, p) for p in missing])) if missing else []
+            )
             for p, reply in zip(missing, replies):
                 if isinstance(reply, Exception):
                     raise reply
