@@ -1,8 +1,8 @@
 """Typed schemas of the env and camera config groups, registered in Hydra's ConfigStore.
 
-Each ``conf/env/*.yaml`` and ``conf/camera/*.yaml`` starts from these (``defaults: [/schema/...]``),
-so an unknown key or a value of the wrong type fails when the config is composed, with Hydra's
-own message, before anything runs. Values with a closed set of choices (``vec_env``,
+Each ``conf/env/*.yaml`` and ``conf/camera/*.yaml`` starts from these (``defaults: [/schema/...]``)
+and states only what differs from their defaults. An unknown key or a value of the wrong type
+fails when the config is composed, with Hydra's own message, before anything runs. Values with a closed set of choices (``vec_env``,
 ``action_space``, ``mode``) stay strings and are checked by ``vlmrm_exp.config.validate``.
 """
 
@@ -32,11 +32,14 @@ class EnvSchema:
     default_algo: str = MISSING
     make_kwargs: dict[str, Any] = field(default_factory=dict)
     n_envs: int = 1
-    vec_env: str = "dummy"  # dummy | subproc
+    # dummy: every env steps in this process; subproc: in worker processes, so frames render in
+    # parallel (pays off where rendering dominates and cores are spare; make bench measures it)
+    vec_env: str = "dummy"
     workers: int | None = None  # subproc: processes, each stepping n_envs/workers envs (None: one per env)
     total_timesteps: int = MISSING
     max_episode_steps: int | None = None
-    render_size: list[int] = MISSING  # (H, W) frames are rendered at
+    # (H, W) frames for the reward model are rendered at: never larger and resized
+    render_size: list[int] = field(default_factory=lambda: [224, 224])
     default_camera: CameraView | None = None
     normalize_obs: bool = False
     success: dict[str, Any] = field(default_factory=dict)  # the adapter's success criterion

@@ -13,15 +13,9 @@ env:
   mujoco: true
   action_space: continuous
   default_algo: sac
-  make_kwargs: {}
   n_envs: 4
-  # dummy: all envs step in this process; subproc: one process each, so frames render in parallel
-  # (it pays off where spare cores can render in parallel: make bench measures it)
-  vec_env: dummy  # or subproc: worker processes, one per env or env.workers=W (pays off where rendering dominates)
   total_timesteps: 20000
   max_episode_steps: 50
-  # Frames for the reward model are rendered at this size, never larger and resized.
-  render_size: [224, 224]
   # The env's own view (camera=fixed); other cameras look at the same point.
   default_camera: {azimuth: 132.0, elevation: -14.0, distance: 2.5, lookat: [1.3, 0.75, 0.55]}
   # FetchReach observations need normalising for SAC to train reliably (rl-baselines3-zoo does it too).

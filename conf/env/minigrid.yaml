@@ -9,16 +9,10 @@ defaults:
 env:
   name: minigrid
   id: MiniGrid-Empty-5x5-v0
-  mujoco: false
   action_space: discrete
   default_algo: ppo
-  make_kwargs: {}
   n_envs: 8
-  vec_env: dummy  # or subproc: worker processes, one per env or env.workers=W (pays off where rendering dominates)
   total_timesteps: 50000
   # 5 cells x 45-pixel tiles = 225 pixels (MiniGrid draws whole tiles).
   grid_size: 5
   render_size: [225, 225]
-  normalize_obs: false
-  success: {}
-  algo_kwargs: {}

@@ -11,16 +11,10 @@ defaults:
 env:
   name: mountain_car
   id: MountainCarContinuous-v0
-  mujoco: false
   action_space: continuous
   default_algo: sac
-  make_kwargs: {}
   n_envs: 4
-  vec_env: dummy  # or subproc: worker processes, one per env or env.workers=W (pays off where rendering dominates)
   total_timesteps: 20000
-  render_size: [224, 224]
-  normalize_obs: false
-  success: {}  # reached the flag: the env terminates there
   algo_kwargs:
     sac: {learning_rate: 3.0e-4}
 
