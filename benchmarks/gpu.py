@@ -4,7 +4,9 @@ reason when what it needs is missing:
 - CLIP ViT-H-14 (the study's model, random weights) image throughput in bf16 at several batch sizes,
   and fp32 at one for comparison;
 - FetchReach rendering through EGL at the model's 224x224 and at 480x480;
-- pipeline ratio 1 (reward throughput inside the pipeline vs raw forward) with ViT-H-14 on the GPU.
+- pipeline ratio 1 (reward throughput inside the pipeline vs raw forward) with ViT-H-14 on the GPU;
+- the scaling curve (benchmarks/scaling.py) on the GPU node: FetchReach + ViT-H-14 bf16 with EGL
+  rendering, 16/64/128 envs in one process and in 16 worker processes (``env.workers``).
 
 Writes ``<out>/gpu.json`` and prints it.
 """
@@ -99,10 +101,42 @@ def pipeline_ratio_gpu() -> dict:
     return {"goal": ">= 0.9", "cases": rows}
 
 
+def scaling_gpu(budget_s: float = 300.0) -> dict:
+    """The scaling curve on the GPU node: FetchReach rendered through EGL, scored by ViT-H-14 in
+    bf16, 16/64/128 envs in one process and in 16 worker processes; each point in its own process."""
+    import torch
+
+    from benchmarks.scaling import point_in_child
+
+    if not torch.cuda.is_available():
+        return {"skipped": "torch sees no CUDA device"}
+    extra = ["rm.model=ViT-H-14", "rm.precision=bf16", "rm.batch_size=128", "device=cuda"]
+    workers = min(16, os.cpu_count() or 1)
+    out, start = {}, time.perf_counter()
+    for n, vec_env in ((16, "subproc"), (64, "subproc"), (128, "subproc"), (128, "dummy"), (16, "dummy")):
+        key = f"{n} envs, " + (f"subproc workers={min(workers, n)}" if vec_env == "subproc" else "dummy")
+        if time.perf_counter() - start > budget_s:
+            out[key] = {"skipped": f"the check's {budget_s:.0f} s budget is spent"}
+            continue
+        point = point_in_child(
+            Path(tempfile.mkdtemp()),
+            case="fetch_reach+clip_tiny",
+            vec_env=vec_env,
+            n=n,
+            workers=min(workers, n) if vec_env == "subproc" else None,
+            steps=max(4, 512 // n),
+            url=None,
+            extra=extra,
+        )
+        out[key] = {k: (round(v, 3) if isinstance(v, float) else v) for k, v in point.items()}
+    return out
+
+
 CHECKS = {
     "clip_vit_h_14_throughput": clip_throughput,
     "egl_rendering_fetch_reach": egl_rendering,
     "pipeline_ratio_1": pipeline_ratio_gpu,
+    "scaling_vit_h_14_egl": scaling_gpu,
 }
 
 
@@ -121,8 +155,9 @@ def main(out_dir: str) -> int:
             }
         results[name]["wall_s"] = round(time.perf_counter() - start, 1)
         print(f"[gpu] {name}: {json.dumps(results[name])}", flush=True)
-    Path(out_dir).mkdir(parents=True, exist_ok=True)
-    (Path(out_dir) / "gpu.json").write_text(json.dumps(results, indent=2) + "\n")
+        # after every check: a run cut by its time limit keeps what it measured
+        Path(out_dir).mkdir(parents=True, exist_ok=True)
+        (Path(out_dir) / "gpu.json").write_text(json.dumps(results, indent=2) + "\n")
     return 0
 
 

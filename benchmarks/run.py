@@ -32,6 +32,7 @@ BENCHMARKS = {
     "bf16": 7,
     "render_size": 8,
     "memory": 9,
+    "scaling": 10,
 }
 
 

@@ -26,7 +26,7 @@ RECORD_KEYS = {
     "rows",
 }
 # Minutes of work at any size (training runs, a demo subprocess, a vLLM server): run with the slow tests.
-SLOW = {"training_cost", "precompute", "memory"}
+SLOW = {"training_cost", "precompute", "memory", "scaling"}
 
 
 def _marks(name: str) -> list:
@@ -88,7 +88,7 @@ def test_gpu_script_on_a_machine_without_gpu_skips_the_cuda_checks_and_renders(t
     )
     assert out.returncode == 0, out.stderr[-2000:]
     results = json.loads((tmp_path / "gpu.json").read_text())
-    for name in ("clip_vit_h_14_throughput", "pipeline_ratio_1"):
+    for name in ("clip_vit_h_14_throughput", "pipeline_ratio_1", "scaling_vit_h_14_egl"):
         assert "no CUDA" in results[name].get("skipped", ""), results[name]
     rendering = results["egl_rendering_fetch_reach"]
     assert "error" not in rendering, rendering
