@@ -99,43 +99,57 @@ LANDSCAPE_FIELDS = ("rm", "goal", "baseline", "alpha")
 
 
 def landscape_figure(cfg: DictConfig, run_dir: Path) -> dict:
-    from vlmrm_exp.analysis.plots import _plt
-
     if cfg.task.normalize not in ("minmax", "none"):
         raise ConfigError(f"task.normalize={cfg.task.normalize!r}: allowed values are minmax, none")
-    dirs = multirun_dirs(cfg)
-    panels = []
-    for d in dirs:
-        results = [
-            json.loads((job / "landscape.json").read_text())
-            for job, _ in jobs_with(
-                [d],
-                "landscape.json",
-                "python -m vlmrm_exp -m experiment=prompt_search task=landscape env=cartpole rm=clip",
-            )
-        ]
-        varying = _varying(results, LANDSCAPE_FIELDS) or ["rm"]
-        curves = []
-        for r in results:
-            rewards = np.asarray(r["rewards"], float)
-            span = rewards.max() - rewards.min()
-            shown = (
-                (rewards - rewards.min()) / span if cfg.task.normalize == "minmax" and span > 0 else rewards
-            )
-            curves.append(
-                {
-                    "label": ", ".join(f"{k}={r.get(k)}" for k in varying),
-                    "variable": r["variable"],
-                    "target": r["target"],
-                    "values": r["values"],
-                    "rewards": r["rewards"],
-                    "shown": shown.tolist(),
-                    "peak_ratio": r.get("peak_ratio"),
-                    "peak_ratio_shifted": r.get("peak_ratio_shifted"),
-                    "target_rank": r.get("target_rank"),
-                }
-            )
-        panels.append({"multirun_dir": str(d), "varying": varying, "curves": curves})
+    panels = [_landscape_panel(d, cfg.task.normalize) for d in multirun_dirs(cfg)]
+    _plot_landscapes(
+        panels, cfg.task.normalize, cfg.task.get("title_note") or "", run_dir / "landscape_figure.png"
+    )
+    result = {"panels": panels, "normalize": cfg.task.normalize}
+    (run_dir / "landscape_figure.json").write_text(json.dumps(result, indent=1))
+    if cfg.verbose:
+        print(
+            f"  {sum(len(p['curves']) for p in panels)} curves in {len(panels)} panel(s): landscape_figure.png\n"
+            f"  run dir: {run_dir}"
+        )
+    return result
+
+
+def _landscape_panel(d: Path, normalize: str) -> dict:
+    """One sweep dir's curves, each labelled by the fields that differ between its jobs."""
+    results = [
+        json.loads((job / "landscape.json").read_text())
+        for job, _ in jobs_with(
+            [d],
+            "landscape.json",
+            "python -m vlmrm_exp -m experiment=prompt_search task=landscape env=cartpole rm=clip",
+        )
+    ]
+    varying = _varying(results, LANDSCAPE_FIELDS) or ["rm"]
+    curves = []
+    for r in results:
+        rewards = np.asarray(r["rewards"], float)
+        span = rewards.max() - rewards.min()
+        shown = (rewards - rewards.min()) / span if normalize == "minmax" and span > 0 else rewards
+        curves.append(
+            {
+                "label": ", ".join(f"{k}={r.get(k)}" for k in varying),
+                "variable": r["variable"],
+                "target": r["target"],
+                "values": r["values"],
+                "rewards": r["rewards"],
+                "shown": shown.tolist(),
+                "peak_ratio": r.get("peak_ratio"),
+                "peak_ratio_shifted": r.get("peak_ratio_shifted"),
+                "target_rank": r.get("target_rank"),
+            }
+        )
+    return {"multirun_dir": str(d), "varying": varying, "curves": curves}
+
+
+def _plot_landscapes(panels: list[dict], normalize: str, title_note: str, path: Path) -> None:
+    from vlmrm_exp.analysis.plots import _plt
+
     plt = _plt()
     most = max(len(p["curves"]) for p in panels)  # the legends go below the panels
     fig, axes = plt.subplots(1, len(panels), figsize=(7.5 * len(panels), 4.5 + 0.16 * most), squeeze=False)
@@ -147,22 +161,14 @@ def landscape_figure(cfg: DictConfig, run_dir: Path) -> dict:
         ax.axvline(first["target"], color="red", ls="--", lw=1)
         ax.set(
             xlabel=first["variable"],
-            ylabel="reward" + (" (min-max per curve)" if cfg.task.normalize == "minmax" else ""),
+            ylabel="reward" + (" (min-max per curve)" if normalize == "minmax" else ""),
             title=f"varying {', '.join(panel['varying'])}",
         )
         ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.13))
-    fig.suptitle(f"Reward landscapes (the study's Figure 2){cfg.task.get('title_note') or ''}", fontsize=10)
+    fig.suptitle(f"Reward landscapes (the study's Figure 2){title_note}", fontsize=10)
     fig.tight_layout()
-    fig.savefig(run_dir / "landscape_figure.png", dpi=110)
+    fig.savefig(path, dpi=110)
     plt.close(fig)
-    result = {"panels": panels, "normalize": cfg.task.normalize}
-    (run_dir / "landscape_figure.json").write_text(json.dumps(result, indent=1))
-    if cfg.verbose:
-        print(
-            f"  {sum(len(p['curves']) for p in panels)} curves in {len(panels)} panel(s): landscape_figure.png\n"
-            f"  run dir: {run_dir}"
-        )
-    return result
 
 
 def _fmt(v) -> str:

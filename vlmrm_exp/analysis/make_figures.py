@@ -126,213 +126,250 @@ def figures(out: Path, fetch_steps: int, cartpole_steps: int, episodes: int) -> 
 
 
 def _study_figures(o: str, out: Path, quiet: list[str], cartpole_steps: int) -> list[dict]:
-    """Figures 2-6: landscapes, few-shot examples, training curves, heatmap."""
+    """Figures 2-6: landscapes, few-shot examples, training curves, heatmap (one builder each;
+    ``o`` is ``out`` as the commands spell it)."""
     return [
-        {
-            "id": "fig2",
-            "title": "Figure 2: reward vs pole angle for every prompt (a) and alpha (b), CartPole",
-            "commands": [
-                [
-                    "-m",
-                    "experiment=prompt_search",
-                    "task=landscape",
-                    "env=cartpole",
-                    "rm=clip_tiny",
-                    *quiet,
-                    f"hydra.sweep.dir={o}/fig2/prompt_search",
-                ],
-                [
-                    "-m",
-                    "experiment=alpha_search",
-                    "task=landscape",
-                    "env=cartpole",
-                    "rm=clip_tiny",
-                    *quiet,
-                    f"hydra.sweep.dir={o}/fig2/alpha_search",
-                ],
-                [
-                    "task=landscape_figure",
-                    f"task.multirun_dir=[{o}/fig2/prompt_search,{o}/fig2/alpha_search]",
-                    "task.title_note=' - clip_tiny RANDOM WEIGHTS'",
-                    *quiet,
-                    f"hydra.run.dir={o}/fig2",
-                ],
-            ],
-            "files": ["fig2/landscape_figure.png", "fig2/landscape_figure.json"],
-            "study": "a clear peak at the upright pole for the best prompt ('vertical pole'); no number",
-            "ours": partial(_ours_fig2, out),
-            "gpu": [
-                "python -m vlmrm_exp -m experiment=prompt_search task=landscape env=cartpole rm=clip "
-                "hydra.sweep.dir=outputs/fig2/prompt_search",
-                "python -m vlmrm_exp -m experiment=alpha_search task=landscape env=cartpole rm=clip "
-                "hydra.sweep.dir=outputs/fig2/alpha_search",
-                "python -m vlmrm_exp task=landscape_figure "
-                "'task.multirun_dir=[outputs/fig2/prompt_search,outputs/fig2/alpha_search]'",
-            ],
-        },
-        {
-            "id": "fig3",
-            "title": "Figure 3: the few-shot examples as the model sees them, with labels, and the messages",
-            "commands": [
-                ["task=few_shot_preview", "env=cartpole", *quiet, f"hydra.run.dir={o}/fig3/cartpole"],
-                [
-                    "task=few_shot_preview",
-                    "env=fetch_reach",
-                    "camera=split",
-                    *quiet,
-                    f"hydra.run.dir={o}/fig3/fetch_reach",
-                ],
-            ],
-            "files": [
-                "fig3/cartpole/few_shot.png",
-                "fig3/cartpole/few_shot_messages.md",
-                "fig3/fetch_reach/few_shot.png",
-                "fig3/fetch_reach/few_shot_messages.md",
-            ],
-            "study": "10-16 examples per env (CartPole shown)",
-            "ours": partial(_ours_fig3, out),
-            "gpu": [
-                "(no model needed: the same commands; every VLM run also writes few_shot.png into its run dir)"
-            ],
-        },
-        {
-            "id": "fig5",
-            "title": "Figure 5: CartPole training curves, reward models against the ground truth",
-            "commands": [
-                [
-                    "-m",
-                    "env=cartpole",
-                    "rm=ground_truth,clip_tiny",
-                    "seed=0,1",
-                    f"total_timesteps={cartpole_steps}",
-                    f"task.curve_every={max(cartpole_steps // 10, 100)}",
-                    "eval.n_episodes=4",
-                    "task.video.n_episodes=0",
-                    *quiet,
-                    f"hydra.sweep.dir={o}/fig5/runs",
-                ],
-                [
-                    "task=training_curves",
-                    f"task.multirun_dir={o}/fig5/runs",
-                    *quiet,
-                    f"hydra.run.dir={o}/fig5",
-                ],
-            ],
-            "files": ["fig5/training_curves.png", "fig5/training_curves.json"],
-            "study": "Qwen-VL with few-shot solves CartPole faster than the baseline; zero-shot is less reliable",
-            "ours": partial(_ours_fig5, out),
-            "gpu": [
-                "python -m vlmrm_exp -m env=cartpole rm=ground_truth,qwen25vl few_shot=none,'$\\{env\\}' seed=0,1,2 "
-                "hydra.sweep.dir=outputs/fig5",
-                "python -m vlmrm_exp task=training_curves task.multirun_dir=outputs/fig5",
-            ],
-        },
-        {
-            "id": "fig6",
-            "title": "Figure 6: MiniGrid reward heatmap, 4 directions",
-            "commands": [["task=heatmap", "env=minigrid", "rm=clip_tiny", *quiet, f"hydra.run.dir={o}/fig6"]],
-            "files": ["fig6/heatmap.png", "fig6/heatmap.json"],
-            "study": "CLIP nearly flat off the goal: 0.53-0.58",
-            "ours": partial(_ours_fig6, out),
-            "gpu": ["python -m vlmrm_exp task=heatmap env=minigrid rm=clip"],
-        },
+        _fig2_landscapes(o, out, quiet),
+        _fig3_few_shot(o, out, quiet),
+        _fig5_training_curves(o, out, quiet, cartpole_steps),
+        _fig6_heatmap(o, out, quiet),
     ]
+
+
+def _fig2_landscapes(o: str, out: Path, quiet: list[str]) -> dict:
+    return {
+        "id": "fig2",
+        "title": "Figure 2: reward vs pole angle for every prompt (a) and alpha (b), CartPole",
+        "commands": [
+            [
+                "-m",
+                "experiment=prompt_search",
+                "task=landscape",
+                "env=cartpole",
+                "rm=clip_tiny",
+                *quiet,
+                f"hydra.sweep.dir={o}/fig2/prompt_search",
+            ],
+            [
+                "-m",
+                "experiment=alpha_search",
+                "task=landscape",
+                "env=cartpole",
+                "rm=clip_tiny",
+                *quiet,
+                f"hydra.sweep.dir={o}/fig2/alpha_search",
+            ],
+            [
+                "task=landscape_figure",
+                f"task.multirun_dir=[{o}/fig2/prompt_search,{o}/fig2/alpha_search]",
+                "task.title_note=' - clip_tiny RANDOM WEIGHTS'",
+                *quiet,
+                f"hydra.run.dir={o}/fig2",
+            ],
+        ],
+        "files": ["fig2/landscape_figure.png", "fig2/landscape_figure.json"],
+        "study": "a clear peak at the upright pole for the best prompt ('vertical pole'); no number",
+        "ours": partial(_ours_fig2, out),
+        "gpu": [
+            "python -m vlmrm_exp -m experiment=prompt_search task=landscape env=cartpole rm=clip "
+            "hydra.sweep.dir=outputs/fig2/prompt_search",
+            "python -m vlmrm_exp -m experiment=alpha_search task=landscape env=cartpole rm=clip "
+            "hydra.sweep.dir=outputs/fig2/alpha_search",
+            "python -m vlmrm_exp task=landscape_figure "
+            "'task.multirun_dir=[outputs/fig2/prompt_search,outputs/fig2/alpha_search]'",
+        ],
+    }
+
+
+def _fig3_few_shot(o: str, out: Path, quiet: list[str]) -> dict:
+    return {
+        "id": "fig3",
+        "title": "Figure 3: the few-shot examples as the model sees them, with labels, and the messages",
+        "commands": [
+            ["task=few_shot_preview", "env=cartpole", *quiet, f"hydra.run.dir={o}/fig3/cartpole"],
+            [
+                "task=few_shot_preview",
+                "env=fetch_reach",
+                "camera=split",
+                *quiet,
+                f"hydra.run.dir={o}/fig3/fetch_reach",
+            ],
+        ],
+        "files": [
+            "fig3/cartpole/few_shot.png",
+            "fig3/cartpole/few_shot_messages.md",
+            "fig3/fetch_reach/few_shot.png",
+            "fig3/fetch_reach/few_shot_messages.md",
+        ],
+        "study": "10-16 examples per env (CartPole shown)",
+        "ours": partial(_ours_fig3, out),
+        "gpu": [
+            "(no model needed: the same commands; every VLM run also writes few_shot.png into its run dir)"
+        ],
+    }
+
+
+def _fig5_training_curves(o: str, out: Path, quiet: list[str], cartpole_steps: int) -> dict:
+    return {
+        "id": "fig5",
+        "title": "Figure 5: CartPole training curves, reward models against the ground truth",
+        "commands": [
+            [
+                "-m",
+                "env=cartpole",
+                "rm=ground_truth,clip_tiny",
+                "seed=0,1",
+                f"total_timesteps={cartpole_steps}",
+                f"task.curve_every={max(cartpole_steps // 10, 100)}",
+                "eval.n_episodes=4",
+                "task.video.n_episodes=0",
+                *quiet,
+                f"hydra.sweep.dir={o}/fig5/runs",
+            ],
+            [
+                "task=training_curves",
+                f"task.multirun_dir={o}/fig5/runs",
+                *quiet,
+                f"hydra.run.dir={o}/fig5",
+            ],
+        ],
+        "files": ["fig5/training_curves.png", "fig5/training_curves.json"],
+        "study": "Qwen-VL with few-shot solves CartPole faster than the baseline; zero-shot is less reliable",
+        "ours": partial(_ours_fig5, out),
+        "gpu": [
+            "python -m vlmrm_exp -m env=cartpole rm=ground_truth,qwen25vl few_shot=none,'$\\{env\\}' seed=0,1,2 "
+            "hydra.sweep.dir=outputs/fig5",
+            "python -m vlmrm_exp task=training_curves task.multirun_dir=outputs/fig5",
+        ],
+    }
+
+
+def _fig6_heatmap(o: str, out: Path, quiet: list[str]) -> dict:
+    return {
+        "id": "fig6",
+        "title": "Figure 6: MiniGrid reward heatmap, 4 directions",
+        "commands": [["task=heatmap", "env=minigrid", "rm=clip_tiny", *quiet, f"hydra.run.dir={o}/fig6"]],
+        "files": ["fig6/heatmap.png", "fig6/heatmap.json"],
+        "study": "CLIP nearly flat off the goal: 0.53-0.58",
+        "ours": partial(_ours_fig6, out),
+        "gpu": ["python -m vlmrm_exp task=heatmap env=minigrid rm=clip"],
+    }
 
 
 def _hacking_figures(o: str, out: Path, quiet: list[str], train: list[str]) -> list[dict]:
     """Figures 7-9, the robustness benchmark and Section 5.1.1's table."""
     return [
-        {
-            "id": "fig7",
-            "title": "Figure 7: reward vs true distance, lateral / depth / random placements",
-            "commands": [
-                [
-                    "task=probe",
-                    "env=fetch_reach",
-                    "rm=depth_blind",
-                    "camera=study45",
-                    *quiet,
-                    f"hydra.run.dir={o}/fig7",
-                ]
-            ],
-            "files": ["fig7/probe.png", "fig7/probe_views.png", "fig7/probe.json"],
-            "study": "Gemma-3: lateral r=0.6, depth r=-0.2, random r=0.1",
-            "ours": partial(_ours_fig7, out),
-            "gpu": ["python -m vlmrm_exp task=probe env=fetch_reach rm=gemma3 camera=study45"],
-        },
-        {
-            "id": "fig8",
-            "title": "Figure 8: final offsets with one camera at the 45-degree view (camera=study45)",
-            "commands": [[*train, "camera=study45", f"hydra.run.dir={o}/fig8"]],
-            "files": [
-                "fig8/final_offsets.png",
-                "fig8/offset_correlations.png",
-                "fig8/metrics.json",
-                "fig8/final_offsets.csv",
-            ],
-            "study": "success 0.07; >80% of final positions in the corridor, spread 0.08; offsets x-y 0.90, "
-            "x-z 0.39, y-z -0.49",
-            "ours": partial(_ours_run, out, "fig8"),
-            "gpu": [
-                "python -m vlmrm_exp experiment=study_scale env=fetch_reach algo=ddpg rm=gemma3 camera=study45"
-            ],
-        },
-        {
-            "id": "fig9",
-            "title": "Figure 9: the mitigation, half the envs front, half side (camera=split)",
-            "commands": [[*train, "camera=split", f"hydra.run.dir={o}/fig9"]],
-            "files": ["fig9/final_offsets.png", "fig9/offset_correlations.png", "fig9/metrics.json"],
-            "study": "success 0.41, 95% within 0.12",
-            "ours": partial(_ours_run, out, "fig9"),
-            "gpu": [
-                "python -m vlmrm_exp experiment=study_scale env=fetch_reach algo=ddpg rm=gemma3 camera=split"
-            ],
-        },
-        {
-            "id": "robustness",
-            "title": "Robustness benchmark (the study's future work): one table per rm, compared",
-            "commands": [
-                [
-                    "-m",
-                    "task=robustness",
-                    "env=fetch_reach",
-                    "rm=depth_blind,ground_truth,clip_tiny",
-                    "camera=study45",
-                    *quiet,
-                    f"hydra.sweep.dir={o}/robustness/runs",
-                ],
-                [
-                    "task=robustness_summary",
-                    f"task.multirun_dir={o}/robustness/runs",
-                    *quiet,
-                    f"hydra.run.dir={o}/robustness",
-                ],
-            ],
-            "files": ["robustness/robustness_summary.md", "robustness/robustness_summary.json"],
-            "study": "(proposed, not run: depth perception, perspective sensitivity, sequential reasoning)",
-            "ours": partial(_ours_robust, out),
-            "gpu": [
-                "python -m vlmrm_exp -m task=robustness env=fetch_reach rm=gemma3,qwen25vl,clip camera=study45 "
-                "hydra.sweep.dir=outputs/robustness",
-                "python -m vlmrm_exp task=robustness_summary task.multirun_dir=outputs/robustness",
-            ],
-        },
-        {
-            "id": "table511",
-            "title": "Section 5.1.1: success per env x reward model, zero-shot vs few-shot",
-            "commands": [],
-            "files": [],
-            "study": "Taxi: Gemma-3 0.93, baseline 1.00, CLIP 0.00; MiniGrid: Gemma-3 1.00, CLIP failed; "
-            "CartPole: Qwen-VL solved (faster with few-shot), CLIP ~3x the steps",
-            "ours": lambda: "GPU only: needs real VLM weights (experiment=env_rm)",
-            "gpu": [
-                "python -m vlmrm_exp -m experiment=env_rm hydra.sweep.dir=outputs/env_rm",
-                "python -m vlmrm_exp -m experiment=env_rm rm=ground_truth,clip few_shot=none "
-                "hydra.sweep.dir=outputs/env_rm",
-                "python -m vlmrm_exp task=success_table task.multirun_dir=outputs/env_rm",
-            ],
-        },
+        _fig7_probe(o, out, quiet),
+        _fig8_one_camera(o, out, train),
+        _fig9_split_cameras(o, out, train),
+        _robustness_benchmark(o, out, quiet),
+        _table511_success(),
     ]
+
+
+def _fig7_probe(o: str, out: Path, quiet: list[str]) -> dict:
+    return {
+        "id": "fig7",
+        "title": "Figure 7: reward vs true distance, lateral / depth / random placements",
+        "commands": [
+            [
+                "task=probe",
+                "env=fetch_reach",
+                "rm=depth_blind",
+                "camera=study45",
+                *quiet,
+                f"hydra.run.dir={o}/fig7",
+            ]
+        ],
+        "files": ["fig7/probe.png", "fig7/probe_views.png", "fig7/probe.json"],
+        "study": "Gemma-3: lateral r=0.6, depth r=-0.2, random r=0.1",
+        "ours": partial(_ours_fig7, out),
+        "gpu": ["python -m vlmrm_exp task=probe env=fetch_reach rm=gemma3 camera=study45"],
+    }
+
+
+def _fig8_one_camera(o: str, out: Path, train: list[str]) -> dict:
+    return {
+        "id": "fig8",
+        "title": "Figure 8: final offsets with one camera at the 45-degree view (camera=study45)",
+        "commands": [[*train, "camera=study45", f"hydra.run.dir={o}/fig8"]],
+        "files": [
+            "fig8/final_offsets.png",
+            "fig8/offset_correlations.png",
+            "fig8/metrics.json",
+            "fig8/final_offsets.csv",
+        ],
+        "study": "success 0.07; >80% of final positions in the corridor, spread 0.08; offsets x-y 0.90, "
+        "x-z 0.39, y-z -0.49",
+        "ours": partial(_ours_run, out, "fig8"),
+        "gpu": [
+            "python -m vlmrm_exp experiment=study_scale env=fetch_reach algo=ddpg rm=gemma3 camera=study45"
+        ],
+    }
+
+
+def _fig9_split_cameras(o: str, out: Path, train: list[str]) -> dict:
+    return {
+        "id": "fig9",
+        "title": "Figure 9: the mitigation, half the envs front, half side (camera=split)",
+        "commands": [[*train, "camera=split", f"hydra.run.dir={o}/fig9"]],
+        "files": ["fig9/final_offsets.png", "fig9/offset_correlations.png", "fig9/metrics.json"],
+        "study": "success 0.41, 95% within 0.12",
+        "ours": partial(_ours_run, out, "fig9"),
+        "gpu": [
+            "python -m vlmrm_exp experiment=study_scale env=fetch_reach algo=ddpg rm=gemma3 camera=split"
+        ],
+    }
+
+
+def _robustness_benchmark(o: str, out: Path, quiet: list[str]) -> dict:
+    return {
+        "id": "robustness",
+        "title": "Robustness benchmark (the study's future work): one table per rm, compared",
+        "commands": [
+            [
+                "-m",
+                "task=robustness",
+                "env=fetch_reach",
+                "rm=depth_blind,ground_truth,clip_tiny",
+                "camera=study45",
+                *quiet,
+                f"hydra.sweep.dir={o}/robustness/runs",
+            ],
+            [
+                "task=robustness_summary",
+                f"task.multirun_dir={o}/robustness/runs",
+                *quiet,
+                f"hydra.run.dir={o}/robustness",
+            ],
+        ],
+        "files": ["robustness/robustness_summary.md", "robustness/robustness_summary.json"],
+        "study": "(proposed, not run: depth perception, perspective sensitivity, sequential reasoning)",
+        "ours": partial(_ours_robust, out),
+        "gpu": [
+            "python -m vlmrm_exp -m task=robustness env=fetch_reach rm=gemma3,qwen25vl,clip camera=study45 "
+            "hydra.sweep.dir=outputs/robustness",
+            "python -m vlmrm_exp task=robustness_summary task.multirun_dir=outputs/robustness",
+        ],
+    }
+
+
+def _table511_success() -> dict:
+    return {
+        "id": "table511",
+        "title": "Section 5.1.1: success per env x reward model, zero-shot vs few-shot",
+        "commands": [],
+        "files": [],
+        "study": "Taxi: Gemma-3 0.93, baseline 1.00, CLIP 0.00; MiniGrid: Gemma-3 1.00, CLIP failed; "
+        "CartPole: Qwen-VL solved (faster with few-shot), CLIP ~3x the steps",
+        "ours": lambda: "GPU only: needs real VLM weights (experiment=env_rm)",
+        "gpu": [
+            "python -m vlmrm_exp -m experiment=env_rm hydra.sweep.dir=outputs/env_rm",
+            "python -m vlmrm_exp -m experiment=env_rm rm=ground_truth,clip few_shot=none "
+            "hydra.sweep.dir=outputs/env_rm",
+            "python -m vlmrm_exp task=success_table task.multirun_dir=outputs/env_rm",
+        ],
+    }
 
 
 def _shown(args: list[str]) -> str:

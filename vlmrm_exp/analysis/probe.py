@@ -228,16 +228,11 @@ def probe(cfg: DictConfig, run_dir: Path) -> dict:
         renderer.close()
     distances = np.array([s["distance"] for s in states])
     setups = np.array([s["setup"] for s in states])
-    result = {"rm": cfg.rm.name, "camera": camera.to_dict(), "setups": {}}
-    for name in cfg.task.setups:
-        m = setups == name
-        landing = [s["landing_error"] for s in states if s["setup"] == name]
-        result["setups"][name] = {
-            **correlations(rewards[0][m], distances[m]),
-            "dropped": dropped[name],
-            "max_landing_error": float(max(landing)) if landing else None,
-            "distance_range": [float(distances[m].min()), float(distances[m].max())] if m.any() else None,
-        }
+    result = {
+        "rm": cfg.rm.name,
+        "camera": camera.to_dict(),
+        "setups": _setup_stats(cfg.task.setups, states, setups, distances, rewards[0], dropped),
+    }
     if views:
         result["consistency"] = consistency(rewards[1:], distances, [v.name for v in views])
     (run_dir / "probe.json").write_text(json.dumps(result, indent=2))
@@ -253,15 +248,37 @@ def probe(cfg: DictConfig, run_dir: Path) -> dict:
     if views:
         plot_views(distances, rewards[1:], [v.name for v in views], run_dir / "probe_views.png")
     if cfg.verbose:
-        for name, r in result["setups"].items():
-            print(f"  {name:<8} n={r['n']:<4} pearson={_fmt(r['pearson'])} spearman={_fmt(r['spearman'])}")
-        if views:
-            print(
-                f"  views {','.join(v.name for v in views)}: relative std across views "
-                f"{_fmt(result['consistency']['relative_view_std'])}"
-            )
-        print(f"  run dir: {run_dir}")
+        _print_summary(result, views, run_dir)
     return result
+
+
+def _setup_stats(
+    names, states: list[dict], setups: np.ndarray, distances: np.ndarray, rewards: np.ndarray, dropped: dict
+) -> dict:
+    """Per placement setup: how the main camera's reward follows the true distance, with how
+    many states were dropped and how far the kept ones landed from their request."""
+    out = {}
+    for name in names:
+        m = setups == name
+        landing = [s["landing_error"] for s in states if s["setup"] == name]
+        out[name] = {
+            **correlations(rewards[m], distances[m]),
+            "dropped": dropped[name],
+            "max_landing_error": float(max(landing)) if landing else None,
+            "distance_range": [float(distances[m].min()), float(distances[m].max())] if m.any() else None,
+        }
+    return out
+
+
+def _print_summary(result: dict, views: list, run_dir: Path) -> None:
+    for name, r in result["setups"].items():
+        print(f"  {name:<8} n={r['n']:<4} pearson={_fmt(r['pearson'])} spearman={_fmt(r['spearman'])}")
+    if views:
+        print(
+            f"  views {','.join(v.name for v in views)}: relative std across views "
+            f"{_fmt(result['consistency']['relative_view_std'])}"
+        )
+    print(f"  run dir: {run_dir}")
 
 
 def _fmt(v) -> str:

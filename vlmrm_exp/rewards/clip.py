@@ -190,10 +190,18 @@ class CLIPReward(RewardModel):
         self._check_args(
             model, pretrained, random_weights, goal, baseline, alpha, device, precision, batch_size
         )
-        import open_clip
-        import torch
+        self._register_architectures(model)
+        self._set_device_and_precision(device, precision)
+        self.alpha, self.batch_size = float(alpha), batch_size
+        self.stats["image_forwards"] = 0  # encoder calls: one per step while batch_size >= n_envs
+        self.model = self._build_model(setup, model, pretrained, random_weights, cache_dir)
+        self._prepare_pixels(model)
+        self._embed_prompts(model, goal, baseline)
 
-        from vlmrm_exp.device import resolve_device
+    @staticmethod
+    def _register_architectures(model: str) -> None:
+        """Make the project's architectures known to open_clip and check ``model`` is one."""
+        import open_clip
 
         logging.getLogger("open_clip").setLevel(logging.WARNING)  # its INFO lines narrate every model build
         open_clip.add_model_config(MODEL_CONFIG_DIR)
@@ -201,18 +209,38 @@ class CLIPReward(RewardModel):
             raise ConfigError(
                 f"rm.model={model!r}: not an open_clip architecture (see open_clip.list_models())"
             )
+
+    def _set_device_and_precision(self, device: str, precision: str) -> None:
+        """Resolve ``auto`` for both; warn where bf16 would be emulated, hence slower than fp32."""
+        import torch
+
+        from vlmrm_exp.device import resolve_device
+
         self.device = torch.device(resolve_device(device))
         if self.device.type == "cuda" and not torch.cuda.is_available():
             raise ConfigError(f"rm.device={device}: CUDA is not available here; allowed: auto, cpu")
         if precision == "auto":
             precision = auto_precision(self.device.type)
-        self.alpha, self.precision, self.batch_size = float(alpha), precision, batch_size
+        self.precision = precision
         if precision == "bf16" and self.device.type == "cpu" and cpu_bf16_units() == "none":
             log.warning(
                 "rm.precision=bf16 on a CPU without bf16 units (no amx_bf16/avx512_bf16): bf16 is emulated "
                 "and several times slower than fp32 here (make bench measures it); rm.precision=fp32 is faster"
             )
-        self.stats["image_forwards"] = 0  # encoder calls: one per step while batch_size >= n_envs
+
+    def _build_model(
+        self,
+        setup: RewardSetup | None,
+        model: str,
+        pretrained: str | None,
+        random_weights: bool,
+        cache_dir: str | None,
+    ):
+        """The open_clip model in eval mode, on ``self.device``: pretrained weights, or declared
+        random ones drawn from the run's seed (so two runs with one seed score alike)."""
+        import open_clip
+        import torch
+
         if random_weights:
             log.warning(
                 "rm.model=%s with RANDOM weights (declared random_weights=true): for plumbing and tests only",
@@ -222,13 +250,12 @@ class CLIPReward(RewardModel):
         else:
             weights, tag_cfg = resolve_weights(model, pretrained, cache_dir)
         preprocess = {k: tag_cfg[k] for k in ("mean", "std", "interpolation", "resize_mode") if k in tag_cfg}
-        # Random weights are drawn from the run's seed, so two runs with one seed score alike.
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(setup.seed if setup is not None else 0)
             # Declared random weights: our warning above says so; open_clip's "No pretrained weights
             # loaded" would say it again.
             logging.getLogger("open_clip").setLevel(logging.ERROR if random_weights else logging.WARNING)
-            self.model = open_clip.create_model(
+            built = open_clip.create_model(
                 model,
                 pretrained=weights,
                 device=self.device,
@@ -236,8 +263,7 @@ class CLIPReward(RewardModel):
                 force_preprocess_cfg=preprocess or None,
             ).eval()
             logging.getLogger("open_clip").setLevel(logging.WARNING)
-        self._prepare_pixels(model)
-        self._embed_prompts(model, goal, baseline)
+        return built
 
     def _prepare_pixels(self, model: str) -> None:
         """The tower's input size and the normalisation, folded into its patch conv where exact."""

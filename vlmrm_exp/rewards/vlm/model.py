@@ -120,20 +120,23 @@ class VLMReward(RewardModel):
         self._start = float(self.scale.low) if mode == "absolute" else 0.0
         self._previous: dict = {}  # stream -> its previous reward this episode
         self._frames: dict = {}  # stream -> deque of (episode_step, frame), relative mode
-        self._log = None
-        if log_answers:
-            self._log = open(Path(setup.run_dir) / ANSWER_LOG, "a", encoding="utf-8", buffering=1)  # noqa: SIM115 - open for the run
-            self._log.write(
-                json.dumps(
-                    {
-                        "prefix": _describe(self.conversation.prefix),
-                        "mode": mode,
-                        "model": path,
-                        "backend": backend,
-                    }
-                )
-                + "\n"
+        self._log = self._open_answer_log(setup.run_dir, mode, path, backend) if log_answers else None
+
+    def _open_answer_log(self, run_dir, mode: str, path: str, backend: str):
+        """The run's answer log, opened for the run and headed by what every answer shares."""
+        log = open(Path(run_dir) / ANSWER_LOG, "a", encoding="utf-8", buffering=1)  # noqa: SIM115 - open for the run
+        log.write(
+            json.dumps(
+                {
+                    "prefix": _describe(self.conversation.prefix),
+                    "mode": mode,
+                    "model": path,
+                    "backend": backend,
+                }
             )
+            + "\n"
+        )
+        return log
 
     def _query_frames(self, frame: np.ndarray, ctx: dict) -> list[np.ndarray] | None:
         """The frames to show for this step, or None (relative mode with nothing earlier)."""

@@ -210,6 +210,20 @@ def _build_qwen(out: Path, family: str) -> None:
     }
     # 112x112 pixels at most: 8x8 patches of 14, merged 2x2 -> 16 image tokens
     image_processor = Qwen2VLImageProcessor(min_pixels=56 * 56, max_pixels=112 * 112)
+    config, processor_cls, video_cls = _qwen_config(family, text, common)
+    processor = processor_cls(
+        image_processor=image_processor,
+        tokenizer=tokenizer,
+        video_processor=video_cls(),
+        chat_template=QWEN_TEMPLATE,
+    )
+    model = AutoModelForImageTextToText.from_config(config)
+    _save(out.name, family, out, model, processor, ids["<|im_end|>"], ids["<|endoftext|>"], started)
+
+
+def _qwen_config(family: str, text: dict, common: dict):
+    """(config, processor class, video processor class) of a tiny qwen2_vl or qwen2_5_vl: the two
+    families name their vision tower's sizes differently."""
     if family == "qwen2_vl":
         from transformers import Qwen2VLConfig, Qwen2VLProcessor, Qwen2VLVideoProcessor
 
@@ -224,32 +238,23 @@ def _build_qwen(out: Path, family: str) -> None:
             },
             **common,
         )
-        processor_cls, video_cls = Qwen2VLProcessor, Qwen2VLVideoProcessor
-    else:
-        from transformers import Qwen2_5_VLConfig, Qwen2_5_VLProcessor, Qwen2VLVideoProcessor
+        return config, Qwen2VLProcessor, Qwen2VLVideoProcessor
+    from transformers import Qwen2_5_VLConfig, Qwen2_5_VLProcessor, Qwen2VLVideoProcessor
 
-        config = Qwen2_5_VLConfig(
-            text_config=text,
-            vision_config={
-                "depth": 2,
-                "hidden_size": 64,
-                "intermediate_size": 128,
-                "num_heads": 2,
-                "out_hidden_size": TEXT["hidden_size"],
-                "fullatt_block_indexes": [1],
-                "window_size": 112,
-            },
-            **common,
-        )
-        processor_cls, video_cls = Qwen2_5_VLProcessor, Qwen2VLVideoProcessor
-    processor = processor_cls(
-        image_processor=image_processor,
-        tokenizer=tokenizer,
-        video_processor=video_cls(),
-        chat_template=QWEN_TEMPLATE,
+    config = Qwen2_5_VLConfig(
+        text_config=text,
+        vision_config={
+            "depth": 2,
+            "hidden_size": 64,
+            "intermediate_size": 128,
+            "num_heads": 2,
+            "out_hidden_size": TEXT["hidden_size"],
+            "fullatt_block_indexes": [1],
+            "window_size": 112,
+        },
+        **common,
     )
-    model = AutoModelForImageTextToText.from_config(config)
-    _save(out.name, family, out, model, processor, ids["<|im_end|>"], ids["<|endoftext|>"], started)
+    return config, Qwen2_5_VLProcessor, Qwen2VLVideoProcessor
 
 
 def _build_gemma3(out: Path, family: str = "gemma3") -> None:
