@@ -6,9 +6,9 @@ one can be rerun by hand) and writes ``index.md``: each figure, the commands tha
 files, and the study's number next to ours where there is one; then the same figures as GPU
 commands with the real models. On this CPU the reward models are ``depth_blind`` and
 ``ground_truth`` (state models, exact) and ``clip_tiny`` (RANDOM WEIGHTS: its numbers mean
-nothing, they show the pipeline). Step counts are small (FetchReach 20k steps, CartPole 10k):
-about 15-25 minutes on 2 cores in all. ``--only fig7,fig8`` runs some; ``--quick`` shrinks every
-step count to a smoke test; ``--dry-run`` writes the index with the commands only.
+nothing, they show the pipeline). Step counts are small (FetchReach 20k steps, CartPole 10k),
+so the whole set runs on a couple of CPU cores. ``--only fig7,fig8`` runs some; ``--quick``
+shrinks every step count to a smoke test; ``--dry-run`` writes the index with the commands only.
 """
 
 from __future__ import annotations

@@ -81,8 +81,9 @@ def fold_normalisation(visual, scale, shift):
     convolution (weights W * scale, bias sum(W * shift)), sharing every other layer; or None
     when that is not exact (a first layer that is not an unpadded, bias-free 3-channel conv).
 
-    For open_clip's ViTs this removes the two passes over every pixel that normalising costs
-    (a tenth of clip_tiny's forward pass on a CPU); the model itself is left unchanged."""
+    For open_clip's ViTs this removes the two passes over every pixel that normalising costs,
+    which are a visible share of a small tower's forward pass on a CPU; the model itself is left
+    unchanged."""
     import copy
 
     import torch

@@ -11,8 +11,9 @@ Liveness: beside the requests, every endpoint's ``/health`` is polled every ``he
 over its own connection (never queued behind generations). An endpoint that has not answered it
 for ``dead_after_s`` (a killed or a hung server: SIGSTOP, a frozen node) is declared down at once:
 its requests in flight are cut and retried elsewhere, and with no endpoint left the run stops
-cleanly (RewardModelUnavailable) within about ``dead_after_s`` + 7 s instead of after the long
-``timeout_s`` of every retry. A slow server that still answers ``/health`` keeps ``timeout_s``.
+cleanly (RewardModelUnavailable) within about ``dead_after_s`` plus one health check (its
+timeout and ``health_interval_s``) instead of after the long ``timeout_s`` of every retry. A
+slow server that still answers ``/health`` keeps ``timeout_s``.
 
 API keys: a server this backend starts gets a random key of its own (``vllm serve`` reads it from
 VLLM_API_KEY, so it appears in no command line or log), sent as ``Authorization: Bearer``; other
@@ -23,11 +24,11 @@ Images travel as base64 JPEG data URLs in ``image_url`` parts. The few-shot imag
 in every request, so their encodings are cached by content; the server's prefix cache then
 reuses their KV blocks across requests.
 
-Requests go out through aiohttp, not the OpenAI client over httpx: with 32 requests in flight
-on the tiny CPU model the httpx transport reached a third of what vLLM's own benchmark tool
-(aiohttp) gets from the same server (48 vs 172 requests/s, same bodies), and the client's
-response objects cost more on top; the chat completions API is a JSON POST, so the body and the
-answer are plain dicts here.
+Requests go out through aiohttp, not the OpenAI client over httpx: with many requests in
+flight the httpx transport gets far fewer requests per second from the same server than
+aiohttp (what vLLM's own benchmark tool uses) does, and the client's response objects cost
+more on top; the chat completions API is a JSON POST, so the body and the answer are plain
+dicts here.
 
 Numbers are forced with vLLM structured outputs (``structured_outputs: {regex: ...}``; the older
 ``guided_regex`` field is silently ignored by current vLLM, which would leave answers unforced).
