@@ -21,8 +21,8 @@ from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper
 
 class FreshInfos(list):
     """DummyVecEnv's info list. SB3 deep-copies it every step; our sub-envs return new info
-    dicts each step, so a shallow copy is as safe and skips copying every frame and context
-    (about 45% of a CartPole step in the benchmark)."""
+    dicts each step, so a shallow copy is as safe and skips copying every frame and context, a
+    large share of a step's cost for cheap envs."""
 
     def __deepcopy__(self, memo):
         return list(self)
