@@ -2,8 +2,8 @@
 every step, the reward an independent recomputation gives.
 
 Hypothesis draws env x rm x every_k x fill x views x cache x gt_mix x precompute x n_envs x
-vec_env. A drawn composition runs a few hundred env steps with random actions through the real
-pipeline (sub-envs rendering, composers, the reward wrapper). A recorder between the VecEnv
+vec_env x env.workers. A drawn composition runs a few hundred env steps with random actions through
+the real pipeline (sub-envs rendering, composers, the reward wrapper). A recorder between the VecEnv
 and the reward wrapper keeps what the envs produced (frames, the views' frames, contexts, env
 rewards, dones). The oracle then recomputes each reward from those alone, with the bare
 model (no composer) built anew and the documented formulas:
@@ -76,6 +76,7 @@ def compositions(draw) -> dict:
         "precompute": draw(st.booleans() if tabled else rare(True, False, 6)),
         "n_envs": draw(st.integers(1, 3)),
         "vec_env": draw(rare("subproc", "dummy")),
+        "workers": draw(st.sampled_from([None, 2])),  # subproc with 2+ envs: grouped in 2 worker processes
     }
 
 
@@ -93,6 +94,7 @@ def composition(env: str, rm: str, **changes) -> dict:
         "precompute": False,
         "n_envs": 2,
         "vec_env": "dummy",
+        "workers": None,
         **changes,
     }
 
@@ -115,6 +117,7 @@ KNOWN = [
     composition("cartpole", "clip_tiny", cache_size=64, every_k=3, fill="extrapolate"),
     composition("minigrid", "clip_tiny", precompute=True, n_envs=3),
     composition("cartpole", "ground_truth", n_envs=3, vec_env="subproc", every_k=3, fill="extrapolate"),
+    composition("fetch_reach", "clip_tiny", n_envs=3, vec_env="subproc", workers=2, views="[front,side]"),
     composition("cartpole", "vlm_relative", cache_size=64),  # refused: the cache would serve stale rewards
     composition("minigrid", "vlm_relative", precompute=True),  # refused: the table would be all zeros
 ]
@@ -126,6 +129,11 @@ def overrides(c: dict, composers: bool = True) -> list[str]:
         *RMS[c["rm"]],
         f"n_envs={c['n_envs']}",
         f"env.vec_env={c['vec_env']}",
+        *(
+            [f"env.workers={c['workers']}"]
+            if c["workers"] and c["vec_env"] == "subproc" and c["n_envs"] >= 2
+            else []
+        ),
         f"rm.every_k={c['every_k']}",
         f"rm.fill={c['fill']}",
         "device=cpu",

@@ -193,7 +193,7 @@ def test_a_misspelled_key_in_an_env_file_fails_to_compose(tmp_path):
 
     conf = tmp_path / "conf"
     shutil.copytree(CONF_DIR, conf)
-    text = (conf / "env" / "cartpole.yaml").read_text().replace("normalize_obs:", "normalise_obs:")
+    text = (conf / "env" / "cartpole.yaml").read_text().replace("n_envs:", "normalise_obs: true\n  n_envs:")
     (conf / "env" / "typo.yaml").write_text(text)
     with initialize_config_dir(version_base="1.3", config_dir=str(conf)):
         with pytest.raises(Exception, match="Key 'normalise_obs' not in 'EnvSchema'"):
