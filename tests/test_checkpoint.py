@@ -123,7 +123,7 @@ class UnavailableAfter(DepthBlindReward):
 
 
 def test_reward_model_lost_checkpoints_and_resumes(tmp_path, capsys):
-    from vlmrm_exp.learn.checkpoint import RunInterrupted
+    from vlmrm_exp.errors import RunInterrupted
     from vlmrm_exp.run import run
 
     cfg = compose(
@@ -307,7 +307,7 @@ def _run(
 ):
     """``run`` in this process; with ``stop_at``, a signal at that step must stop it (exit 128 + signal)."""
     import vlmrm_exp.run as pipeline
-    from vlmrm_exp.learn.checkpoint import RunInterrupted
+    from vlmrm_exp.errors import RunInterrupted
 
     if stop_at is None:
         return pipeline.run(compose(overrides), run_dir)
@@ -453,13 +453,15 @@ def test_subproc_vec_env_resumes_exactly(tmp_path, monkeypatch):
 
 
 def test_checkpoint_of_the_old_format_is_refused_in_one_line(tmp_path, capsys):
+    from vlmrm_exp.errors import RunInterrupted
     from vlmrm_exp.learn.checkpoint import FORMAT_VERSION, CheckpointError
 
     with zipfile.ZipFile(tmp_path / "checkpoint.zip", "w") as zf:
         zf.writestr("meta.json", json.dumps({"version": FORMAT_VERSION - 1, "num_timesteps": 100}))
-    with pytest.raises(CheckpointError) as refused:
+    with pytest.raises(RunInterrupted) as refused:  # the reader's error ends the run with exit 2
         _run(FAST, tmp_path)
-    assert refused.value.code == 2
+    assert refused.value.code == 2 and isinstance(refused.value.__cause__, CheckpointError)
+    assert not issubclass(CheckpointError, SystemExit)  # a reader raises; the run decides the exit
     lines = capsys.readouterr().err.strip().splitlines()
     assert (
         len(lines) == 1

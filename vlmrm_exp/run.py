@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -63,22 +65,17 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     """Train (or resume, when ``run_dir`` has a checkpoint), evaluate, write metrics.json and plots:
     build the pipeline, learn, finish. A stop (signal, reward model lost) leaves a checkpoint,
     closes everything, says so in one line and exits non-zero."""
-    from vlmrm_exp.learn import checkpoint as ckpt
-
     start = time.time()
-    resume = resume_point(cfg, run_dir)
-    if resume is not None and resume.complete(cfg.total_timesteps) and (run_dir / "metrics.json").exists():
-        log.info("%s is complete (%d steps): nothing to do", run_dir, resume.num_timesteps)
-        return json.loads((run_dir / "metrics.json").read_text())
-    record_run(cfg, run_dir, resume)
-    try:
+    with exits_on_stop():
+        resume = resume_point(cfg, run_dir)
+        done = run_dir / "metrics.json"
+        if resume is not None and resume.complete(cfg.total_timesteps) and done.exists():
+            log.info("%s is complete (%d steps): nothing to do", run_dir, resume.num_timesteps)
+            return json.loads(done.read_text())
+        record_run(cfg, run_dir, resume)
         with Pipeline.build(cfg, run_dir, resume) as pipeline:
             train_time = learn(pipeline)
             metrics = finish(pipeline, train_time, start)
-    except ckpt.RunInterrupted as stop:
-        ckpt.report(stop)
-        stop.forward_signal()  # under submitit: requeue the job (it exits there)
-        raise
     if cfg.verbose:
         print_table(cfg, metrics, run_dir)
     return metrics
@@ -86,14 +83,29 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
 
 def resume_point(cfg: DictConfig, run_dir: Path):
     """The checkpoint to continue from (None: start fresh), with config mistakes found first."""
-    from vlmrm_exp.learn import checkpoint as ckpt
     from vlmrm_exp.tracking import wandb_settings
 
     wandb_settings(cfg)
+    return find_resume_checkpoint(cfg, run_dir)
+
+
+@contextlib.contextmanager
+def exits_on_stop():
+    """How a run that stops early ends: RunInterrupted (a SystemExit with the exit status) after
+    its one line on stderr and, for a signal, the handler before ours called (under submitit the
+    job requeues there). A checkpoint that cannot be read (found at start, loaded, or verified
+    after a write) ends the run this way with exit 2 and the reader's message as the line."""
+    from vlmrm_exp.errors import EXIT_CORRUPT_CHECKPOINT, RunInterrupted
+    from vlmrm_exp.learn.checkpoint import CheckpointError
+
     try:
-        return find_resume_checkpoint(cfg, run_dir)
-    except ckpt.CheckpointError as e:
-        ckpt.report(e)
+        try:
+            yield
+        except CheckpointError as e:
+            raise RunInterrupted(EXIT_CORRUPT_CHECKPOINT, str(e)) from e
+    except RunInterrupted as stop:
+        print(stop.message, file=sys.stderr, flush=True)
+        stop.forward_signal()
         raise
 
 
@@ -190,6 +202,7 @@ def learn(pipeline: Pipeline) -> float:
     """Train for the steps that remain, checkpointing as configured; the seconds spent training
     (over every segment of a resumed run). Pre-emption and a lost reward model checkpoint, then
     raise RunInterrupted."""
+    from vlmrm_exp.errors import EXIT_RM_UNAVAILABLE, RunInterrupted, signal_exit_code
     from vlmrm_exp.learn import checkpoint as ckpt
     from vlmrm_exp.rewards import RewardModelUnavailable
     from vlmrm_exp.tracking import dump_final_step
@@ -221,11 +234,11 @@ def learn(pipeline: Pipeline) -> float:
                 checkpointer.save(final=True)
         except ckpt.Preempted as p:
             message = ckpt.stop_message(p.signum, checkpointer.saved_at, cfg.total_timesteps, run_dir)
-            raise ckpt.RunInterrupted(128 + p.signum, message, signals) from None
+            raise RunInterrupted(signal_exit_code(p.signum), message, signals.forward) from None
         except RewardModelUnavailable as e:
             steps = checkpointer.save(inside_step=True)
-            raise ckpt.RunInterrupted(
-                ckpt.EXIT_RM_UNAVAILABLE,
+            raise RunInterrupted(
+                EXIT_RM_UNAVAILABLE,
                 f"reward model unavailable ({e}): checkpoint at step {steps}/"
                 f"{cfg.total_timesteps} saved; rerun with hydra.run.dir={run_dir} "
                 "once it is back",
@@ -235,8 +248,8 @@ def learn(pipeline: Pipeline) -> float:
 
 def finish(pipeline: Pipeline, train_time: float, start: float) -> dict:
     """Save the policy, evaluate it, write metrics.json (and hand W&B the result)."""
+    from vlmrm_exp.errors import EXIT_RM_UNAVAILABLE, RunInterrupted
     from vlmrm_exp.evaluate import evaluate_run
-    from vlmrm_exp.learn import checkpoint as ckpt
     from vlmrm_exp.rewards import RewardModelUnavailable
     from vlmrm_exp.video import record_videos
 
@@ -256,8 +269,8 @@ def finish(pipeline: Pipeline, train_time: float, start: float) -> dict:
             pipeline.callbacks["metrics"].curve,
         )
     except RewardModelUnavailable as e:
-        raise ckpt.RunInterrupted(
-            ckpt.EXIT_RM_UNAVAILABLE,
+        raise RunInterrupted(
+            EXIT_RM_UNAVAILABLE,
             f"reward model unavailable during evaluation ({e}); training is saved: "
             f"rerun with hydra.run.dir={run_dir} to evaluate",
         ) from None

@@ -22,8 +22,7 @@ them out and they restart at fresh episodes, seeded from the run seed and the st
 The file is written to a temp file, verified, then ``os.replace``d over the old one, so a crash
 mid-write never leaves a broken checkpoint.
 
-Exit codes: a signal -> 128 + signal number (SIGTERM 143, SIGUSR1 138), after submitit's own
-handler had its chance to requeue; reward model unavailable -> 3; corrupt checkpoint -> 2.
+A file that cannot be read raises ``CheckpointError``; the exit codes are in vlmrm_exp/errors.py.
 """
 
 from __future__ import annotations
@@ -35,7 +34,6 @@ import logging
 import os
 import pickle
 import signal
-import sys
 import threading
 import time
 import zipfile
@@ -78,27 +76,11 @@ COMPATIBILITY_KEYS = (
     "rm.precompute",
     "rm.scale",
 )
-EXIT_RM_UNAVAILABLE = 3
-EXIT_CORRUPT = 2
 
 
-class RunInterrupted(SystemExit):
-    """The run stopped early with a checkpoint saved (or refused to start); ``code`` is the exit status."""
-
-    def __init__(self, code: int, message: str, signals: SignalCatcher | None = None):
-        super().__init__(code)
-        self.message = message
-        self.signals = signals  # the catcher that saw the pre-emption signal, if one did
-
-    def forward_signal(self) -> None:
-        """Hand the signal to the handler installed before ours (submitit requeues and exits there)."""
-        if self.signals is not None:
-            self.signals.forward()
-
-
-class CheckpointError(RunInterrupted):
-    def __init__(self, message: str):
-        super().__init__(EXIT_CORRUPT, message)
+class CheckpointError(Exception):
+    """A checkpoint file that cannot be read (corrupt, or of another format version); the run
+    turns it into its exit status (errors.EXIT_CORRUPT_CHECKPOINT)."""
 
 
 class Preempted(Exception):
@@ -381,8 +363,3 @@ def stop_message(signum: int, steps: int, target: int, run_dir: Path) -> str:
         f"interrupted by {signal.Signals(signum).name} at step {steps}/{target}: checkpoint saved; "
         f"resume with: python -m vlmrm_exp <same overrides> hydra.run.dir={run_dir}"
     )
-
-
-def report(exc: RunInterrupted) -> None:
-    """The one line a stopped run leaves on stderr."""
-    print(exc.message, file=sys.stderr, flush=True)
