@@ -203,7 +203,9 @@ def learn(pipeline: Pipeline) -> float:
     (over every segment of a resumed run). Pre-emption and a lost reward model checkpoint, then
     raise RunInterrupted."""
     from vlmrm_exp.errors import EXIT_RM_UNAVAILABLE, RunInterrupted, signal_exit_code
-    from vlmrm_exp.learn import checkpoint as ckpt
+    from vlmrm_exp.learn.checkpoint import CHECKPOINT_NAME
+    from vlmrm_exp.learn.checkpointer import Checkpointer
+    from vlmrm_exp.learn.signals import Preempted, SignalCatcher, stop_message
     from vlmrm_exp.rewards import RewardModelUnavailable
     from vlmrm_exp.tracking import dump_final_step
 
@@ -211,9 +213,9 @@ def learn(pipeline: Pipeline) -> float:
     remaining = max(int(cfg.total_timesteps) - model.num_timesteps, 0)
     every = OmegaConf.select(cfg, "task.checkpoint.every", default=0)
     trained_before = resume.meta.get("train_time_s", 0.0) if resume else 0.0
-    with ckpt.SignalCatcher() as signals:
-        checkpointer = ckpt.Checkpointer(
-            run_dir / ckpt.CHECKPOINT_NAME,
+    with SignalCatcher() as signals:
+        checkpointer = Checkpointer(
+            run_dir / CHECKPOINT_NAME,
             cfg,
             pipeline.vec_normalize,
             pipeline.reward_env,
@@ -232,8 +234,8 @@ def learn(pipeline: Pipeline) -> float:
                 )
                 dump_final_step(model.logger, model.num_timesteps)
                 checkpointer.save(final=True)
-        except ckpt.Preempted as p:
-            message = ckpt.stop_message(p.signum, checkpointer.saved_at, cfg.total_timesteps, run_dir)
+        except Preempted as p:
+            message = stop_message(p.signum, checkpointer.saved_at, cfg.total_timesteps, run_dir)
             raise RunInterrupted(signal_exit_code(p.signum), message, signals.forward) from None
         except RewardModelUnavailable as e:
             steps = checkpointer.save(inside_step=True)

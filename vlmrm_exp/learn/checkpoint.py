@@ -6,19 +6,12 @@ collection state: last observations, episode starts, episode-info buffers), the 
 sub-env mid-episode (simulator, goal, RNG, wrapper counters), the reward wrapper's and the
 reward model's ``state()``, and every callback's ``state()`` (see vlmrm_exp/learn/run_state.py).
 
-When it is written: every ``task.checkpoint.every`` timesteps, at the end of training, on
-SIGTERM / SIGUSR1 / submitit's preemption signal (SIGUSR2 unless ``SUBMITIT_PREEMPT_SIGNAL``
-says otherwise), and when the reward model becomes unavailable. It describes a point where
-the run is consistent: off-policy, between two env steps (every transition counted is in the
-buffer); on-policy, a rollout's start: a snapshot taken there is kept in memory and written if
-a signal arrives mid-rollout (the cut rollout's steps are not counted, the policy never trained
-on them, and the envs go back to where that rollout started).
+When and at which point of the run one is written: vlmrm_exp/learn/checkpointer.py.
 
 Resume: running again with the same run dir loads it; ``learn`` continues with the remaining
 steps from exactly that point, episodes in flight included, so the resumed run ends bitwise
-equal to an uninterrupted one (``torch_threads: 1``). One exception: off-policy, a reward model
-lost inside a step leaves the sub-envs one step past the last transition; that checkpoint leaves
-them out and they restart at fresh episodes, seeded from the run seed and the step count.
+equal to an uninterrupted one (``torch_threads: 1``), but for the one exception the
+checkpointer describes (a reward model lost inside an off-policy step).
 The file is written to a temp file, verified, then ``os.replace``d over the old one, so a crash
 mid-write never leaves a broken checkpoint.
 
@@ -30,21 +23,13 @@ from __future__ import annotations
 import contextlib
 import io
 import json
-import logging
 import os
 import pickle
-import signal
-import threading
 import time
 import zipfile
 from pathlib import Path
-from typing import Self
-
-from stable_baselines3.common.callbacks import BaseCallback
 
 from vlmrm_exp.learn import run_state
-
-log = logging.getLogger("vlmrm_exp")
 
 CHECKPOINT_NAME = "checkpoint.zip"
 FORMAT_VERSION = 2  # 2: sub-envs, SB3 collection state and callbacks saved mid-episode
@@ -81,58 +66,6 @@ COMPATIBILITY_KEYS = (
 class CheckpointError(Exception):
     """A checkpoint file that cannot be read (corrupt, or of another format version); the run
     turns it into its exit status (errors.EXIT_CORRUPT_CHECKPOINT)."""
-
-
-class Preempted(Exception):
-    """Raised inside ``learn`` after the checkpoint for a received signal was written."""
-
-    def __init__(self, signum: int):
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
-
-
-def preemption_signals() -> list[int]:
-    """SIGTERM, SIGUSR1 and submitit's preemption signal (SIGUSR2 by default)."""
-    sigs = [signal.SIGTERM, signal.SIGUSR1]
-    name = "SIG" + os.environ.get("SUBMITIT_PREEMPT_SIGNAL", "USR2")
-    extra = getattr(signal, name, None)
-    if extra is not None and extra not in sigs:
-        sigs.append(extra)
-    return sigs
-
-
-class SignalCatcher:
-    """Turns preemption signals into a flag checked between steps; restores the old handlers on exit.
-
-    The previous handler (submitit's requeue handler, say) is kept so it can be called once the
-    checkpoint is on disk: ``forward()``.
-    """
-
-    def __init__(self):
-        self.received: int | None = None
-        self._previous: dict[int, object] = {}
-
-    def __enter__(self) -> Self:
-        if threading.current_thread() is not threading.main_thread():
-            return self  # only the main thread may set handlers; the run then stops only by being killed
-        for sig in preemption_signals():
-            self._previous[sig] = signal.signal(sig, self._handle)
-        return self
-
-    def _handle(self, signum, frame) -> None:
-        if self.received is None:
-            self.received = signum
-            log.warning("received %s: checkpointing at the next consistent step", signal.Signals(signum).name)
-
-    def __exit__(self, *exc) -> None:
-        for sig, handler in self._previous.items():
-            signal.signal(sig, handler)
-
-    def forward(self) -> None:
-        """Call the handler that was installed before ours (submitit requeues and exits there)."""
-        handler = self._previous.get(self.received)
-        if callable(handler):
-            handler(self.received, None)
 
 
 def _select(cfg, key: str):
@@ -273,93 +206,3 @@ def _write_zip(tmp: Path, model_zip: bytes, model, snapshot: run_state.Snapshot,
             zf.writestr("meta.json", json.dumps(meta, indent=2))
         f.flush()
         os.fsync(f.fileno())
-
-
-class Checkpointer(BaseCallback):
-    """Periodic checkpoints, and the checkpoint-then-stop on a preemption signal.
-
-    Add it last to the callback list, so the others' rollout-start bookkeeping is done before a
-    snapshot. ``save()`` may also be called from outside ``learn`` (reward model lost).
-    """
-
-    def __init__(
-        self,
-        path: Path,
-        cfg,
-        vec_normalize,
-        reward_env,
-        callbacks: dict,
-        every: int,
-        signals: SignalCatcher | None = None,
-        train_time_before: float = 0.0,
-    ):
-        super().__init__()
-        self.train_time_before, self.started = train_time_before, time.time()
-        self.path, self.cfg, self.vec_normalize, self.reward_env = Path(path), cfg, vec_normalize, reward_env
-        self.callbacks, self.every, self.signals = callbacks, int(every or 0), signals
-        self._next = None
-        self._rollout_snapshot: run_state.Snapshot | None = None  # on-policy: this rollout's start
-        self.saved_at: int | None = None
-
-    def _on_training_start(self) -> None:
-        steps = self.model.num_timesteps
-        self._next = (steps // self.every + 1) * self.every if self.every > 0 else None
-
-    @property
-    def _off_policy(self) -> bool:
-        from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
-
-        return isinstance(self.model, OffPolicyAlgorithm)
-
-    def snapshot(self, envs: bool = True) -> run_state.Snapshot:
-        return run_state.take(self.model, self.vec_normalize, self.reward_env, self.callbacks, envs)
-
-    def _consistent_snapshot(self, final: bool, inside_step: bool) -> run_state.Snapshot:
-        """The latest consistent point (see the module docstring)."""
-        if final:
-            return self.snapshot()
-        if not self._off_policy:
-            return self._rollout_snapshot or self.snapshot()
-        # Off-policy, a step cut by an exception: the envs stepped, the model recorded nothing.
-        return self.snapshot(envs=not inside_step)
-
-    def save(self, final: bool = False, inside_step: bool = False) -> int:
-        """Checkpoint now; ``final`` after ``learn`` returned (everything collected is trained on);
-        ``inside_step`` when an exception cut an env step (the reward model lost)."""
-        t0 = time.time()
-        snapshot = self._consistent_snapshot(final, inside_step)
-        write(self.path, self.model, snapshot, self.cfg, final, self.train_time())
-        self.saved_at = snapshot.num_timesteps
-        log.info("checkpoint at step %d written to %s (%.1f s)", self.saved_at, self.path, time.time() - t0)
-        return self.saved_at
-
-    def train_time(self) -> float:
-        """Seconds spent training, over every segment of a resumed run."""
-        return self.train_time_before + time.time() - self.started
-
-    def _stop_requested(self) -> bool:
-        return self.signals is not None and self.signals.received is not None
-
-    def _on_rollout_start(self) -> None:
-        if not self._off_policy:  # what a stop inside this rollout will write
-            self._rollout_snapshot = self.snapshot()
-        if self._stop_requested():
-            self.save()
-            raise Preempted(self.signals.received)
-        if self._next is not None and self.model.num_timesteps >= self._next:
-            self.save()
-            self._next = (self.model.num_timesteps // self.every + 1) * self.every
-
-    def _on_step(self) -> bool:
-        # On-policy rollouts can be long (VLM rewards): stop inside one, back to its start.
-        if self._stop_requested() and not self._off_policy:
-            self.save()
-            raise Preempted(self.signals.received)
-        return True
-
-
-def stop_message(signum: int, steps: int, target: int, run_dir: Path) -> str:
-    return (
-        f"interrupted by {signal.Signals(signum).name} at step {steps}/{target}: checkpoint saved; "
-        f"resume with: python -m vlmrm_exp <same overrides> hydra.run.dir={run_dir}"
-    )
