@@ -30,6 +30,9 @@ from dataclasses import dataclass
 import numpy as np
 
 # The algorithm's attributes that change while it collects steps (not its networks or optimisers).
+# Most are SB3 private attributes: SB3 has no public state()/load_state() for its collection
+# state, so reading and setting them here, in this one module, is unavoidable. Our own objects
+# (sub-envs, reward wrapper, reward model, callbacks) are only ever asked for state()/load_state().
 ROLLOUT_ATTRS = (
     "num_timesteps",
     "_last_obs",
@@ -129,19 +132,19 @@ def restore(model, reward_env, callbacks: dict, state: dict) -> None:
         for i, env_state in enumerate(state["envs"]):
             reward_env.env_method("load_state", env_state, indices=[i])
     else:  # fresh, deterministic episodes, different from the ones the run started with
-        model._last_obs = None
+        model._last_obs = None  # SB3 private, no public way: its next rollout resets the envs
         reward_env.seed(
             int(np.random.SeedSequence([int(model.seed or 0), int(model.num_timesteps)]).generate_state(1)[0])
         )
     reward_env.load_state(state["reward_env"])
     rm = reward_env.reward_model
-    rm.stats.update(state["reward_model"]["stats"])
+    rm.stats.update(state["reward_model"]["stats"])  # public counters, in place: composers share the dict
     rm_state = pickle.loads(state["reward_model"]["state"])
     if rm_state is not None:
         rm.load_state(rm_state)
     vec_normalize = model.get_vec_normalize_env()
     if vec_normalize is not None and state["vecnormalize_returns"] is not None:
-        vec_normalize.returns = state["vecnormalize_returns"].copy()
+        vec_normalize.returns = state["vecnormalize_returns"].copy()  # SB3's: its pickle drops them
     for name, cb_state in state["callbacks"].items():
         if name in callbacks and hasattr(callbacks[name], "load_state"):
             callbacks[name].load_state(cb_state)
