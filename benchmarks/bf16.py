@@ -25,6 +25,9 @@ def measure(size: Size, work_dir: Path) -> list[Row]:
         cfg = compose(["env=cartpole", "device=cpu", *model_overrides, f"rm.precision={precision}"])
         models[precision], _ = build_rm(cfg, work_dir)
     rng = np.random.default_rng(0)
+    units = cpu_bf16_units()
+    # The 3x goal is for CPUs with bf16 units; elsewhere bf16 is emulated and auto takes fp32.
+    goal = ">= 3" if units != "none" else None
     rows = []
     for batch_size in size.batch_sizes:
         frames = rng.integers(0, 256, (batch_size, 224, 224, 3), dtype=np.uint8)
@@ -36,13 +39,21 @@ def measure(size: Size, work_dir: Path) -> list[Row]:
                 f"{label}, batch {batch_size} (rm.precision=auto: {auto_precision('cpu')})",
                 "fp32 / bf16 time",
                 ratio(times, "fp32", "bf16"),
-                ">= 3",
+                goal,
                 details={
                     "fp32_img_s": batch_size / float(np.median(times["fp32"])),
                     "bf16_img_s": batch_size / float(np.median(times["bf16"])),
                     "max_reward_diff": diff,
-                    "cpu_bf16_flags": cpu_bf16_units(),
+                    "cpu_bf16_flags": units,
                     "auto_takes": auto_precision("cpu"),
+                    **(
+                        {}
+                        if goal
+                        else {
+                            "goal": "none here: >= 3 applies on CPUs with AMX/AVX512-bf16; "
+                            "without them bf16 is emulated (this ratio), so auto takes fp32"
+                        }
+                    ),
                 },
             )
         )
