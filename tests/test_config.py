@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -59,17 +58,21 @@ def test_compose_imports_no_heavy_library():
     subprocess.run([sys.executable, "-c", code], check=True, cwd=Path(CONF_DIR).parent)
 
 
-def test_cfg_job_is_fast():
-    start = time.time()
+def test_cfg_job_prints_the_config_without_importing_heavy_libraries():
+    """--cfg job stays instant because it imports none of torch/SB3/MuJoCo (a wall-clock bound
+    would measure how loaded the machine is, not this)."""
+    code = (
+        "import runpy, sys; sys.argv = ['vlmrm_exp', 'env=fetch_reach', 'rm=gemma3', 'camera=random', '--cfg', 'job']\n"
+        "try:\n    runpy.run_module('vlmrm_exp', run_name='__main__')\nexcept SystemExit as e:\n    assert not e.code, e\n"
+        "heavy = [m for m in ('torch', 'stable_baselines3', 'mujoco', 'open_clip', 'transformers') if m in sys.modules]\n"
+        "print('heavy:', heavy)"
+    )
     out = subprocess.run(
-        [sys.executable, "-m", "vlmrm_exp", "env=fetch_reach", "rm=gemma3", "camera=random", "--cfg", "job"],
-        capture_output=True,
-        text=True,
-        cwd=Path(CONF_DIR).parent,
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=Path(CONF_DIR).parent
     )
     assert out.returncode == 0, out.stderr
     assert "FetchReach-v4" in out.stdout and "google/gemma-3-27b-it" in out.stdout
-    assert time.time() - start < 10
+    assert "heavy: []" in out.stdout, out.stdout[-300:]
 
 
 BAD = [
@@ -113,20 +116,20 @@ def test_her_follows_what_the_reward_is_not_its_name():
         validate(compose(["algo=ddpg_her", "rm=depth_blind", "rm.name=ground_truth"]))
 
 
-def test_refused_combinations_exit_2_with_one_line_within_seconds(tmp_path):
+def test_refused_combinations_exit_2_with_one_line_before_anything_is_built(tmp_path):
+    """The one stderr line is the proof nothing was built: building a model or an env logs more
+    (a wall-clock bound would only measure how loaded the machine is)."""
     for overrides, names in BAD[-12:-8]:
-        start = time.time()
         out = subprocess.run(
             [sys.executable, "-m", "vlmrm_exp", *overrides, f"hydra.run.dir={tmp_path}"],
             capture_output=True,
             text=True,
             cwd=Path(CONF_DIR).parent,
         )
-        elapsed = time.time() - start
         assert out.returncode == 2, out.stderr
         lines = [line for line in out.stderr.splitlines() if line.strip()]
         assert len(lines) == 1 and lines[0].startswith("config error: ") and names in lines[0], out.stderr
-        assert elapsed < 10, f"{overrides}: refused after {elapsed:.1f} s"
+        assert sorted(p.name for p in tmp_path.iterdir()) in ([], [".hydra"]), list(tmp_path.iterdir())
 
 
 @pytest.mark.parametrize("overrides,names", BAD)
