@@ -83,6 +83,10 @@ BAD = [
     (["rm.fill=sideways"], "rm.fill='sideways'"),
     (["env.vec_env=threads"], "env.vec_env='threads'"),
     (["+rm.bogus=1"], "rm.bogus"),
+    (
+        ["env=cartpole", "rm=vlm_tiny", "rm.mode=sideways"],
+        "rm.mode='sideways': allowed values are absolute, relative",
+    ),
     # compositions that would compute a wrong reward: refused, naming both keys
     (["env=cartpole", "rm=vlm_tiny", "rm.mode=relative", "rm.cache_size=8"], "rm.cache_size=8"),
     (["env=cartpole", "rm=vlm_tiny", "rm.cache_size=8"], "rm.fallback=previous"),

@@ -13,7 +13,8 @@ import pytest
 from vlmrm_exp.rewards.vlm import backend as backend_module
 from vlmrm_exp.rewards.vlm import tiny
 from vlmrm_exp.rewards.vlm.backend import END, TokenStep, VLMRequest, exact_expectation, expected_value
-from vlmrm_exp.rewards.vlm.prompting import RELATIVE_CHOICES, Conversation, Scale, integer_answers
+from vlmrm_exp.rewards.vlm.modes import RELATIVE_CHOICES, Scale, integer_answers
+from vlmrm_exp.rewards.vlm.prompting import Conversation
 
 lp = math.log
 ZERO_TO_TEN = {str(v): float(v) for v in range(11)}

@@ -25,6 +25,7 @@ from vlmrm_exp.rewards.vlm.backend import (
     VLMBackend,
     expected_number,
 )
+from vlmrm_exp.rewards.vlm.modes import Absolute, Relative, Scale, mode_of
 from vlmrm_exp.rewards.vlm.parsing import Fallback, parse_number
 from vlmrm_exp.run import run
 
@@ -473,3 +474,25 @@ def test_short_cartpole_training_run_with_the_tiny_vlm(tiny_root, tmp_path):
     assert metrics["rm/calls"] >= 40 and metrics["rm/backend_errors"] == 0
     assert "rm/parse_failures" in metrics and (tmp_path / "metrics.json").is_file()
     assert (tmp_path / "vlm_answers.jsonl").stat().st_size > 0
+
+
+def test_modes_behind_one_interface():
+    """rm.mode's two values map to their classes (anything else is refused naming both); each
+    says which frames a step shows, and only relative holds frames (VLMReward checkpoints them)."""
+    assert type(mode_of("absolute")) is Absolute and type(mode_of("relative")) is Relative
+    with pytest.raises(ConfigError, match=r"^rm.mode='sideways': allowed values are absolute, relative$"):
+        mode_of("sideways")
+    frames = [np.full((2, 2, 3), k, np.uint8) for k in range(4)]
+    held: dict = {}
+    ctx = [{"env_index": 0, "episode_step": t, "episode_start": t == 0} for t in range(4)]
+    assert [Absolute().frames_to_show(f, c, held, 2) for f, c in zip(frames, ctx)] == [[f] for f in frames]
+    assert held == {}
+    shown = [Relative().frames_to_show(f, c, held, 2) for f, c in zip(frames, ctx)]
+    assert shown[0] is None and [len(s) for s in shown[1:]] == [2, 2, 2]
+    assert [s[0] is frames[k] for k, s in zip((0, 0, 1), shown[1:])] == [True] * 3  # oldest, then 2 back
+    assert [t for t, _ in held[0]] == [1, 2, 3] and held[0].maxlen == 3
+    scale = Scale(-320.0, 0.0, True)
+    assert (Absolute().start(scale), Relative().start(scale)) == (-320.0, 0.0)
+    assert (Absolute().label(-37.0, scale), Relative().label(-1.0, scale)) == ("-37", "-1")
+    few_shot = {"examples": [{"state": {}}], "pairs": [{}, {}]}
+    assert (len(Absolute().shots(few_shot)), len(Relative().shots(few_shot))) == (1, 2)

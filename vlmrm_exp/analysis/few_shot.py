@@ -37,7 +37,7 @@ def few_shot_preview(cfg: DictConfig, run_dir: Path) -> dict:
         if not conversation.n_examples:
             raise ConfigError(
                 f"task=few_shot_preview: few_shot={cfg.few_shot.get('name', 'none')} has no "
-                f"{'examples' if mode == 'absolute' else 'pairs'} for {mode} mode; "
+                f"{conversation.mode.shots_key} for {conversation.mode.name} mode; "
                 f"use few_shot={cfg.env.name}"
             )
         conversation.render_examples(renderer, setup.cameras)

@@ -7,6 +7,7 @@ relative: the frame ``offset`` steps back in the same episode and the current fr
     ``rm.views``: ``stream_of(ctx)``) keeps a small frame buffer, cleared when its episode
     starts; the first scored step of an episode has nothing to compare with and gets 0 (no
     change) without a model call.
+The two are ``Mode`` classes (modes.py), which hold everything that differs between them.
 
 All envs' frames of a step go to the backend in one ``generate`` call. An answer that is an
 error or unreadable takes the fallback and is counted (``stats``), never raising; only
@@ -28,6 +29,7 @@ from vlmrm_exp.errors import ConfigError
 from vlmrm_exp.rewards.base import Capabilities, RewardBatch, RewardModel, RewardSetup, stream_of
 from vlmrm_exp.rewards.vlm import tiny as tiny_models
 from vlmrm_exp.rewards.vlm.backend import BACKENDS, VLMAnswer, VLMBackend, VLMRequest
+from vlmrm_exp.rewards.vlm.modes import Absolute, mode_of
 from vlmrm_exp.rewards.vlm.parsing import Fallback, clip, parse_number
 from vlmrm_exp.rewards.vlm.preview import write_few_shot_preview
 from vlmrm_exp.rewards.vlm.prompting import Conversation
@@ -63,14 +65,15 @@ class VLMReward(RewardModel):
 
     @classmethod
     def declare(cls, kwargs: dict) -> Capabilities:
-        relative = kwargs.get("mode", "absolute") == "relative"
+        # relative mode shows an earlier frame; a bad rm.mode is refused here, at config validation
+        history = mode_of(kwargs.get("mode", Absolute.name)).history
         remembers = (
             kwargs.get("fallback", "previous") == "previous"
         )  # a failed answer repeats the last reward
         # context=False although a context's camera picks the few-shot set (views.py): the frame itself
         # shows which camera drew it, so the reward stays a function of the frame (the cache holds).
         return Capabilities(
-            frames=True, context=False, history=relative, pure=not (relative or remembers), env_reward=False
+            frames=True, context=False, history=history, pure=not (history or remembers), env_reward=False
         )
 
     def __init__(
@@ -78,7 +81,7 @@ class VLMReward(RewardModel):
         setup: RewardSetup,
         model: str | None = None,
         backend: str = "vllm",
-        mode: str = "absolute",
+        mode: str = Absolute.name,
         offset: int = 1,
         prompt: dict | None = None,
         logprobs: bool = False,
@@ -96,11 +99,12 @@ class VLMReward(RewardModel):
             raise ConfigError(f"rm.backend={backend!r}: allowed values are {', '.join(BACKENDS)}")
         if not isinstance(offset, int) or isinstance(offset, bool) or offset < 1:
             raise ConfigError(f"rm.offset={offset!r}: must be an integer >= 1")
-        self.mode, self.offset, self.logprobs, self.max_tokens = mode, offset, bool(logprobs), int(max_tokens)
+        self.offset, self.logprobs, self.max_tokens = offset, bool(logprobs), int(max_tokens)
         self.fallback = Fallback(fallback)
         self.caps = self.declare({"mode": mode, "fallback": fallback})
+        self.mode = mode_of(mode)
         prompt = prompt if prompt is not None else (setup.prompt or {}).get("vlm")
-        self.conversation = Conversation(prompt or {}, mode, setup.few_shot or {}, setup.env_name)
+        self.conversation = Conversation(prompt or {}, self.mode, setup.few_shot or {}, setup.env_name)
         self.scale = self.conversation.scale
         path = resolve_model_path(model, random_weights, tiny, tiny_dir)
         backend_kwargs = {"vllm": vllm, "transformers": transformers}.get(backend) or {}
@@ -117,19 +121,19 @@ class VLMReward(RewardModel):
         write_few_shot_preview(self.conversation, setup.run_dir)
         self.stats = {"calls": 0, "parse_failures": 0, "backend_errors": 0}
         # Before an episode's first answer, the fallback "previous" is the scale's worst (absolute) or 0 (relative).
-        self._start = float(self.scale.low) if mode == "absolute" else 0.0
+        self._start = self.mode.start(self.scale)
         self._previous: dict = {}  # stream -> its previous reward this episode
-        self._frames: dict = {}  # stream -> deque of (episode_step, frame), relative mode
-        self._log = self._open_answer_log(setup.run_dir, mode, path, backend) if log_answers else None
+        self._frames: dict = {}  # stream -> deque of (episode_step, frame): the mode's, relative mode only
+        self._log = self._open_answer_log(setup.run_dir, path, backend) if log_answers else None
 
-    def _open_answer_log(self, run_dir, mode: str, path: str, backend: str):
+    def _open_answer_log(self, run_dir, path: str, backend: str):
         """The run's answer log, opened for the run and headed by what every answer shares."""
         log = open(Path(run_dir) / ANSWER_LOG, "a", encoding="utf-8", buffering=1)  # noqa: SIM115 - open for the run
         log.write(
             json.dumps(
                 {
                     "prefix": _describe(self.conversation.prefix),
-                    "mode": mode,
+                    "mode": self.mode.name,
                     "model": path,
                     "backend": backend,
                 }
@@ -137,19 +141,6 @@ class VLMReward(RewardModel):
             + "\n"
         )
         return log
-
-    def _query_frames(self, frame: np.ndarray, ctx: dict) -> list[np.ndarray] | None:
-        """The frames to show for this step, or None (relative mode with nothing earlier)."""
-        if self.mode == "absolute":
-            return [frame]
-        step = ctx["episode_step"]
-        buf = self._frames.setdefault(stream_of(ctx), deque(maxlen=self.offset + 1))
-        if ctx.get("episode_start"):
-            buf.clear()
-        # the newest frame at least `offset` steps back, else the oldest this episode has
-        earlier = next((f for s, f in reversed(buf) if s <= step - self.offset), buf[0][1] if buf else None)
-        buf.append((step, frame))
-        return None if earlier is None else [earlier, frame]
 
     def _reward(self, answer: VLMAnswer, stream) -> tuple[float, bool]:
         """(reward, read): the answer's value clipped to the scale, or the fallback."""
@@ -174,7 +165,7 @@ class VLMReward(RewardModel):
         for j, ctx in enumerate(batch.contexts):
             if ctx.get("episode_start"):  # nothing of the last episode carries over
                 self._previous.pop(stream_of(ctx), None)
-            frames = self._query_frames(batch.frames[j], ctx)
+            frames = self.mode.frames_to_show(batch.frames[j], ctx, self._frames, self.offset)
             if frames is None:
                 continue  # relative mode, first frame of the episode: no change
             asked.append(j)

@@ -14,8 +14,12 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from vlmrm_exp.rewards.vlm.modes import Mode
 
 PNG, JSON, MD = "few_shot.png", "few_shot_messages.json", "few_shot_messages.md"
 THUMB = 168  # pixels per example image in few_shot.png
@@ -44,11 +48,7 @@ def examples_of(prefix: list[dict]) -> list[tuple[list[np.ndarray], str]]:
 def describe(conversation, prefix: list[dict]) -> list[dict]:
     """The messages of one query as JSON: texts kept, each image named by its place (``example
     image k`` as numbered in few_shot.png), then the query turn with the frame(s) to score."""
-    query_frames = (
-        ["the frame to score"]
-        if conversation.mode == "absolute"
-        else ["the earlier frame", "the current frame"]
-    )
+    query_frames = conversation.mode.shown
     k, messages = 0, []
     for m in prefix:
         parts = []
@@ -82,7 +82,7 @@ def write_few_shot_preview(conversation, run_dir: str | Path) -> dict:
     run_dir.mkdir(parents=True, exist_ok=True)
     prefixes = view_prefixes(conversation)
     doc = {
-        "mode": conversation.mode,
+        "mode": conversation.mode.name,
         "n_examples": conversation.n_examples,
         "images_per_request": conversation.images_per_request,
         "labels": conversation.labels or "as in the few-shot config",
@@ -116,13 +116,13 @@ def _markdown(doc: dict) -> str:
     return "\n".join(lines)
 
 
-def _contact_sheet(views: dict[str, list], mode: str, path: Path) -> None:
+def _contact_sheet(views: dict[str, list], mode: Mode, path: Path) -> None:
     """One block per view: a title, then the examples in rows with their labels under them (image
     numbers restart per view: each view's queries carry only that view's examples)."""
     from PIL import Image, ImageDraw, ImageFont
 
     font = ImageFont.load_default(size=14)
-    per_shot = 1 if mode == "absolute" else 2
+    per_shot = mode.frames
     cols = max(1, COLUMNS // per_shot)
     cell_w, cell_h, title_h = per_shot * THUMB + 8, THUMB + 24, 28
     width = cols * cell_w
@@ -133,7 +133,7 @@ def _contact_sheet(views: dict[str, list], mode: str, path: Path) -> None:
     for name, shots, rows in blocks:
         draw.text(
             (6, y + 6),
-            f"view: {name}  ({mode} mode; example image k, then its label)",
+            f"view: {name}  ({mode.name} mode; example image k, then its label)",
             fill="black",
             font=font,
         )

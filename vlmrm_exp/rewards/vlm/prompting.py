@@ -33,48 +33,18 @@ Few-shot config (``conf/few_shot/<name>.yaml``)::
 With ``labels: pixel_distance`` and the run's cameras known, the examples are rendered from
 every view the model sees and there is one prefix per view (``prefixes``); ``request`` takes the
 one of the query's camera (``prefix`` is the first view's).
+
+What differs between rm.mode=absolute and relative (the section, the scale, which few-shot list
+is read, how labels are written) is asked of the conversation's ``Mode`` (modes.py).
 """
 
 from __future__ import annotations
 
-import math
-import re
-from dataclasses import dataclass
-
 import numpy as np
 
 from vlmrm_exp.errors import ConfigError
+from vlmrm_exp.rewards.vlm.modes import Absolute, Mode, Scale, mode_of
 from vlmrm_exp.rewards.vlm.views import LABEL_KINDS, nearest, render_per_view
-
-MODES = ("absolute", "relative")
-RELATIVE_CHOICES = {"-1": -1.0, "0": 0.0, "1": 1.0}
-# Integer scales with at most this many answers get the exact log-probability expectation
-# (VLMRequest.choices); wider ones (FetchReach's -320..0) and decimals the digit-by-digit one.
-MAX_EXACT_ANSWERS = 201
-
-
-@dataclass(frozen=True)
-class Scale:
-    low: float
-    high: float
-    integer: bool = False
-
-    def format(self, value: float) -> str:
-        """How an example's reward is written in the conversation (as the model should answer)."""
-        if self.integer:
-            return str(round(value))
-        return f"{value:.2f}".rstrip("0").rstrip(".") or "0"
-
-
-def integer_answers(scale: Scale, regex: str | None) -> dict[str, float] | None:
-    """The answers of a small integer scale that the forcing regex accepts (answer -> value), or None."""
-    low, high = math.ceil(scale.low), math.floor(scale.high)
-    if not scale.integer or high - low + 1 > MAX_EXACT_ANSWERS:
-        return None
-    answers = {str(v): float(v) for v in range(low, high + 1)}
-    if regex:
-        answers = {a: v for a, v in answers.items() if re.fullmatch(regex, a)}
-    return answers or None
 
 
 def _text(text: str) -> dict:
@@ -98,28 +68,18 @@ def _section(prompt: dict, key: str, env_name: str) -> dict:
 class Conversation:
     """Builds requests for one mode; holds the rendered few-shot prefix (built once)."""
 
-    def __init__(self, prompt: dict, mode: str, few_shot: dict, env_name: str = "?"):
-        if mode not in MODES:
-            raise ConfigError(f"rm.mode={mode!r}: allowed values are {', '.join(MODES)}")
+    def __init__(self, prompt: dict, mode: str | Mode, few_shot: dict, env_name: str = "?"):
+        self.mode = mode_of(mode)
         if not prompt:
             raise ConfigError(f"prompt.vlm: env={env_name} has no VLM prompt (conf/prompt/{env_name}.yaml)")
-        self.mode = mode
-        absolute = _section(prompt, "absolute", env_name)
+        # every mode's prompt holds the env's scale, in the absolute section
+        absolute = _section(prompt, Absolute.name, env_name)
         low, high = (float(v) for v in absolute["scale"])
         self.absolute_scale = Scale(low, high, bool(absolute.get("integer", False)))
-        if mode == "absolute":
-            section = absolute
-            self.scale, self.regex = self.absolute_scale, section.get("regex")
-            self.choices = integer_answers(self.scale, self.regex)
-            shots = list((few_shot or {}).get("examples") or [])
-        else:
-            section = _section(prompt, "relative", env_name)
-            self.scale, self.regex, self.choices = (
-                Scale(-1.0, 1.0, True),
-                section.get("regex"),
-                RELATIVE_CHOICES,
-            )
-            shots = list((few_shot or {}).get("pairs") or [])
+        section = _section(prompt, self.mode.name, env_name)  # the mode's own: prompt.vlm.<rm.mode>
+        self.regex = section.get("regex")
+        self.scale, self.choices = self.mode.answers(self.regex, self.absolute_scale)
+        shots = self.mode.shots(few_shot)
         # examples whose labels hold for one view (FetchReach pixel distances) render from it
         self.example_camera = (few_shot or {}).get("camera")
         # ...or from every view, relabelled there (views.py), when the config says what the labels are
@@ -148,8 +108,7 @@ class Conversation:
 
     @property
     def images_per_request(self) -> int:
-        per_turn = 1 if self.mode == "absolute" else 2
-        return per_turn * (self.n_examples + 1)
+        return self.mode.frames * (self.n_examples + 1)
 
     def render_examples(self, render_states, cameras=None) -> None:
         """Render the few-shot examples once and append them to the prefix; with per-view labels
@@ -164,16 +123,13 @@ class Conversation:
             for cam in cameras:
                 turns = []
                 for frames, label in per_view[cam.name]:
-                    turns += [self._user(frames), self._assistant(self._label_text(label))]
+                    turns += [self._user(frames), self._assistant(self.mode.label(label, self.scale))]
                 self.prefixes[cam.name] = base + turns
             self.views = list(cameras)
             self.prefix = self.prefixes[cameras[0].name]
         else:
             self.prefix += self._examples(self.shots, render_states)
         self._rendered = True
-
-    def _label_text(self, label: float) -> str:
-        return str(int(label)) if self.mode == "relative" else self.scale.format(label)
 
     def prefix_for(self, camera: dict | None) -> list[dict]:
         """The prefix whose examples were rendered from ``camera`` (a context's camera dict), or from
@@ -183,25 +139,14 @@ class Conversation:
         return self.prefixes[nearest(self.views, camera).name]
 
     def _examples(self, shots: list[dict], render_states) -> list[dict]:
-        turns = []
-
-        def render(states: list[dict]) -> np.ndarray:
+        def render(states: list[dict]) -> list[np.ndarray]:
             if self.example_camera:
                 states = [{**s, "camera": self.example_camera} for s in states]
             return render_states(states)
 
-        if self.mode == "absolute":
-            frames = render([s["state"] for s in shots])
-            for shot, frame in zip(shots, frames):
-                turns += [self._user([frame]), self._assistant(self.scale.format(float(shot["reward"])))]
-        else:
-            before = render([s["before"] for s in shots])
-            after = render([s["after"] for s in shots])
-            for shot, b, a in zip(shots, before, after):
-                label = int(shot["label"])
-                if str(label) not in RELATIVE_CHOICES:
-                    raise ConfigError(f"few_shot pair label {shot['label']!r}: allowed values are -1, 0, 1")
-                turns += [self._user([b, a]), self._assistant(str(label))]
+        turns = []
+        for frames, label in self.mode.examples(shots, render):
+            turns += [self._user(frames), self._assistant(self.mode.label(label, self.scale))]
         return turns
 
     def _user(self, frames: list[np.ndarray]) -> dict:

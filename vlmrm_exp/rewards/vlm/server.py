@@ -240,6 +240,7 @@ def serve_command(overrides: list[str]) -> VLLMServer:
 
     from vlmrm_exp.paths import CONF_DIR
     from vlmrm_exp.rewards.vlm.model import resolve_model_path
+    from vlmrm_exp.rewards.vlm.modes import Absolute
     from vlmrm_exp.rewards.vlm.prompting import Conversation
 
     with initialize_config_dir(version_base="1.3", config_dir=str(CONF_DIR.resolve())):
@@ -254,7 +255,7 @@ def serve_command(overrides: list[str]) -> VLLMServer:
     )
     conversation = Conversation(
         rm.get("prompt") or {},
-        rm.get("mode", "absolute"),
+        rm.get("mode", Absolute.name),
         OmegaConf.to_container(cfg.few_shot, resolve=True),
         cfg.env.name,
     )

@@ -21,10 +21,15 @@ side), so its labels hold for that view, not exactly for the drawn one.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from vlmrm_exp.envs.cameras import Camera
 from vlmrm_exp.errors import ConfigError
+
+if TYPE_CHECKING:
+    from vlmrm_exp.rewards.vlm.modes import Mode
 
 LABEL_KINDS = ("pixel_distance",)
 
@@ -73,11 +78,12 @@ def pixel_distance_label(context: dict, camera: Camera, image_size) -> float:
 
 
 def render_per_view(
-    render_states, shots: list[dict], mode: str, cameras: list[Camera], tie: float = 0.0
+    render_states, shots: list[dict], mode: Mode, cameras: list[Camera], tie: float = 0.0
 ) -> dict[str, list[tuple[list[np.ndarray], float]]]:
-    """view name -> [(frames, label), ...] in the shots' order: absolute shots give one frame and
-    minus its pixel distance; relative pairs give (before, after) and the sign of the change in
-    reward, 0 within ``tie`` pixels. Each state is placed once and rendered from every view."""
+    """view name -> [(frames, label), ...] in the shots' order (``mode.view_examples``: absolute
+    shots give one frame and minus its pixel distance; relative pairs give (before, after) and the
+    sign of the change in reward, 0 within ``tie`` pixels). Each state is placed once and
+    rendered from every view."""
     env_of = getattr(render_states, "env", None)
     if env_of is None:
         raise ConfigError(
@@ -95,13 +101,6 @@ def render_per_view(
 
     out: dict[str, list] = {cam.name: [] for cam in cameras}
     for shot in shots:
-        if mode == "absolute":
-            frames, labels = observe(shot["state"])
-            for k, cam in enumerate(cameras):
-                out[cam.name].append(([frames[k]], labels[k]))
-        else:
-            (f0, r0), (f1, r1) = observe(shot["before"]), observe(shot["after"])
-            for k, cam in enumerate(cameras):
-                change = r1[k] - r0[k]
-                out[cam.name].append(([f0[k], f1[k]], 0.0 if abs(change) <= tie else float(np.sign(change))))
+        for cam, example in zip(cameras, mode.view_examples(shot, observe, tie)):
+            out[cam.name].append(example)
     return out
