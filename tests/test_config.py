@@ -133,7 +133,8 @@ def test_refused_combinations_exit_2_with_one_line_before_anything_is_built(tmp_
         assert out.returncode == 2, out.stderr
         lines = [line for line in out.stderr.splitlines() if line.strip()]
         assert len(lines) == 1 and lines[0].startswith("config error: ") and names in lines[0], out.stderr
-        assert sorted(p.name for p in tmp_path.iterdir()) in ([], [".hydra"]), list(tmp_path.iterdir())
+        # only what Hydra writes before the task starts: its config copy and its log file
+        assert {p.name for p in tmp_path.iterdir()} <= {".hydra", "__main__.log"}, list(tmp_path.iterdir())
 
 
 @pytest.mark.parametrize("overrides,names", BAD)
