@@ -246,11 +246,14 @@ class _ScriptedServer:
         self.thread.join(timeout=5)
 
 
-def _reply(text: str, logprobs: list | None = None) -> dict:
+def _reply(text: str, logprobs: list | None = None, completion_tokens: int | None = None) -> dict:
     choice = {"index": 0, "message": {"role": "assistant", "content": text}, "finish_reason": "stop"}
     if logprobs is not None:
         choice["logprobs"] = {"content": logprobs}
-    return {"id": "x", "object": "chat.completion", "choices": [choice]}
+    reply = {"id": "x", "object": "chat.completion", "choices": [choice]}
+    if completion_tokens is not None:
+        reply["usage"] = {"prompt_tokens": 20, "completion_tokens": completion_tokens}
+    return reply
 
 
 def _ask(**kw):
@@ -295,6 +298,34 @@ def test_client_retries_server_errors_not_bad_requests_and_reads_answers():
     assert server.received[1]["messages"][0]["content"][0]["image_url"]["url"].startswith(
         "data:image/jpeg;base64,"
     )
+
+
+def test_extra_body_goes_into_every_request_and_generated_tokens_are_read_back():
+    """VLLMBackend(extra_body={"ignore_eos": True}) (the throughput benchmark's like-for-like
+    request) sends it in every body, the probe's included, beside the request's own max_tokens
+    and nothing else; answers carry usage.completion_tokens. By default nothing is added."""
+    script = [(200, _reply("0", completion_tokens=1)), (200, _reply("1 2 3", completion_tokens=4))]
+    server = _ScriptedServer(script)
+    backend = VLLMBackend("m", endpoints=[server.url], retries=0, extra_body={"ignore_eos": True})
+    try:
+        answer = backend.generate([_ask(max_tokens=4)])[0]
+    finally:
+        backend.close()
+    default_server = _ScriptedServer([(200, _reply("0")), (200, _reply("7"))])
+    default = VLLMBackend("m", endpoints=[default_server.url], retries=0)
+    try:
+        plain = default.generate([_ask(max_tokens=4)])[0]
+    finally:
+        default.close()
+        default_server.close()
+        server.close()
+    assert answer.error is None and answer.text == "1 2 3" and answer.output_tokens == 4
+    assert [b["ignore_eos"] for b in server.received] == [True, True]  # the probe and the request
+    body = server.received[1]
+    assert body["max_tokens"] == 4 and body["temperature"] == 0.0
+    assert set(body) == {"model", "messages", "max_tokens", "temperature", "ignore_eos"}  # no regex
+    assert plain.text == "7" and plain.output_tokens is None  # a reply without usage
+    assert all("ignore_eos" not in b for b in default_server.received)
 
 
 def _entry(token: str, probs: dict[str, float]) -> dict:

@@ -92,11 +92,14 @@ class VLMRequest:
 @dataclass
 class VLMAnswer:
     """text: the generated answer (stripped); expected: the log-probability expected value, or
-    None when not asked for or not computable; error: None, or one line saying what went wrong."""
+    None when not asked for or not computable; error: None, or one line saying what went wrong;
+    output_tokens: tokens generated, where the backend reports them (a vLLM server's
+    ``usage.completion_tokens``), else None."""
 
     text: str = ""
     expected: float | None = None
     error: str | None = None
+    output_tokens: int | None = None
 
 
 class VLMBackend:

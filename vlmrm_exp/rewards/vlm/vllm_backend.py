@@ -186,6 +186,10 @@ class VLLMBackend(VLMBackend):
           server gets a random one instead.
       health_interval_s / dead_after_s: the liveness check (see the module docstring).
       top_logprobs: alternatives per position read for ``VLMAnswer.expected``.
+      extra_body: fields added to every chat completions body as they are, e.g. vLLM's
+          ``{"ignore_eos": true}`` so that every answer is ``max_tokens`` long (the throughput
+          benchmark, to match ``vllm bench serve --ignore-eos``). None (the default, and training's):
+          nothing added.
       server: ``rm.vllm.server`` (see server.py); with ``autostart: true`` this backend starts
           ``vllm serve`` for ``model`` and uses it instead of ``endpoints``.
     """
@@ -209,6 +213,7 @@ class VLLMBackend(VLMBackend):
         top_logprobs: int = 10,
         health_interval_s: float = 2.0,
         dead_after_s: float = 15.0,
+        extra_body: dict | None = None,
         server: dict | None = None,
     ):
         del seed  # greedy decoding: nothing to seed
@@ -218,6 +223,7 @@ class VLLMBackend(VLMBackend):
         self.concurrency, self.timeout_s = int(concurrency), float(timeout_s)
         self.retries, self.backoff_s, self.top_logprobs = int(retries), float(backoff_s), int(top_logprobs)
         self.encode = ImageEncoder(jpeg_quality)
+        self.extra_body = dict(extra_body or {})
         # peak_in_flight: most requests in flight at once (all of a step's envs, when concurrency allows)
         self.stats = {"requests": 0, "retries": 0, "errors": 0, "peak_in_flight": 0}
         self.server = None
@@ -462,6 +468,7 @@ class VLLMBackend(VLMBackend):
             body["structured_outputs"] = {"regex": req.regex}
         if req.logprobs:
             body.update(logprobs=True, top_logprobs=self.top_logprobs)
+        body.update(self.extra_body)
         return body
 
     def _message(self, message: dict) -> dict:
@@ -537,7 +544,10 @@ class VLLMBackend(VLMBackend):
                     TokenStep(t["token"], {a["token"]: a["logprob"] for a in t.get("top_logprobs") or []})
                 )
             expected = expected_value(steps, req)
-        return VLMAnswer(text=raw.strip(), expected=expected)
+        generated = (response.get("usage") or {}).get("completion_tokens")
+        return VLMAnswer(
+            text=raw.strip(), expected=expected, output_tokens=None if generated is None else int(generated)
+        )
 
     def _exact_expected(self, req: VLMRequest, response: dict) -> float | None:
         """``exact_expectation`` over ``req.choices``, or None (then ``expected`` stays the digit-by-digit
