@@ -1,11 +1,20 @@
 """6. The vLLM client (``VLLMBackend``) against the CPU vLLM server with the tiny random Qwen2-VL.
 
-Throughput: requests/s of our client at concurrency 32 (the pipeline's way: one ``generate``
-call per vectorized step of 32 envs, each with its own rendered 224x224 CartPole frame; JPEG
-encoding is inside the timing, as in training) vs the server's capacity
-as vLLM's own benchmark tool measures it (``vllm bench serve``, chat endpoint, random
-multimodal dataset, one 224x224 image, the same text length and output length, at
-``--max-concurrency 32``). Ratio = ours / vLLM's [>= 0.9].
+Throughput, like for like, at concurrency 32 and 128 (one row each): requests/s of our client
+(the pipeline's way: one ``generate`` call per vectorized step of 32 or 128 envs, each with its
+own rendered 224x224 CartPole frame; JPEG encoding is inside the timing, as in training) vs the
+server's capacity as vLLM's own benchmark tool measures it (``vllm bench serve``, chat endpoint,
+random multimodal dataset, one 224x224 image, the same text length, ``--max-concurrency`` 32 or
+128), on the same server. Both sides generate the same number of tokens: every request asks for
+``OUTPUT_TOKENS`` tokens and ignores EOS (the bench's ``--ignore-eos``; our client sends vLLM's
+``ignore_eos: true`` through ``VLLMBackend(extra_body=...)``, which only this benchmark sets),
+and the row shows the mean tokens each side got back (``usage.completion_tokens``; the bench's
+total_output_tokens / completed). Without it the random model stops at EOS at once and our
+client would be timed on shorter answers than the bench. Each side warms up first (ours: one
+step of other frames; the bench: its first prompt, ``concurrency`` times), and each measurement
+has prompts of its own (other frames, another bench seed), so the server's prefix cache holds
+none of ours and only the bench's first. Ratio = ours / vLLM's [>= 0.9].
+The server is started with ``--max-num-seqs 128`` so that all 128 run at once.
 
 Prefix cache: time per request with 8 few-shot images (the CartPole examples, rendered by the
 run's renderer) in front of the query, servers started with prefix caching on vs off.
@@ -25,7 +34,8 @@ from benchmarks.common import REPO_ROOT, Row, Size, Skip, compose
 
 TITLE = "vLLM client vs vLLM's own benchmark; few-shot prefix cache"
 VLLM = REPO_ROOT / ".venv-vllm" / "bin" / "vllm"
-CONCURRENCY = 32
+CONCURRENCY = 32  # the few-shot latency's batch
+THROUGHPUT_CONCURRENCY = (32, 128)
 OUTPUT_TOKENS = 4
 FEW_SHOT = 8
 SERVER_ENV = {"VLLM_CPU_KVCACHE_SPACE": 2, "VLLM_CPU_OMP_THREADS_BIND": "auto", "HF_HUB_OFFLINE": 1}
@@ -46,7 +56,7 @@ def _server(model_dir: str, prefix_caching: bool, work_dir: Path):
         port=None,
         dtype="float32",
         max_model_len=4096,
-        max_num_seqs=CONCURRENCY,
+        max_num_seqs=max(THROUGHPUT_CONCURRENCY),
         prefix_caching=prefix_caching,
         env=SERVER_ENV,
         extra_flags=["--enforce-eager"],
@@ -54,10 +64,16 @@ def _server(model_dir: str, prefix_caching: bool, work_dir: Path):
     ).start()
 
 
-def _client(model_dir: str, url: str):
+def _client(model_dir: str, url: str, concurrency: int = CONCURRENCY, extra_body: dict | None = None):
     from vlmrm_exp.rewards.vlm.vllm_backend import VLLMBackend
 
-    return VLLMBackend(model_dir, max_images=FEW_SHOT + 1, endpoints=[url], concurrency=CONCURRENCY)
+    return VLLMBackend(
+        model_dir,
+        max_images=FEW_SHOT + 1,
+        endpoints=[url],
+        concurrency=concurrency,
+        extra_body=extra_body,
+    )
 
 
 def _frames(renderer, n: int, seed: int = 0) -> np.ndarray:
@@ -72,10 +88,13 @@ def _frames(renderer, n: int, seed: int = 0) -> np.ndarray:
     )
 
 
-def client_throughput(backend, renderer, n: int) -> dict:
+def client_throughput(backend, renderer, n: int, concurrency: int, seed: int) -> dict:
+    """Requests/s of ``n`` requests, ``concurrency`` per ``generate`` call, after a warm-up call on
+    other frames (no timed prompt is in the image cache or the server's prefix cache). No regex:
+    the bench's requests have none either."""
     from vlmrm_exp.rewards.vlm.backend import VLMRequest
 
-    frames = _frames(renderer, n)
+    frames = _frames(renderer, n + concurrency, seed=seed)
     requests = [
         VLMRequest(
             [{"role": "user", "content": [{"type": "image", "image": f}, {"type": "text", "text": QUERY}]}],
@@ -83,21 +102,24 @@ def client_throughput(backend, renderer, n: int) -> dict:
         )
         for f in frames
     ]
-    backend.generate(requests[:CONCURRENCY])  # warm-up
+    backend.generate(requests[n:])  # warm-up
     start = time.perf_counter()
     answers = []
-    for i in range(0, n, CONCURRENCY):  # one generate per vectorized step, as the pipeline calls it
-        answers += backend.generate(requests[i : i + CONCURRENCY])
+    for i in range(0, n, concurrency):  # one generate per vectorized step, as the pipeline calls it
+        answers += backend.generate(requests[i : min(i + concurrency, n)])
     seconds = time.perf_counter() - start
-    errors = sum(a.error is not None for a in answers)
+    tokens = [a.output_tokens for a in answers if a.error is None]
     return {
         "req_s": n / seconds,
-        "errors": errors,
+        "errors": sum(a.error is not None for a in answers),
+        "output_tokens_mean": float(np.mean(tokens)) if tokens and None not in tokens else None,
         "answer_chars": float(np.mean([len(a.text) for a in answers])),
     }
 
 
-def vllm_bench(model_dir: str, url: str, n: int, input_tokens: int, work_dir: Path) -> dict:
+def vllm_bench(
+    model_dir: str, url: str, n: int, input_tokens: int, concurrency: int, seed: int, work_dir: Path
+) -> dict:
     base = url[: -len("/v1")]
     cmd = [
         str(VLLM),
@@ -128,10 +150,10 @@ def vllm_bench(model_dir: str, url: str, n: int, input_tokens: int, work_dir: Pa
         "--num-prompts",
         str(n),
         "--max-concurrency",
-        str(CONCURRENCY),
+        str(concurrency),
         "--ignore-eos",
         "--num-warmups",
-        str(CONCURRENCY),
+        str(concurrency),
         "--save-result",
         "--result-dir",
         str(work_dir),
@@ -139,8 +161,10 @@ def vllm_bench(model_dir: str, url: str, n: int, input_tokens: int, work_dir: Pa
         "vllm_bench.json",
         "--disable-tqdm",
         "--seed",
-        "0",
+        str(seed),
     ]
+    path = work_dir / "vllm_bench.json"
+    path.unlink(missing_ok=True)  # a previous measurement's result is not this one's
     out = subprocess.run(
         cmd,
         check=False,
@@ -149,15 +173,16 @@ def vllm_bench(model_dir: str, url: str, n: int, input_tokens: int, work_dir: Pa
         env={"HF_HUB_OFFLINE": "1", "PATH": "/usr/bin:/bin"},
         timeout=600,
     )
-    path = work_dir / "vllm_bench.json"
     if out.returncode != 0 or not path.is_file():
         tail = (out.stderr or out.stdout).strip().splitlines()[-3:]
         raise RuntimeError(f"vllm bench serve failed ({out.returncode}): {' | '.join(tail)}")
     result = json.loads(path.read_text())
+    completed = result.get("completed") or 0
     return {
         "req_s": float(result["request_throughput"]),
-        "completed": result.get("completed"),
-        "mean_output_tokens": result.get("total_output_tokens", 0) / max(result.get("completed") or 1, 1),
+        "completed": completed,
+        "failed": result.get("failed"),
+        "output_tokens_mean": result.get("total_output_tokens", 0) / completed if completed else None,
     }
 
 
@@ -189,6 +214,39 @@ def few_shot_latency(backend, renderer, n: int) -> dict:
     return {"single_s": single, "batched_s": batched}
 
 
+def throughput_row(
+    model_dir: str, url: str, renderer, size: Size, concurrency: int, input_tokens: int, work_dir: Path
+) -> Row:
+    """Our client and ``vllm bench serve`` at ``concurrency``, both ignoring EOS: the same tokens each."""
+    n = max(size.vllm_prompts, 2 * concurrency)  # at least two timed steps besides the warm-up
+    seed = 100 + concurrency  # prompts of this measurement's own (the few-shot rows use seed 1)
+    backend = _client(model_dir, url, concurrency, extra_body={"ignore_eos": True})
+    try:
+        ours = client_throughput(backend, renderer, n, concurrency, seed)
+    finally:
+        backend.close()
+    theirs = vllm_bench(model_dir, url, n, input_tokens, concurrency, seed, work_dir)
+    return Row(
+        f"tiny Qwen2-VL, 1 image 224x224, concurrency {concurrency}, "
+        f"both ignore EOS, {OUTPUT_TOKENS} tokens each",
+        "client / vllm bench serve req/s (like for like)",
+        ours["req_s"] / theirs["req_s"],
+        ">= 0.9",
+        details={
+            "client_req_s": ours["req_s"],
+            "vllm_bench_req_s": theirs["req_s"],
+            "prompts": n,
+            "client_errors": ours["errors"],
+            "bench_failed": theirs["failed"],
+            "text_tokens": input_tokens,
+            "max_tokens": OUTPUT_TOKENS,
+            "client_output_tokens_mean": ours["output_tokens_mean"],
+            "bench_output_tokens_mean": theirs["output_tokens_mean"],
+            "client_answer_chars": ours["answer_chars"],
+        },
+    )
+
+
 def measure(size: Size, work_dir: Path) -> list[Row]:
     if not VLLM.is_file():
         raise Skip(f"{VLLM.relative_to(REPO_ROOT)} is absent: run scripts/setup_vllm_cpu.sh (make vllm-cpu)")
@@ -205,27 +263,14 @@ def measure(size: Size, work_dir: Path) -> list[Row]:
         server = _server(model_dir, caching, work_dir)
         backend = None
         try:
-            backend = _client(model_dir, server.url)
             if caching:
-                ours = client_throughput(backend, renderer, size.vllm_prompts)
-                theirs = vllm_bench(model_dir, server.url, size.vllm_prompts, input_tokens, work_dir)
-                rows.append(
-                    Row(
-                        f"tiny Qwen2-VL, 1 image 224x224, concurrency {CONCURRENCY}",
-                        "client / vllm bench serve req/s",
-                        ours["req_s"] / theirs["req_s"],
-                        ">= 0.9",
-                        details={
-                            "client_req_s": ours["req_s"],
-                            "vllm_bench_req_s": theirs["req_s"],
-                            "client_errors": ours["errors"],
-                            "text_tokens": input_tokens,
-                            "output_tokens": OUTPUT_TOKENS,
-                            "bench_mean_output_tokens": theirs["mean_output_tokens"],
-                            "client_answer_chars": ours["answer_chars"],
-                        },
+                for concurrency in THROUGHPUT_CONCURRENCY:
+                    rows.append(
+                        throughput_row(
+                            model_dir, server.url, renderer, size, concurrency, input_tokens, work_dir
+                        )
                     )
-                )
+            backend = _client(model_dir, server.url)
             latency[caching] = few_shot_latency(backend, renderer, size.vllm_prompts)
         finally:
             if backend is not None:
