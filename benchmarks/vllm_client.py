@@ -13,7 +13,8 @@ total_output_tokens / completed). Without it the random model stops at EOS at on
 client would be timed on shorter answers than the bench. Each side warms up first (ours: one
 step of other frames; the bench: its first prompt, ``concurrency`` times), and each measurement
 has prompts of its own (other frames, another bench seed), so the server's prefix cache holds
-none of ours and only the bench's first. Ratio = ours / vLLM's [>= 0.9].
+none of ours and only the bench's first. ``size.repeats`` pairs, interleaved (who goes first
+alternates); ratio = the median of ours / vLLM's [>= 0.9].
 The server is started with ``--max-num-seqs 128`` so that all 128 run at once.
 
 Prefix cache: time per request with 8 few-shot images (the CartPole examples, rendered by the
@@ -30,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.common import REPO_ROOT, Row, Size, Skip, compose
+from benchmarks.common import REPO_ROOT, Row, Size, Skip, compose, median
 
 TITLE = "vLLM client vs vLLM's own benchmark; few-shot prefix cache"
 VLLM = REPO_ROOT / ".venv-vllm" / "bin" / "vllm"
@@ -217,32 +218,45 @@ def few_shot_latency(backend, renderer, n: int) -> dict:
 def throughput_row(
     model_dir: str, url: str, renderer, size: Size, concurrency: int, input_tokens: int, work_dir: Path
 ) -> Row:
-    """Our client and ``vllm bench serve`` at ``concurrency``, both ignoring EOS: the same tokens each."""
+    """Our client and ``vllm bench serve`` at ``concurrency``, both ignoring EOS (the same tokens each),
+    ``size.repeats`` times interleaved (who goes first alternates); the median ratio."""
     n = max(size.vllm_prompts, 2 * concurrency)  # at least two timed steps besides the warm-up
-    seed = 100 + concurrency  # prompts of this measurement's own (the few-shot rows use seed 1)
     backend = _client(model_dir, url, concurrency, extra_body={"ignore_eos": True})
+    ours, theirs = [], []
     try:
-        ours = client_throughput(backend, renderer, n, concurrency, seed)
+        for rep in range(size.repeats):
+            seed = 1000 * concurrency + rep  # prompts of this measurement's own (the few-shot rows: seed 1)
+            for side in ("client", "bench") if rep % 2 == 0 else ("bench", "client"):
+                if side == "client":
+                    ours.append(client_throughput(backend, renderer, n, concurrency, seed))
+                else:
+                    theirs.append(vllm_bench(model_dir, url, n, input_tokens, concurrency, seed, work_dir))
     finally:
         backend.close()
-    theirs = vllm_bench(model_dir, url, n, input_tokens, concurrency, seed, work_dir)
+    ratios = [o["req_s"] / t["req_s"] for o, t in zip(ours, theirs)]
+
+    def tokens(side: list[dict]) -> float | None:
+        means = [m["output_tokens_mean"] for m in side]
+        return None if None in means else float(np.mean(means))
+
     return Row(
         f"tiny Qwen2-VL, 1 image 224x224, concurrency {concurrency}, "
         f"both ignore EOS, {OUTPUT_TOKENS} tokens each",
         "client / vllm bench serve req/s (like for like)",
-        ours["req_s"] / theirs["req_s"],
+        median(ratios),
         ">= 0.9",
         details={
-            "client_req_s": ours["req_s"],
-            "vllm_bench_req_s": theirs["req_s"],
+            "client_req_s": median(o["req_s"] for o in ours),
+            "vllm_bench_req_s": median(t["req_s"] for t in theirs),
+            "ratios": [round(r, 3) for r in ratios],
             "prompts": n,
-            "client_errors": ours["errors"],
-            "bench_failed": theirs["failed"],
+            "client_errors": sum(o["errors"] for o in ours),
+            "bench_failed": sum(t["failed"] or 0 for t in theirs),
             "text_tokens": input_tokens,
             "max_tokens": OUTPUT_TOKENS,
-            "client_output_tokens_mean": ours["output_tokens_mean"],
-            "bench_output_tokens_mean": theirs["output_tokens_mean"],
-            "client_answer_chars": ours["answer_chars"],
+            "client_output_tokens_mean": tokens(ours),
+            "bench_output_tokens_mean": tokens(theirs),
+            "client_answer_chars": float(np.mean([o["answer_chars"] for o in ours])),
         },
     )
 
