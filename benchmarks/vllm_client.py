@@ -5,17 +5,27 @@ Throughput, like for like, at concurrency 32 and 128 (one row each): requests/s 
 own rendered 224x224 CartPole frame; JPEG encoding is inside the timing, as in training) vs the
 server's capacity as vLLM's own benchmark tool measures it (``vllm bench serve``, chat endpoint,
 random multimodal dataset, one 224x224 image, the same text length, ``--max-concurrency`` 32 or
-128), on the same server. Both sides generate the same number of tokens: every request asks for
-``OUTPUT_TOKENS`` tokens and ignores EOS (the bench's ``--ignore-eos``; our client sends vLLM's
-``ignore_eos: true`` through ``VLLMBackend(extra_body=...)``, which only this benchmark sets),
-and the row shows the mean tokens each side got back (``usage.completion_tokens``; the bench's
-total_output_tokens / completed). Without it the random model stops at EOS at once and our
-client would be timed on shorter answers than the bench. Each side warms up first (ours: one
-step of other frames; the bench: its first prompt, ``concurrency`` times), and each measurement
-has prompts of its own (other frames, another bench seed), so the server's prefix cache holds
-none of ours and only the bench's first. ``size.repeats`` pairs, interleaved (who goes first
-alternates); ratio = the median of ours / vLLM's [>= 0.9].
-The server is started with ``--max-num-seqs 128`` so that all 128 run at once.
+128), on the same server (started with ``--max-num-seqs 128``, so that all 128 run at once).
+
+Both sides generate the same tokens: every request asks for ``OUTPUT_TOKENS`` and ignores EOS
+(the bench's ``--ignore-eos``; our client sends vLLM's ``ignore_eos: true`` through
+``VLLMBackend(extra_body=...)``, which only this benchmark sets; no regex on either side), and
+the row shows the mean tokens each side got back (``usage.completion_tokens``; the bench's
+total_output_tokens / completed). The tiny random model, greedy, happens to answer four newlines
+without it too (finish_reason "length", 0 characters once stripped, so its answers look empty);
+``ignore_eos`` on both sides makes equal lengths a guarantee, not a property of random weights.
+Each side warms up first (ours: one step of other frames; the bench: its first prompt,
+``concurrency`` times), and each measurement has prompts of its own (other frames, another bench
+seed), so the server's prefix cache holds none of ours and only the bench's first.
+``size.repeats`` pairs, interleaved (who goes first alternates); ratio = the median of
+ours / vLLM's [>= 0.9].
+
+What still differs (checked once by hand on 2 shared cores): the prompts are equally long (116
+prompt tokens a request on both sides); the bench streams its answers; its images are random
+noise, which the server takes longer over than CartPole frames (our client sending such images
+instead: ~25 vs ~32 requests/s, bench ~23); it encodes them before its timing starts, ours inside
+it (~3 ms a request, before a step's first request goes out); ours waits for a step's last
+answer before the next step starts, as the pipeline does, while the bench keeps every slot busy.
 
 Prefix cache: time per request with 8 few-shot images (the CartPole examples, rendered by the
 run's renderer) in front of the query, servers started with prefix caching on vs off.
@@ -114,7 +124,6 @@ def client_throughput(backend, renderer, n: int, concurrency: int, seed: int) ->
         "req_s": n / seconds,
         "errors": sum(a.error is not None for a in answers),
         "output_tokens_mean": float(np.mean(tokens)) if tokens and None not in tokens else None,
-        "answer_chars": float(np.mean([len(a.text) for a in answers])),
     }
 
 
@@ -256,7 +265,6 @@ def throughput_row(
             "max_tokens": OUTPUT_TOKENS,
             "client_output_tokens_mean": tokens(ours),
             "bench_output_tokens_mean": tokens(theirs),
-            "client_answer_chars": float(np.mean([o["answer_chars"] for o in ours])),
         },
     )
 
