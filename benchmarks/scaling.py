@@ -236,10 +236,12 @@ def train_128(work_dir: Path, n: int, steps: int, workers: int) -> dict:
 # ---- the suite's entry ----------------------------------------------------------------------------------
 
 
-def _variants(n: int) -> list[tuple[str, int | None]]:
+def _variants(n: int, per_env: bool) -> list[tuple[str, int | None]]:
+    """dummy; one process per env (where rendering is the cost: FetchReach, up to MAX_PROCESSES);
+    one worker per core."""
     cores = os.cpu_count() or 1
     variants = [("dummy", None)]
-    if n <= MAX_PROCESSES:
+    if per_env and n <= MAX_PROCESSES:
         variants.append(("subproc", None))  # one process per env
     if cores < n:
         variants.append(("subproc", cores))
@@ -283,7 +285,7 @@ def measure(size: Size, work_dir: Path) -> list[Row]:
                     else max(2, size.pipeline_steps // 4)
                 )
                 steps = 2 if size.name == "smoke" else steps
-                for vec_env, workers in _variants(n):
+                for vec_env, workers in _variants(n, per_env=server is None):
                     r = point_in_child(
                         work_dir,
                         case=case,
@@ -302,6 +304,8 @@ def measure(size: Size, work_dir: Path) -> list[Row]:
                             n_envs=n,
                         )
                     )
+                    if size.name != "smoke":  # after every point: a cut run keeps what it measured
+                        (RESULTS_DIR / "scaling_points.json").write_text(json.dumps(points, indent=1) + "\n")
         finally:
             if server is not None:
                 server.close()
