@@ -8,6 +8,8 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from vlmrm_exp.config import FILLS
 from vlmrm_exp.rewards.base import RewardBatch, RewardModel
 
+_FLOAT32 = np.dtype(np.float32)
+
 
 class RewardModelVecEnv(VecEnvWrapper):
     """Scores all envs' frames in one call per step and returns the model's rewards.
@@ -64,7 +66,26 @@ class RewardModelVecEnv(VecEnvWrapper):
 
     def step_wait(self):
         obs, env_rewards, dones, infos = self.venv.step_wait()
-        if self.every_k == 1:  # the common case: every env scored, nothing held in between
+        model = self.reward_model
+        if self.every_k == 1 and not model.needs_frames:
+            # Every env scored on its state alone: _score's work, inlined. The cheapest models run
+            # here, where the wrapper's own microseconds are a visible part of a step.
+            n = len(infos)
+            rewards = model.score(RewardBatch(None, [info["rm_context"] for info in infos], env_rewards, {}))
+            if type(rewards) is not np.ndarray or rewards.dtype is not _FLOAT32 or rewards.shape != (n,):
+                rewards = self._checked(rewards, n)  # else np.asarray would return it as it is
+            self.calls += n
+        else:
+            rewards = self._score_step(infos, env_rewards, dones)
+        for info, gt, rm in zip(infos, env_rewards.tolist(), rewards.tolist()):
+            info["gt_reward"] = gt
+            info["rm_reward"] = rm
+        self.steps += self.num_envs
+        return obs, rewards, dones, infos
+
+    def _score_step(self, infos: list[dict], env_rewards: np.ndarray, dones: np.ndarray) -> np.ndarray:
+        """A step with frames or with every_k > 1: score the envs due, say which were, drop the frames."""
+        if self.every_k == 1:
             rewards = self._score(infos, env_rewards)
         else:
             rewards, queried = self._score_every_k(infos, env_rewards, dones)
@@ -74,11 +95,7 @@ class RewardModelVecEnv(VecEnvWrapper):
             for info in infos:
                 info.pop("frame", None)
                 info.pop("view_frames", None)
-        for info, gt, rm in zip(infos, env_rewards.tolist(), rewards.tolist()):
-            info["gt_reward"] = gt
-            info["rm_reward"] = rm
-        self.steps += self.num_envs
-        return obs, rewards, dones, infos
+        return rewards
 
     def _score(self, infos: list[dict], env_rewards: np.ndarray, idx=None) -> np.ndarray:
         """One model call for the envs in ``idx`` (all of them when None); returns float32 rewards."""
@@ -90,15 +107,19 @@ class RewardModelVecEnv(VecEnvWrapper):
                 extras["view_frames"] = np.stack([info["view_frames"] for info in picked])
         rewards = env_rewards if idx is None else env_rewards[idx]
         batch = RewardBatch(frames, [info["rm_context"] for info in picked], rewards, extras)
-        scores = np.asarray(self.reward_model.score(batch), dtype=np.float32)
-        if scores.shape != (len(picked),):
-            scores = scores.reshape(-1)
-            if scores.shape != (len(picked),):
-                raise RuntimeError(
-                    f"{type(self.reward_model).__name__}.score returned shape {scores.shape}, "
-                    f"expected ({len(picked)},)"
-                )
+        scores = self._checked(self.reward_model.score(batch), len(picked))
         self.calls += len(picked)
+        return scores
+
+    def _checked(self, scores, n: int) -> np.ndarray:
+        """The model's scores as float32 of shape (n,): flattened if they have n elements, else an error."""
+        scores = np.asarray(scores, dtype=np.float32)
+        if scores.shape != (n,):
+            scores = scores.reshape(-1)
+            if scores.shape != (n,):
+                raise RuntimeError(
+                    f"{type(self.reward_model).__name__}.score returned shape {scores.shape}, expected ({n},)"
+                )
         return scores
 
     def _score_every_k(self, infos: list[dict], env_rewards: np.ndarray, dones: np.ndarray):
