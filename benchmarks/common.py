@@ -9,6 +9,7 @@ shared machine drift between runs, ratios of neighbours much less.
 from __future__ import annotations
 
 import os
+import random
 import statistics
 import time
 from dataclasses import asdict, dataclass, field
@@ -116,14 +117,22 @@ def median(values) -> float:
     return float(statistics.median(values))
 
 
-def side_by_side(fns: dict, repeats: int, warmup: bool = True) -> dict[str, list[float]]:
-    """Seconds of each callable per repetition, run interleaved (a, b, a, b, ...)."""
+def side_by_side(
+    fns: dict, repeats: int, warmup: bool = True, shuffle_seed: int | None = None
+) -> dict[str, list[float]]:
+    """Seconds of each callable per repetition, run interleaved (a, b, a, b, ...). With
+    ``shuffle_seed`` each repetition runs them in a new order (seeded), so that none always runs
+    first or right after the same neighbour: for differences of a percent or two."""
     if warmup:
         for fn in fns.values():
             fn()
     times = {name: [] for name in fns}
+    order, rng = list(fns), random.Random(shuffle_seed)
     for _ in range(repeats):
-        for name, fn in fns.items():
+        if shuffle_seed is not None:
+            rng.shuffle(order)
+        for name in order:
+            fn = fns[name]
             start = time.perf_counter()
             fn()
             times[name].append(time.perf_counter() - start)
