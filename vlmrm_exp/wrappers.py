@@ -66,15 +66,8 @@ class RewardModelVecEnv(VecEnvWrapper):
 
     def step_wait(self):
         obs, env_rewards, dones, infos = self.venv.step_wait()
-        model = self.reward_model
-        if self.every_k == 1 and not model.needs_frames:
-            # Every env scored on its state alone: _score's work, inlined. The cheapest models run
-            # here, where the wrapper's own microseconds are a visible part of a step.
-            n = len(infos)
-            rewards = model.score(RewardBatch(None, [info["rm_context"] for info in infos], env_rewards, {}))
-            if type(rewards) is not np.ndarray or rewards.dtype is not _FLOAT32 or rewards.shape != (n,):
-                rewards = self._checked(rewards, n)  # else np.asarray would return it as it is
-            self.calls += n
+        if self.every_k == 1 and not self.reward_model.needs_frames:
+            rewards = self._score(infos, env_rewards)  # every env, on its state alone: no frames to drop
         else:
             rewards = self._score_step(infos, env_rewards, dones)
         for info, gt, rm in zip(infos, env_rewards.tolist(), rewards.tolist()):
@@ -113,6 +106,8 @@ class RewardModelVecEnv(VecEnvWrapper):
 
     def _checked(self, scores, n: int) -> np.ndarray:
         """The model's scores as float32 of shape (n,): flattened if they have n elements, else an error."""
+        if type(scores) is np.ndarray and scores.dtype is _FLOAT32 and scores.shape == (n,):
+            return scores  # what np.asarray would return unchanged, without its call
         scores = np.asarray(scores, dtype=np.float32)
         if scores.shape != (n,):
             scores = scores.reshape(-1)
