@@ -109,6 +109,13 @@ BAD = [
     (["rm.gt_mix=1.5"], "rm.gt_mix=1.5"),
     (["env=cartpole", "rm=clip_tiny", "rm.views=[front]"], "rm.views: env=cartpole"),
     (["rm.views=[front]", "rm.combine=median"], "rm.combine='median'"),
+    (["rm.views=[split]"], "rm.views: camera view 'split': env=fetch_reach has no such view"),
+    # one name, two geometries: the few-shot set of one view would be shown with the other's frames
+    (
+        ["camera=front", "rm.views={front:{azimuth:170,elevation:-20,distance:1.6}}"],
+        "camera view 'front' names two different views (azimuth 180, elevation -20, distance 1.6 and "
+        "azimuth 170",
+    ),
 ]
 
 

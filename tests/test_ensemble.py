@@ -8,7 +8,7 @@ import pytest
 from tests.conftest import compose
 from vlmrm_exp.config import ConfigError
 from vlmrm_exp.envs.adapters import adapter_for
-from vlmrm_exp.envs.cameras import Camera, ensemble_views, resolve_views
+from vlmrm_exp.envs.cameras import Camera, camera_schedule, ensemble_views, resolve_views
 from vlmrm_exp.rewards import build_reward_model
 from vlmrm_exp.rewards.base import RewardBatch, RewardSetup
 from vlmrm_exp.rewards.depth_blind import DepthBlindReward
@@ -16,8 +16,8 @@ from vlmrm_exp.rewards.ensemble import MultiViewEnsemble
 from vlmrm_exp.rewards.gt_mix import GroundTruthMix, check
 from vlmrm_exp.run import run
 
-DEFAULT_CAMERA = {"azimuth": 132.0, "elevation": -14.0, "distance": 2.5, "lookat": [1.3, 0.75, 0.55]}
-FRONT, SIDE = resolve_views(["front", "side"], DEFAULT_CAMERA)
+ENV = compose(["env=fetch_reach"]).env
+FRONT, SIDE = resolve_views(["front", "side"], ENV)
 FETCH = adapter_for("fetch_reach")
 THRESHOLD = 0.05
 
@@ -61,17 +61,23 @@ def _score(model, contexts):
     return model.score(RewardBatch(None, contexts, np.zeros(len(contexts), np.float32)))
 
 
-def test_resolve_views_from_camera_configs_and_explicit():
-    assert [c.name for c in resolve_views(["split"], DEFAULT_CAMERA)] == ["front", "side"]
-    assert FRONT.azimuth == 180.0 and SIDE.azimuth == 90.0 and FRONT.lookat == (1.3, 0.75, 0.55)
-    (fixed,) = resolve_views(["fixed"], DEFAULT_CAMERA)
-    assert fixed.azimuth == 132.0 and fixed.distance == 2.5
-    (top,) = resolve_views({"top": {"azimuth": 180.0, "elevation": -85.0, "distance": 1.5}}, DEFAULT_CAMERA)
+def test_resolve_views_from_the_env_config_and_explicit():
+    assert (FRONT.azimuth, FRONT.elevation, FRONT.distance) == (180.0, -20.0, 1.6)
+    assert SIDE.azimuth == 90.0 and FRONT.lookat == SIDE.lookat == (1.3, 0.75, 0.55)
+    (fixed,) = resolve_views(["fixed"], ENV)
+    assert (fixed.name, fixed.azimuth, fixed.distance) == ("fixed", 132.0, 2.5)
+    (top,) = resolve_views({"top": {"azimuth": 180.0, "elevation": -85.0, "distance": 1.5}}, ENV)
     assert top.elevation == -85.0 and top.lookat == (1.3, 0.75, 0.55)
-    with pytest.raises(ConfigError, match="allowed: .*front"):
-        resolve_views(["nowhere"], DEFAULT_CAMERA)
-    with pytest.raises(ConfigError, match="new view per episode"):
-        resolve_views(["random"], DEFAULT_CAMERA)
+    # The views come from the composed config: a changed view there is the view scored from.
+    moved = compose(["env=fetch_reach", "env.views.front.azimuth=170", "env.default_camera.lookat=[1,1,1]"])
+    (front,) = resolve_views(["front"], moved.env)
+    assert front.azimuth == 170.0 and front.lookat == (1.0, 1.0, 1.0)
+    moved_camera = compose(["camera=split", "env.views.front.azimuth=170"])
+    assert [v.azimuth for v in camera_schedule(moved_camera).views] == [170.0, 90.0]
+    assert [c.name for c in ensemble_views(compose(["rm.views=[side,study45]"]))] == ["side", "study45"]
+    for name in ("nowhere", "random", "split"):  # camera configs are not views
+        with pytest.raises(ConfigError, match=f"view '{name}'.*allowed: fixed, front, side, study45"):
+            resolve_views([name], ENV)
 
 
 @pytest.mark.parametrize("combine", ["mean", "min"])

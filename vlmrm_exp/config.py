@@ -73,6 +73,10 @@ def _check_choices(cfg: DictConfig) -> None:
             ensemble_views(cfg)
         except ConfigError as e:
             raise ConfigError(f"rm.views: {e}") from None
+    if env.get("mujoco", False):
+        from vlmrm_exp.rewards.vlm.views import run_cameras
+
+        run_cameras(cfg)  # every view the run scores from, each name one view
 
 
 def _check_capabilities(cfg: DictConfig) -> None:

@@ -41,6 +41,8 @@ class EnvSchema:
     # (H, W) frames for the reward model are rendered at: never larger and resized
     render_size: list[int] = field(default_factory=lambda: [224, 224])
     default_camera: CameraView | None = None
+    # named static views (camera files, rm.views and task views pick from these; `fixed` is default_camera)
+    views: dict[str, CameraView] = field(default_factory=dict)
     normalize_obs: bool = False
     success: dict[str, Any] = field(default_factory=dict)  # the adapter's success criterion
     algo_kwargs: dict[str, Any] = field(default_factory=dict)  # per algo name

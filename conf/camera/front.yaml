@@ -6,4 +6,4 @@ name: front
 mode: static
 reference: front
 views:
-  front: {azimuth: 180.0, elevation: -20.0, distance: 1.6, lookat: "${env.default_camera.lookat}"}
+  front: ${env.views.front}

@@ -13,5 +13,5 @@ ranges:
   elevation: [-40.0, -10.0]
   distance: [1.4, 2.0]
 views:
-  front: {azimuth: 180.0, elevation: -20.0, distance: 1.6, lookat: "${env.default_camera.lookat}"}
-  side: {azimuth: 90.0, elevation: -20.0, distance: 1.6, lookat: "${env.default_camera.lookat}"}
+  front: ${env.views.front}
+  side: ${env.views.side}

@@ -6,4 +6,4 @@ name: side
 mode: static
 reference: side
 views:
-  side: {azimuth: 90.0, elevation: -20.0, distance: 1.6, lookat: "${env.default_camera.lookat}"}
+  side: ${env.views.side}

@@ -7,5 +7,5 @@ name: split
 mode: split
 reference: front
 views:
-  front: {azimuth: 180.0, elevation: -20.0, distance: 1.6, lookat: "${env.default_camera.lookat}"}
-  side: {azimuth: 90.0, elevation: -20.0, distance: 1.6, lookat: "${env.default_camera.lookat}"}
+  front: ${env.views.front}
+  side: ${env.views.side}

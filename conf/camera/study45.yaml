@@ -11,4 +11,4 @@ name: study45
 mode: static
 reference: study45
 views:
-  study45: {azimuth: 132.0, elevation: -14.0, distance: 2.5, lookat: "${env.default_camera.lookat}"}
+  study45: ${env.views.study45}

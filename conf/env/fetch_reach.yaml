@@ -18,6 +18,13 @@ env:
   max_episode_steps: 50
   # The env's own view (camera=fixed); other cameras look at the same point.
   default_camera: {azimuth: 132.0, elevation: -14.0, distance: 2.5, lookat: [1.3, 0.75, 0.55]}
+  # The named static views of this scene. Camera files (conf/camera/*.yaml), rm.views and the
+  # analysis tasks' camera/views pick views from here by name (`fixed` is default_camera), so the
+  # run's saved config holds the geometry of every view it scored from.
+  views:
+    front: {azimuth: 180.0, elevation: -20.0, distance: 1.6, lookat: "${env.default_camera.lookat}"}
+    side: {azimuth: 90.0, elevation: -20.0, distance: 1.6, lookat: "${env.default_camera.lookat}"}
+    study45: {azimuth: 132.0, elevation: -14.0, distance: 2.5, lookat: "${env.default_camera.lookat}"}
   # FetchReach observations need normalising for SAC to train reliably (rl-baselines3-zoo does it too).
   normalize_obs: true
   # Ground truth: the final gripper-target distance is under the threshold.

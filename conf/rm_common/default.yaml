@@ -5,9 +5,10 @@ every_k: 1
 # Reward between queries: hold (repeat the last score) or extrapolate (linear, from the
 # env's last two scores; the next score is not known yet when SB3 needs the reward).
 fill: hold
-# Multi-view ensemble (vlmrm_exp/rewards/ensemble.py): score each state from these cameras
-# (camera config names, e.g. [front,side], or explicit {name: {azimuth, elevation, distance}})
-# and combine the scores by `combine` (mean or min); null = off, score the run camera's view.
+# Multi-view ensemble (vlmrm_exp/rewards/ensemble.py): score each state from these cameras (names
+# of the env's views, env.views, e.g. [front,side], where fixed is env.default_camera; or explicit
+# {name: {azimuth, elevation, distance}}) and combine the scores by `combine` (mean or min);
+# null = off, score the run camera's view.
 views: null
 combine: mean
 # Ground-truth verification mix: (1 - gt_mix) * rm + gt_mix * gt_scale * (success - 1), the

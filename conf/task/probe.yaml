@@ -7,9 +7,10 @@ setups: [lateral, depth, random]
 n_states: 100  # per setup
 # |gripper - target| for the lateral and depth setups
 offset_range: [0.0, 0.15]
-# The camera probed: null = the run camera's reference view (camera=front -> front); or a camera name.
+# The camera probed: null = the run camera's reference view (camera=front -> front); or a view name
+# (env.views, or fixed).
 camera: null
-# Camera consistency: every state also scored from each of these cameras (camera config names,
+# Camera consistency: every state also scored from each of these cameras (view names, env.views,
 # or explicit {name: {azimuth, elevation, distance}}); null or [] = skip.
 views: [front, side, fixed]
 # Where the gripper reaches (checked: mocap landings within a few mm) and where targets are drawn

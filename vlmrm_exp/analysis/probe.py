@@ -95,7 +95,7 @@ def _probe_camera(cfg: DictConfig) -> Camera:
     from vlmrm_exp.envs.cameras import camera_schedule, resolve_views
 
     if cfg.task.get("camera"):
-        return resolve_views([cfg.task.camera], cfg.env.default_camera)[0]
+        return resolve_views([cfg.task.camera], cfg.env)[0]
     return camera_schedule(cfg).reference
 
 
@@ -215,7 +215,7 @@ def probe(cfg: DictConfig, run_dir: Path) -> dict:
         )
     OmegaConf.save(cfg, run_dir / "config.yaml", resolve=True)
     camera = _probe_camera(cfg)
-    views = resolve_views(cfg.task.views, cfg.env.default_camera) if cfg.task.get("views") else []
+    views = resolve_views(cfg.task.views, cfg.env) if cfg.task.get("views") else []
     renderer = StateRenderer(cfg)
     model = build_reward_model(cfg.rm, reward_setup(cfg, run_dir, renderer))
     try:

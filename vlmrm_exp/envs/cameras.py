@@ -13,9 +13,6 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from vlmrm_exp.errors import ConfigError
-from vlmrm_exp.paths import CONF_DIR
-
-CAMERA_CONF_DIR = CONF_DIR / "camera"
 
 
 @dataclass(frozen=True)
@@ -133,32 +130,26 @@ def camera_schedule(cfg: DictConfig) -> CameraSchedule | None:
     )
 
 
-def resolve_views(spec, default_camera) -> list[Camera]:
-    """Cameras named by ``spec``: a list of camera config names (each contributes the views of
-    ``conf/camera/<name>.yaml``; one without views, like ``fixed``, the env's default camera),
-    or a dict ``name -> {azimuth, elevation, distance, lookat?}`` (lookat defaults to the env's)."""
-    default = OmegaConf.to_container(OmegaConf.create(default_camera), resolve=True)
+def resolve_views(spec, env) -> list[Camera]:
+    """Cameras named by ``spec``: a list of the env's view names (``env.views``; ``fixed`` is its
+    ``default_camera``), or a dict ``name -> {azimuth, elevation, distance, lookat?}`` (lookat
+    defaults to the env's). ``env`` is the composed env config, so the views are the run's own."""
+    env = OmegaConf.to_container(env, resolve=True) if OmegaConf.is_config(env) else env
     spec = OmegaConf.to_container(spec, resolve=True) if OmegaConf.is_config(spec) else spec
+    default = env["default_camera"]
     if isinstance(spec, str):
         spec = [spec]
     if isinstance(spec, dict):
         return [Camera.from_dict(str(n), {"lookat": default["lookat"], **v}) for n, v in spec.items()]
+    known = {"fixed": default, **(env.get("views") or {})}
     cameras = []
     for name in spec:
-        path = CAMERA_CONF_DIR / f"{name}.yaml"
-        if not path.is_file():
-            known = ", ".join(sorted(p.stem for p in CAMERA_CONF_DIR.glob("*.yaml")))
-            raise ConfigError(f"camera view {name!r}: no conf/camera/{name}.yaml; allowed: {known}")
-        # The camera files look at ${env.default_camera.lookat}: resolve them against this env.
-        node = OmegaConf.create({"env": {"default_camera": default}, "camera": OmegaConf.load(path)})
-        cam = OmegaConf.to_container(node, resolve=True)["camera"]
-        if cam.get("mode") == "random":
+        if name not in known:
             raise ConfigError(
-                f"camera view {name!r} draws a new view per episode; name static cameras "
-                "(front, side, split, fixed) or give explicit views"
+                f"camera view {name!r}: env={env['name']} has no such view (env.views); "
+                f"allowed: {', '.join(sorted(known))}, or explicit {{name: {{azimuth, elevation, distance}}}}"
             )
-        views = cam.get("views") or {name: default}
-        cameras += [Camera.from_dict(n, v) for n, v in views.items()]
+        cameras.append(Camera.from_dict(name, known[name]))
     if not cameras:
         raise ConfigError("rm.views is empty: name at least one camera, e.g. rm.views=[front,side]")
     return cameras
@@ -169,4 +160,4 @@ def ensemble_views(cfg) -> list[Camera] | None:
     spec = cfg.rm.get("views")
     if not spec or not cfg.env.get("mujoco", False):  # validate() refuses views off MuJoCo envs
         return None
-    return resolve_views(spec, cfg.env.default_camera)
+    return resolve_views(spec, cfg.env)

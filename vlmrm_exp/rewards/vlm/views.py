@@ -49,11 +49,20 @@ def run_cameras(cfg) -> list[Camera] | None:
     for key in ("task.camera", "task.views"):  # task=probe / task=robustness score from these too
         spec = OmegaConf.select(cfg, key)
         if spec:
-            cameras += resolve_views([spec] if isinstance(spec, str) else spec, cfg.env.default_camera)
+            cameras += resolve_views([spec] if isinstance(spec, str) else spec, cfg.env)
     out: dict[str, Camera] = {}
     for cam in cameras:
-        out.setdefault(cam.name, cam)
+        # Example sets are matched to a frame by its camera's name, so a name means one view.
+        if out.setdefault(cam.name, cam) != cam:
+            raise ConfigError(
+                f"camera view {cam.name!r} names two different views ({_geometry(out[cam.name])} and "
+                f"{_geometry(cam)}); give the explicit one another name"
+            )
     return list(out.values())
+
+
+def _geometry(cam: Camera) -> str:
+    return f"azimuth {cam.azimuth:g}, elevation {cam.elevation:g}, distance {cam.distance:g}"
 
 
 def nearest(cameras: list[Camera], camera: dict | None) -> Camera:
