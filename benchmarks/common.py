@@ -25,7 +25,7 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 CONF_DIR = REPO_ROOT / "conf"
 RESULTS_DIR = REPO_ROOT / "benchmarks" / "results"
 # Overrides every benchmark config gets: quiet, no logger outputs, no monitors.
-QUIET = ["task.progress_bar=false", "verbose=false", "task.hack_monitor.enabled=false"]
+QUIET = ["task.progress_bar=false", "verbose=false", "task.callbacks.hack_monitor=null"]
 
 
 class Skip(Exception):

@@ -213,7 +213,7 @@ def train_128(work_dir: Path, n: int, steps: int, workers: int) -> dict:
         "task.progress_bar=false",
         "verbose=false",
         "task.video.n_episodes=0",
-        "task.hack_monitor.enabled=false",
+        "task.callbacks.hack_monitor=null",
         f"hydra.run.dir={work_dir / 'train128'}",
     ]
     start = time.perf_counter()

@@ -40,7 +40,7 @@ def train_once(overrides: list[str], work_dir: Path) -> dict:
         else reward_env
     )
     learner = build_model(cfg, env, "cpu")
-    callbacks = build_callbacks(cfg, reward_env)
+    callbacks = build_callbacks(cfg)
     start = time.perf_counter()
     learner.learn(total_timesteps=int(cfg.total_timesteps), callback=list(callbacks.values()))
     total = time.perf_counter() - start

@@ -117,9 +117,9 @@ def test_callback_warns_once_and_never_crashes(caplog, tmp_path):
 def test_monitor_logs_during_real_training(tmp_path):
     cfg = compose(
         [
-            "task.hack_monitor.check_every=50",
-            "task.hack_monitor.episode_window=2",
-            "task.hack_monitor.patience=1",
+            "task.callbacks.hack_monitor.check_every=50",
+            "task.callbacks.hack_monitor.episode_window=2",
+            "task.callbacks.hack_monitor.patience=1",
             "total_timesteps=400",
             "eval.n_episodes=0",
         ]
@@ -134,6 +134,23 @@ def test_monitor_logs_during_real_training(tmp_path):
     assert len(summary["checks"]) == 400 // 50 and all(c["rm_gt_corr"] is not None for c in summary["checks"])
 
 
-def test_monitor_switch_off():
-    assert HackMonitor.from_config(compose(["task.hack_monitor.enabled=false"]).task.hack_monitor) is None
-    assert isinstance(HackMonitor.from_config(compose([]).task.hack_monitor), HackMonitor)
+def test_callbacks_are_built_from_their_config_nodes():
+    from stable_baselines3.common.callbacks import StopTrainingOnMaxEpisodes
+
+    from vlmrm_exp.config import ConfigError
+    from vlmrm_exp.learn.callbacks import RewardMetrics
+    from vlmrm_exp.run import build_callbacks
+
+    built = build_callbacks(compose(["task.curve_every=300", "task.callbacks.hack_monitor.patience=7"]))
+    assert list(built) == ["metrics", "hack_monitor"]
+    assert isinstance(built["metrics"], RewardMetrics) and built["metrics"].curve_every == 300
+    monitor = built["hack_monitor"]
+    assert isinstance(monitor, HackMonitor) and monitor.check_every == 2000
+    assert monitor.detector.points.maxlen == 7 + 1
+    assert list(build_callbacks(compose(["task.callbacks.hack_monitor=null"]))) == ["metrics"]
+    extra = "+task.callbacks.stop={_target_:stable_baselines3.common.callbacks.StopTrainingOnMaxEpisodes,max_episodes:3}"
+    built = build_callbacks(compose([extra]))
+    assert list(built)[-1] == "stop" and isinstance(built["stop"], StopTrainingOnMaxEpisodes)
+    assert built["stop"].max_episodes == 3
+    with pytest.raises(ConfigError, match=r"^task.callbacks.metrics: .*curve_evry"):
+        build_callbacks(compose(["+task.callbacks.metrics.curve_evry=5"]))

@@ -29,18 +29,24 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict:
     return get_method(cfg.task._target_)(cfg, run_dir)
 
 
-def build_callbacks(cfg: DictConfig, reward_env) -> dict:
-    """The training callbacks by name, in call order; add one line per callback (None = off).
-    A callback with ``state()``/``load_state()`` is checkpointed under its name."""
-    from vlmrm_exp.learn.callbacks import RewardMetrics
-    from vlmrm_exp.learn.hack_monitor import HackMonitor
+def build_callbacks(cfg: DictConfig) -> dict:
+    """The training callbacks of ``task.callbacks`` by name, in config order, each built from its
+    ``_target_`` (a null entry is off). One with ``state()``/``load_state()`` is checkpointed under
+    its name. Cheap to build, so a wrong entry is refused before the env and model are built."""
+    from hydra.errors import InstantiationException
+    from hydra.utils import instantiate
 
-    callbacks = {
-        "metrics": RewardMetrics(reward_env, curve_every=cfg.task.curve_every),
-        # Online reward-hacking monitor (task.hack_monitor.enabled switches it).
-        "hack_monitor": HackMonitor.from_config(cfg.task.get("hack_monitor")),
-    }
-    return {name: cb for name, cb in callbacks.items() if cb is not None}
+    from vlmrm_exp.errors import ConfigError
+
+    callbacks = {}
+    for name, node in (cfg.task.get("callbacks") or {}).items():
+        if node is None:
+            continue
+        try:
+            callbacks[name] = instantiate(node)
+        except InstantiationException as e:
+            raise ConfigError(f"task.callbacks.{name}: {' '.join(str(e).split())}") from None
+    return callbacks
 
 
 def find_resume_checkpoint(cfg: DictConfig, run_dir: Path):
@@ -148,6 +154,7 @@ class Pipeline:
         from vlmrm_exp.wrappers import RewardModelVecEnv
 
         device = resolve_device(cfg.device)
+        callbacks = build_callbacks(cfg)
         renderer = StateRenderer(cfg)
         reward_model = build_reward_model(cfg.rm, reward_setup(cfg, run_dir, renderer))
         reward_env = RewardModelVecEnv(
@@ -165,7 +172,6 @@ class Pipeline:
             model = build_model(cfg, env, device)
         wandb_run = start_wandb(cfg, run_dir)
         model.set_logger(build_logger(cfg, run_dir, resume.num_timesteps if resume else None, wandb_run))
-        callbacks = build_callbacks(cfg, reward_env)
         if resume is not None:
             resume.restore(model, reward_env, callbacks)
         log.info(
@@ -268,7 +274,7 @@ def finish(pipeline: Pipeline, train_time: float, start: float) -> dict:
             model,
             pipeline.vec_normalize,
             pipeline.reward_env,
-            pipeline.callbacks["metrics"].curve,
+            pipeline.callbacks["metrics"].curve if "metrics" in pipeline.callbacks else [],
         )
     except RewardModelUnavailable as e:
         raise RunInterrupted(

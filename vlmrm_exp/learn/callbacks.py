@@ -6,15 +6,20 @@ from collections import deque
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import unwrap_vec_wrapper
+
+from vlmrm_exp.wrappers import RewardModelVecEnv
 
 
 class RewardMetrics(BaseCallback):
     """Logs ``rm/*`` and ``gt/*`` from the infos the reward wrapper writes, and keeps a
-    training curve (timesteps, rolling ground-truth success and returns) for the plots."""
+    training curve (timesteps, rolling ground-truth success and returns) for the plots. The reward
+    wrapper's counters are read from the training env (under VecNormalize where there is one)."""
 
-    def __init__(self, reward_env, window: int = 100, curve_every: int = 1000):
+    def __init__(self, window: int = 100, curve_every: int = 1000):
         super().__init__()
-        self.reward_env, self.window, self.curve_every = reward_env, window, curve_every
+        self.reward_env = None
+        self.window, self.curve_every = window, curve_every
         self.success, self.rm_returns, self.gt_returns = (deque(maxlen=window) for _ in range(3))
         self.curve: list[dict] = []
         self._rm_ret = self._gt_ret = None
@@ -43,6 +48,13 @@ class RewardMetrics(BaseCallback):
     def restart_episodes(self) -> None:
         """The episodes in flight were dropped (a resume whose envs restart fresh episodes)."""
         self._rm_ret = self._gt_ret = None
+
+    def _init_callback(self) -> None:
+        self.reward_env = unwrap_vec_wrapper(self.training_env, RewardModelVecEnv)
+        if self.reward_env is None:
+            raise TypeError(
+                f"RewardMetrics needs a RewardModelVecEnv under {type(self.training_env).__name__}"
+            )
 
     def _on_training_start(self):
         if self._rm_ret is None:  # else load_state put back a resumed run's partial returns

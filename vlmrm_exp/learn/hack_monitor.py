@@ -102,17 +102,6 @@ class HackMonitor(BaseCallback):
         self._next_check = check_every
         self._broken = False
 
-    @classmethod
-    def from_config(cls, node) -> HackMonitor | None:
-        """``task.hack_monitor``: None when absent or ``enabled: false``."""
-        if not node or not node.get("enabled", False):
-            return None
-        from omegaconf import OmegaConf
-
-        kwargs = OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else dict(node)
-        kwargs.pop("enabled", None)
-        return cls(**kwargs)
-
     def state(self) -> dict:
         """Checkpointed (vlmrm_exp/learn/run_state.py): the detector's windows, the checks so far,
         the episodes' partial returns and the next check's step."""
