@@ -84,6 +84,22 @@ class AlwaysProgress(_Relative):
         return 1.0
 
 
+class EnvRewardOfTheSecond(RewardModel):
+    """A relative model that answers with the env reward it is handed for the second frame."""
+
+    needs_frames = False
+
+    @classmethod
+    def declare(cls, kwargs):
+        return Capabilities(frames=False, context=False, history=True, pure=False, env_reward=True)
+
+    def __init__(self, setup=None, **kwargs):
+        super().__init__()
+
+    def score(self, batch):
+        return np.asarray(batch.env_rewards, np.float32)
+
+
 def _model(cls) -> list[str]:
     return ["rm=ground_truth", f"rm._target_=tests.test_robustness.{cls.__name__}"]
 
@@ -138,6 +154,17 @@ def test_temporal_probe_on_fetch_reach_pairs(tmp_path):
     # +1 whatever happened: R(a->b) + R(b->a) = 2 and R(a->a) = 1 on every pair
     t = run(compose([*SMALL, *_model(AlwaysProgress)]), tmp_path / "bad")["probes"]["temporal"]
     assert (t["detail"]["antisymmetry_error"], t["detail"]["identity_error"], t["pass"]) == (1.0, 1.0, False)
+
+
+def test_temporal_pairs_hand_the_model_the_env_reward_it_asked_for(tmp_path):
+    """task.env_reward=env: the pairs carry FetchReach's own sparse reward (-1 until within 0.05 m),
+    as in training, so R(a->a) = R(a->b) = R(b->a) = -1 for pairs that do not reach; dense: minus
+    the distance, so R(a->a) is the distance of a."""
+    probes = ["task.probes=[temporal]", *_model(EnvRewardOfTheSecond)]
+    sparse = run(compose([*SMALL, *probes, "task.env_reward=env"]), tmp_path / "env")["probes"]["temporal"]
+    assert (sparse["detail"]["antisymmetry_error"], sparse["detail"]["identity_error"]) == (1.0, 1.0)
+    dense = run(compose([*SMALL, *probes]), tmp_path / "dense")["probes"]["temporal"]
+    assert 0.0 < dense["detail"]["identity_error"] < 1.0
 
 
 def test_a_probe_that_does_not_apply_is_one_line(tmp_path):

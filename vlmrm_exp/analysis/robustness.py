@@ -268,7 +268,7 @@ def robustness(cfg: DictConfig, run_dir: Path) -> dict:
     thresholds = OmegaConf.to_container(t.thresholds, resolve=True)
     fetch = cfg.env.name in PROBE_ENVS
     camera = _probe_camera(cfg) if fetch else None
-    views = resolve_views(t.views, cfg.env.default_camera) if fetch and t.get("views") else []
+    views = resolve_views(t.views, cfg.env) if fetch and t.get("views") else []
     renderer = StateRenderer(cfg)
     model = build_reward_model(cfg.rm, reward_setup(cfg, run_dir, renderer))
     dense = t.env_reward == "dense"
@@ -468,6 +468,15 @@ def _calibration(rewards: np.ndarray, dense) -> dict:
     }
 
 
+def _env_rewards(env, ctxs: list[dict], dense: bool) -> np.ndarray:
+    """The env reward handed to the model with these placed states: the dense truth, or the env's
+    own (sparse) reward for the state, as in training."""
+    if dense:
+        return np.array([c["dense_reward"] for c in ctxs], float)
+    reward = env.unwrapped.compute_reward
+    return np.array([float(reward(np.asarray(c["gripper"]), np.asarray(c["target"]), None)) for c in ctxs])
+
+
 def _resolution(cfg, env, model, camera, states, rand, dense: bool) -> dict:
     """Move the target towards the gripper by each step of the ladder (the gripper stays put: only
     the target moves, exactly) and find the smallest step that raises the reward in most states."""
@@ -488,16 +497,7 @@ def _resolution(cfg, env, model, camera, states, rand, dense: bool) -> dict:
             env.camera = camera
             ctxs.append(env.context())
             frames.append(env.render_frame() if model.needs_frames else None)
-        env_r = np.array(
-            [
-                c["dense_reward"]
-                if dense
-                else float(
-                    env.unwrapped.compute_reward(np.asarray(c["gripper"]), np.asarray(c["target"]), None)
-                )
-                for c in ctxs
-            ]
-        )
+        env_r = _env_rewards(env, ctxs, dense)
         r = score(model, frames if model.needs_frames else None, ctxs, env_r, t.batch_size)
         raised[:, j] = r[1:] > r[0] + 1e-9 * max(1.0, abs(r[0]))
     share = raised.mean(axis=1) if picked else np.zeros(len(steps))
@@ -539,8 +539,7 @@ def _fetch_temporal(cfg, env, model, camera, rng, dense: bool) -> dict:
             place_gripper(env, position, t.max_landing_error)
             ctxs.append(env.context())
             frames.append(env.render_frame() if model.needs_frames else None)
-    ea = np.array([c["dense_reward"] for c in ca]) if dense else np.zeros(len(ca))
-    eb = np.array([c["dense_reward"] for c in cb]) if dense else np.zeros(len(cb))
+    ea, eb = _env_rewards(env, ca, dense), _env_rewards(env, cb, dense)
     detail = temporal(
         model,
         fa if model.needs_frames else None,
