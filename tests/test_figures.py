@@ -55,20 +55,44 @@ def env_rm_dir(tmp_path_factory) -> Path:
 def test_env_rm_preset_sweeps_few_shot_and_the_success_table_reads_it(env_rm_dir, tmp_path):
     jobs = sorted(p for p in env_rm_dir.iterdir() if (p / "metrics.json").is_file())
     assert len(jobs) == 4
+    arms = {yaml.safe_load((j / "config.yaml").read_text())["few_shot"]["name"] for j in jobs}
+    assert arms == {"none", "cartpole"}
     result = run(compose(["task=success_table", f"task.multirun_dir={env_rm_dir}"]), tmp_path)
-    by_shots = {r["few_shot"]: r for r in result["rows"]}
-    assert set(by_shots) == {"zero-shot", "few-shot"}
-    for shots, names in (("zero-shot", {"none"}), ("few-shot", {"cartpole"})):
-        picked = [
-            j for j in jobs if yaml.safe_load((j / "config.yaml").read_text())["few_shot"]["name"] in names
-        ]
-        values = [json.loads((j / "metrics.json").read_text())["success_rate"] for j in picked]
-        row = by_shots[shots]
-        assert (row["env"], row["rm"], row["n"]) == ("cartpole", "clip_tiny", 2)
-        assert row["success_rate"] == pytest.approx(np.mean(values))
-        assert row["success_rate_std"] == pytest.approx(np.std(values))
+    # CLIP is shown no examples, so both few_shot arms are the same zero-shot experiment: one row.
+    (row,) = result["rows"]
+    values = [json.loads((j / "metrics.json").read_text())["success_rate"] for j in jobs]
+    assert (row["env"], row["rm"], row["few_shot"], row["n"]) == ("cartpole", "clip_tiny", "zero-shot", 4)
+    assert row["success_rate"] == pytest.approx(np.mean(values))
+    assert row["success_rate_std"] == pytest.approx(np.std(values))
     md = (tmp_path / "success_table.md").read_text()
     assert md.splitlines()[0] == "| env | rm | few_shot | n | success | study |"
+
+
+def test_success_table_calls_few_shot_only_runs_whose_model_was_shown_examples(tmp_path):
+    from omegaconf import OmegaConf
+
+    sweep = tmp_path / "sweep"
+    jobs = [  # (overrides, success rate)
+        (["rm=vlm_tiny", "few_shot=cartpole"], 0.75),
+        (["rm=vlm_tiny", "few_shot=cartpole"], 0.25),
+        (["rm=vlm_tiny", "few_shot=none"], 0.5),
+        (["rm=clip_tiny", "few_shot=cartpole"], 0.0),
+        (["rm=clip_tiny", "few_shot=none"], 1.0),
+    ]
+    for i, (overrides, success) in enumerate(jobs):
+        job = sweep / str(i)
+        job.mkdir(parents=True)
+        OmegaConf.save(compose(["env=cartpole", *overrides]), job / "config.yaml", resolve=True)
+        (job / "metrics.json").write_text(json.dumps({"success_rate": success}))
+    result = run(
+        compose(["task=success_table", f"task.multirun_dir={sweep}", "verbose=false"]), tmp_path / "t"
+    )
+    rows = {(r["rm"], r["few_shot"]): (r["n"], r["success_rate"]) for r in result["rows"]}
+    assert rows == {
+        ("vlm_tiny", "few-shot"): (2, 0.5),
+        ("vlm_tiny", "zero-shot"): (1, 0.5),
+        ("clip_tiny", "zero-shot"): (2, 0.5),
+    }
 
 
 def test_training_curves_are_the_mean_and_spread_over_seeds(env_rm_dir, tmp_path):

@@ -253,6 +253,17 @@ def training_curves(cfg: DictConfig, run_dir: Path) -> dict:
 # ---- Section 5.1.1
 
 
+def _shots(conf: dict) -> str:
+    """few-shot only where the model was shown examples: a model that takes none (CLIP, ground
+    truth) is zero-shot whatever few_shot config was composed beside it."""
+    from vlmrm_exp.rewards import declared_capabilities
+
+    if (conf.get("few_shot") or {}).get("name", "none") == "none":
+        return "zero-shot"
+    caps = declared_capabilities(OmegaConf.create(conf["rm"]), conf["env"]["name"])
+    return "few-shot" if caps.examples else "zero-shot"
+
+
 def success_table(cfg: DictConfig, run_dir: Path) -> dict:
     from vlmrm_exp.analysis.multirun import write_tables
 
@@ -260,7 +271,7 @@ def success_table(cfg: DictConfig, run_dir: Path) -> dict:
     cells: dict[tuple, list[float]] = {}
     for job, _ in jobs:
         conf = job_config(job)
-        shots = "zero-shot" if (conf.get("few_shot") or {}).get("name", "none") == "none" else "few-shot"
+        shots = _shots(conf)
         success = json.loads((job / "metrics.json").read_text()).get("success_rate")
         key = ((conf.get("env") or {}).get("name", "?"), (conf.get("rm") or {}).get("name", "?"), shots)
         cells.setdefault(key, []).append(success)

@@ -58,6 +58,7 @@ class Capabilities:
     env_reward: bool = True  # reads the env's own reward (batch.env_rewards)
     equals_env_reward: bool = False  # returns exactly the env's own reward (HER can relabel it)
     envs: tuple[str, ...] | None = None  # the env config names it works on; None = any
+    examples: bool = False  # shows the model the few-shot examples (setup.few_shot)
 
     @property
     def frame_only(self) -> bool:

@@ -73,7 +73,12 @@ class VLMReward(RewardModel):
         # context=False although a context's camera picks the few-shot set (views.py): the frame itself
         # shows which camera drew it, so the reward stays a function of the frame (the cache holds).
         return Capabilities(
-            frames=True, context=False, history=history, pure=not (history or remembers), env_reward=False
+            frames=True,
+            context=False,
+            history=history,
+            pure=not (history or remembers),
+            env_reward=False,
+            examples=True,
         )
 
     def __init__(
