@@ -261,9 +261,9 @@ def test_a_sub_env_goes_on_bitwise_from_its_saved_state(env_name):
 TIMING_KEYS = ("train_time_s", "wall_time_s")  # wall time: the only outputs allowed to differ
 # Hack monitor with small windows, so that its checks, points and alarm logic all run.
 MONITOR = [
-    "task.hack_monitor.check_every=50",
-    "task.hack_monitor.episode_window=4",
-    "task.hack_monitor.patience=2",
+    "task.callbacks.hack_monitor.check_every=50",
+    "task.callbacks.hack_monitor.episode_window=4",
+    "task.callbacks.hack_monitor.patience=2",
 ]
 SAC_RESUME = [
     *FAST,
@@ -313,7 +313,7 @@ def _run(
         return pipeline.run(compose(overrides), run_dir)
     build = pipeline.build_callbacks
     monkeypatch.setattr(
-        pipeline, "build_callbacks", lambda cfg, env: {**build(cfg, env), "signal": SignalAt(stop_at, signum)}
+        pipeline, "build_callbacks", lambda cfg: {**build(cfg), "signal": SignalAt(stop_at, signum)}
     )
     with pytest.raises(RunInterrupted) as stop:
         pipeline.run(compose(overrides), run_dir)
@@ -430,6 +430,32 @@ def test_clip_tiny_cartpole_resumes_exactly(tmp_path, monkeypatch):
     stopped = _interrupted_then_resumed(overrides, tmp_path / "resumed", monkeypatch, stop_at=216)
     assert _mid_episode(stopped) and stopped["reward_model"]["stats"]["image_forwards"] > 0
     _assert_same(_outcome(tmp_path / "resumed", "A2C"), _outcome(tmp_path / "straight", "A2C"))
+
+
+def test_a_relative_vlm_under_two_views_resumes_exactly(tmp_path, monkeypatch):
+    """The random-weight VLM answers nonsense: most answers fail to parse and repeat the stream's
+    last reward (fallback=previous). Its state is per env and view: each stream's previous frame
+    (relative mode), the last reward, and the answer counters, which end in metrics.json."""
+    overrides = [
+        *FAST,
+        *MONITOR,
+        "rm=vlm_tiny",
+        "rm.mode=relative",
+        "few_shot=none",
+        "rm.views=[front,side]",
+        "n_envs=2",
+        "total_timesteps=160",
+        "env.algo_kwargs.sac.learning_starts=60",
+        "task.curve_every=50",
+        "task.checkpoint.every=0",
+    ]
+    _run(overrides, tmp_path / "straight")
+    stopped = _interrupted_then_resumed(overrides, tmp_path / "resumed", monkeypatch, stop_at=80)
+    assert _mid_episode(stopped)
+    straight, resumed = _outcome(tmp_path / "straight", "SAC"), _outcome(tmp_path / "resumed", "SAC")
+    _assert_same(resumed, straight)
+    counted = {k: v for k, v in straight["metrics"].items() if k.startswith("rm/")}
+    assert counted and any(v for v in counted.values()), counted
 
 
 def test_subproc_vec_env_resumes_exactly(tmp_path, monkeypatch):
