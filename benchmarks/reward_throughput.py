@@ -7,6 +7,7 @@ wrapper's ``step_wait`` minus the inner env's ``step_wait`` (env stepping and re
 item 3 measures). The raw side is ``encode_image`` on a pre-made normalised tensor of the same
 batch size and precision, back to back (its weights stay in the CPU's caches, which the
 pipeline's rendering between steps evicts: the pipeline side carries that cost too). Ratio = raw seconds / pipeline seconds (= pipeline throughput / raw).
+``raw_over_hot_score`` separates the two: the same ``score`` on one step's frames back to back.
 """
 
 from __future__ import annotations
@@ -35,9 +36,11 @@ def pipeline_ratio(
     """Median raw/pipeline time ratio and the throughputs behind it, CartPole with ``n_envs`` envs."""
     import time
 
+    import numpy as np
     import torch
 
     from vlmrm_exp.render import make_vec_env
+    from vlmrm_exp.rewards.base import RewardBatch
     from vlmrm_exp.wrappers import RewardModelVecEnv
 
     cfg = compose(["env=cartpole", f"n_envs={n_envs}", f"device={device}", *overrides])
@@ -70,13 +73,27 @@ def pipeline_ratio(
             reward_env.step(a)
         return outer.seconds - inner.seconds, score.seconds
 
-    raw(), pipeline()  # warm-up
-    ratios, pipe_s, raw_s, score_s = [], [], [], []
+    # The model's own work without the env steps between its calls: one step's real frames scored
+    # back to back, in caches as warm as the raw side's. raw / hot is what preprocessing and the
+    # reward formula cost; hot / pipeline is refilling the caches the env step evicted.
+    _, _, _, infos = vec.step(actions[0])
+    step_batch = RewardBatch(
+        np.stack([i["frame"] for i in infos]), [i["rm_context"] for i in infos], np.zeros(n_envs, np.float32)
+    )
+
+    def hot() -> float:
+        start = time.perf_counter()
+        for _ in range(size.pipeline_steps):
+            model.score(step_batch)
+        return time.perf_counter() - start
+
+    raw(), pipeline(), hot()  # warm-up
+    ratios, pipe_s, raw_s, score_s, hot_s = [], [], [], [], []
     for _ in range(size.repeats):
         p, s = pipeline()
         r = raw()
         ratios.append(r / p)
-        pipe_s.append(p), raw_s.append(r), score_s.append(s)
+        pipe_s.append(p), raw_s.append(r), score_s.append(s), hot_s.append(hot())
     reward_env.close()
     renderer.close()
     frames = size.pipeline_steps * n_envs
@@ -85,6 +102,7 @@ def pipeline_ratio(
         "pipeline_img_s": frames / median(pipe_s),
         "raw_img_s": frames / median(raw_s),
         "score_share_of_pipeline": median(score_s) / median(pipe_s),
+        "raw_over_hot_score": median(raw_s) / median(hot_s),
     }
 
 
@@ -98,13 +116,14 @@ def measure(size: Size, work_dir: Path) -> list[Row]:
     rows = []
     for name, (overrides, more) in cases.items():
         r = pipeline_ratio(overrides, replace(size, pipeline_steps=size.pipeline_steps * more), work_dir)
-        rows.append(
-            Row(
-                f"{name}, batch {N_ENVS} (CartPole)",
-                "pipeline / raw throughput",
-                r.pop("ratio"),
-                ">= 0.9",
-                details=r,
+        ratio, hot = r.pop("ratio"), r["raw_over_hot_score"]
+        if ratio < 0.9:
+            r["why"] = (
+                f"the model's own score on one step's frames back to back reaches {hot:.2f} of raw "
+                f"(preprocessing, reward formula); from there to {ratio:.2f} is refilling the caches "
+                "that each env step between its calls evicts"
             )
+        rows.append(
+            Row(f"{name}, batch {N_ENVS} (CartPole)", "pipeline / raw throughput", ratio, ">= 0.9", details=r)
         )
     return rows
