@@ -117,11 +117,12 @@ def measure(size: Size, work_dir: Path) -> list[Row]:
     for name, (overrides, more) in cases.items():
         r = pipeline_ratio(overrides, replace(size, pipeline_steps=size.pipeline_steps * more), work_dir)
         ratio, hot = r.pop("ratio"), r["raw_over_hot_score"]
-        if ratio < 0.9:
+        if ratio < 0.9 and hot >= ratio:
             r["why"] = (
-                f"the model's own score on one step's frames back to back reaches {hot:.2f} of raw "
-                f"(preprocessing, reward formula); from there to {ratio:.2f} is refilling the caches "
-                "that each env step between its calls evicts"
+                f"score on one step's frames back to back reaches {hot:.2f} of raw (its preprocessing "
+                f"and reward formula); {hot:.2f} -> {ratio:.2f} is score running slower in the pipeline, "
+                f"where it is {r['score_share_of_pipeline']:.0%} of the time: the env step between its "
+                "calls evicts the caches the raw side keeps warm"
             )
         rows.append(
             Row(f"{name}, batch {N_ENVS} (CartPole)", "pipeline / raw throughput", ratio, ">= 0.9", details=r)

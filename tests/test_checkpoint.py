@@ -165,6 +165,9 @@ def test_checkpoint_of_another_config_is_refused(tmp_path):
         run(compose(FAST + ["total_timesteps=40", "rm.every_k=2"]), tmp_path)
     with pytest.raises(ConfigError, match=r"env.success=\{'threshold': 0.1\}"):
         run(compose(FAST + ["total_timesteps=40", "env.success.threshold=0.1"]), tmp_path)
+    # a camera moved under the same name: the frames would change mid-run
+    with pytest.raises(ConfigError, match=r"^camera.views=\{'front': \{'azimuth': 170.0"):
+        run(compose(FAST + ["total_timesteps=40", "env.views.front.azimuth=170"]), tmp_path)
     with pytest.raises(ConfigError, match="resume=never"):
         run(compose(FAST + ["total_timesteps=40", "task.checkpoint.resume=never"]), tmp_path)
     # A finished run asked for more steps continues from its final checkpoint.

@@ -110,12 +110,18 @@ BAD = [
     (["env=cartpole", "rm=clip_tiny", "rm.views=[front]"], "rm.views: env=cartpole"),
     (["rm.views=[front]", "rm.combine=median"], "rm.combine='median'"),
     (["rm.views=[split]"], "rm.views: camera view 'split': env=fetch_reach has no such view"),
+    (
+        ["task=probe", "task.views=[split]"],
+        "task.views: camera view 'split': env=fetch_reach has no such view",
+    ),
     # one name, two geometries: the few-shot set of one view would be shown with the other's frames
     (
         ["camera=front", "rm.views={front:{azimuth:170,elevation:-20,distance:1.6}}"],
-        "camera view 'front' names two different views (azimuth 180, elevation -20, distance 1.6 and "
-        "azimuth 170",
+        "camera view 'front' names two different views: camera=front (azimuth 180, elevation -20, "
+        "distance 1.6) and rm.views (azimuth 170",
     ),
+    # the old key, as Hydra's own hint would add it: refused, not a monitor silently left on
+    (["+task.hack_monitor.enabled=false"], "task.hack_monitor moved to task.callbacks.hack_monitor"),
 ]
 
 

@@ -58,10 +58,14 @@ def test_env_rm_preset_sweeps_few_shot_and_the_success_table_reads_it(env_rm_dir
     arms = {yaml.safe_load((j / "config.yaml").read_text())["few_shot"]["name"] for j in jobs}
     assert arms == {"none", "cartpole"}
     result = run(compose(["task=success_table", f"task.multirun_dir={env_rm_dir}"]), tmp_path)
-    # CLIP is shown no examples, so both few_shot arms are the same zero-shot experiment: one row.
+    # CLIP is shown no examples, so both few_shot arms are the same zero-shot experiment: one row,
+    # one result per seed, from the few_shot=none runs.
     (row,) = result["rows"]
-    values = [json.loads((j / "metrics.json").read_text())["success_rate"] for j in jobs]
-    assert (row["env"], row["rm"], row["few_shot"], row["n"]) == ("cartpole", "clip_tiny", "zero-shot", 4)
+    zero_shot = [
+        j for j in jobs if yaml.safe_load((j / "config.yaml").read_text())["few_shot"]["name"] == "none"
+    ]
+    values = [json.loads((j / "metrics.json").read_text())["success_rate"] for j in zero_shot]
+    assert (row["env"], row["rm"], row["few_shot"], row["n"]) == ("cartpole", "clip_tiny", "zero-shot", 2)
     assert row["success_rate"] == pytest.approx(np.mean(values))
     assert row["success_rate_std"] == pytest.approx(np.std(values))
     md = (tmp_path / "success_table.md").read_text()
@@ -73,11 +77,13 @@ def test_success_table_calls_few_shot_only_runs_whose_model_was_shown_examples(t
 
     sweep = tmp_path / "sweep"
     jobs = [  # (overrides, success rate)
-        (["rm=vlm_tiny", "few_shot=cartpole"], 0.75),
-        (["rm=vlm_tiny", "few_shot=cartpole"], 0.25),
-        (["rm=vlm_tiny", "few_shot=none"], 0.5),
-        (["rm=clip_tiny", "few_shot=cartpole"], 0.0),
-        (["rm=clip_tiny", "few_shot=none"], 1.0),
+        (["rm=vlm_tiny", "few_shot=cartpole", "seed=0"], 0.9),
+        (["rm=vlm_tiny", "few_shot=cartpole", "seed=1"], 0.7),
+        (["rm=vlm_tiny", "few_shot=none", "seed=0"], 0.3),
+        # CLIP's few-shot arm is a second run of seed 0's zero-shot experiment: the few_shot=none run counts
+        (["rm=clip_tiny", "few_shot=cartpole", "seed=0"], 0.6),
+        (["rm=clip_tiny", "few_shot=none", "seed=0"], 0.1),
+        (["rm=clip_tiny", "few_shot=none", "seed=1"], 0.5),
     ]
     for i, (overrides, success) in enumerate(jobs):
         job = sweep / str(i)
@@ -87,11 +93,11 @@ def test_success_table_calls_few_shot_only_runs_whose_model_was_shown_examples(t
     result = run(
         compose(["task=success_table", f"task.multirun_dir={sweep}", "verbose=false"]), tmp_path / "t"
     )
-    rows = {(r["rm"], r["few_shot"]): (r["n"], r["success_rate"]) for r in result["rows"]}
+    rows = {(r["rm"], r["few_shot"]): (r["n"], round(r["success_rate"], 9)) for r in result["rows"]}
     assert rows == {
-        ("vlm_tiny", "few-shot"): (2, 0.5),
-        ("vlm_tiny", "zero-shot"): (1, 0.5),
-        ("clip_tiny", "zero-shot"): (2, 0.5),
+        ("vlm_tiny", "few-shot"): (2, 0.8),
+        ("vlm_tiny", "zero-shot"): (1, 0.3),
+        ("clip_tiny", "zero-shot"): (2, 0.3),
     }
 
 

@@ -47,6 +47,11 @@ def _check_types(cfg: DictConfig) -> None:
 
 def _check_choices(cfg: DictConfig) -> None:
     env, algo, rm, camera = cfg.env, cfg.algo, cfg.rm, cfg.camera
+    if "hack_monitor" in cfg.task:  # Hydra's hint for the old key (+task.hack_monitor...) would add a no-op
+        raise ConfigError(
+            "task.hack_monitor moved to task.callbacks.hack_monitor "
+            "(task.callbacks.hack_monitor=null turns the monitor off)"
+        )
     if not env.get("mujoco", False) and camera.name != "fixed":
         raise ConfigError(f"camera={camera.name}: env={env.name} has no MuJoCo camera; allowed: camera=fixed")
     spaces = list(algo.get("action_spaces") or [])

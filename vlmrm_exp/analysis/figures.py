@@ -253,14 +253,17 @@ def training_curves(cfg: DictConfig, run_dir: Path) -> dict:
 # ---- Section 5.1.1
 
 
-def _shots(conf: dict) -> str:
+def _shots(job: Path, conf: dict) -> str:
     """few-shot only where the model was shown examples: a model that takes none (CLIP, ground
     truth) is zero-shot whatever few_shot config was composed beside it."""
     from vlmrm_exp.rewards import declared_capabilities
 
     if (conf.get("few_shot") or {}).get("name", "none") == "none":
         return "zero-shot"
-    caps = declared_capabilities(OmegaConf.create(conf["rm"]), conf["env"]["name"])
+    try:
+        caps = declared_capabilities(OmegaConf.create(conf["rm"]), conf["env"]["name"])
+    except Exception as e:  # noqa: BLE001 - any failure means the label cannot be known
+        raise ConfigError(f"{job}: cannot tell whether its reward model was shown examples ({e})") from None
     return "few-shot" if caps.examples else "zero-shot"
 
 
@@ -268,16 +271,22 @@ def success_table(cfg: DictConfig, run_dir: Path) -> dict:
     from vlmrm_exp.analysis.multirun import write_tables
 
     jobs = jobs_with(multirun_dirs(cfg), "metrics.json", "python -m vlmrm_exp -m experiment=env_rm")
-    cells: dict[tuple, list[float]] = {}
-    for job, _ in jobs:
-        conf = job_config(job)
-        shots = _shots(conf)
+    # One result per seed in each cell: a model shown no examples runs the same experiment under
+    # few_shot=none and few_shot=<env>, so the few_shot=none run stands for that seed.
+    confs = {job: job_config(job) for job, _ in jobs}
+    cells: dict[tuple, dict] = {}
+    for job in sorted(confs, key=lambda j: (confs[j].get("few_shot") or {}).get("name", "none") != "none"):
+        conf = confs[job]
+        key = (
+            (conf.get("env") or {}).get("name", "?"),
+            (conf.get("rm") or {}).get("name", "?"),
+            _shots(job, conf),
+        )
         success = json.loads((job / "metrics.json").read_text()).get("success_rate")
-        key = ((conf.get("env") or {}).get("name", "?"), (conf.get("rm") or {}).get("name", "?"), shots)
-        cells.setdefault(key, []).append(success)
+        cells.setdefault(key, {}).setdefault(conf.get("seed"), success)
     rows = []
-    for (env, rm, shots), values in cells.items():
-        vals = np.array([v for v in values if v is not None], float)
+    for (env, rm, shots), by_seed in cells.items():
+        vals = np.array([v for v in by_seed.values() if v is not None], float)
         rows.append(
             {
                 "env": env,

@@ -41,6 +41,10 @@ COMPATIBILITY_KEYS = (
     "algo.name",
     "rm.name",
     "camera.name",
+    "camera.views",  # the geometry, so a resume cannot move a camera under the same name
+    "camera.ranges",
+    "env.default_camera",
+    "env.views",
     "n_envs",
     "seed",
     "env.normalize_obs",

@@ -45,20 +45,27 @@ def run_cameras(cfg) -> list[Camera] | None:
     schedule = camera_schedule(cfg)
     if schedule is None:
         return None
-    cameras = list(schedule.views) + list(ensemble_views(cfg) or [])
+    named = [(f"camera={cfg.camera.name}", cam) for cam in schedule.views]
+    named += [("rm.views", cam) for cam in ensemble_views(cfg) or []]
     for key in ("task.camera", "task.views"):  # task=probe / task=robustness score from these too
         spec = OmegaConf.select(cfg, key)
         if spec:
-            cameras += resolve_views([spec] if isinstance(spec, str) else spec, cfg.env)
-    out: dict[str, Camera] = {}
-    for cam in cameras:
+            try:
+                named += [
+                    (key, cam) for cam in resolve_views([spec] if isinstance(spec, str) else spec, cfg.env)
+                ]
+            except ConfigError as e:
+                raise ConfigError(f"{key}: {e}") from None
+    out: dict[str, tuple[str, Camera]] = {}
+    for source, cam in named:
         # Example sets are matched to a frame by its camera's name, so a name means one view.
-        if out.setdefault(cam.name, cam) != cam:
+        first, seen = out.setdefault(cam.name, (source, cam))
+        if seen != cam:
             raise ConfigError(
-                f"camera view {cam.name!r} names two different views ({_geometry(out[cam.name])} and "
-                f"{_geometry(cam)}); give the explicit one another name"
+                f"camera view {cam.name!r} names two different views: {first} ({_geometry(seen)}) and "
+                f"{source} ({_geometry(cam)}); give one of them another name"
             )
-    return list(out.values())
+    return [cam for _, cam in out.values()]
 
 
 def _geometry(cam: Camera) -> str:
