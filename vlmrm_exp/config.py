@@ -71,17 +71,10 @@ def _check_choices(cfg: DictConfig) -> None:
         raise ConfigError(f"env.workers={workers}: allowed values are 1 to n_envs={cfg.n_envs}")
     if rm.get("fill") not in FILLS:
         raise ConfigError(f"rm.fill={rm.get('fill')!r}: allowed values are {', '.join(FILLS)}")
-    if rm.get("views"):
-        from vlmrm_exp.envs.cameras import ensemble_views
-
-        try:
-            ensemble_views(cfg)
-        except ConfigError as e:
-            raise ConfigError(f"rm.views: {e}") from None
     if env.get("mujoco", False):
         from vlmrm_exp.rewards.vlm.views import run_cameras
 
-        run_cameras(cfg)  # every view the run scores from, each name one view
+        run_cameras(cfg)  # every view the run scores from (rm.views too), each name one view
 
 
 def _check_capabilities(cfg: DictConfig) -> None:

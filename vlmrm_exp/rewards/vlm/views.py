@@ -38,24 +38,14 @@ def run_cameras(cfg) -> list[Camera] | None:
     """The static cameras the run's reward model sees frames from, in order, without repeats: the
     camera schedule's views (for camera=random the views its config lists), rm.views, and a probe
     task's camera and views. None for envs without free cameras."""
-    from omegaconf import OmegaConf
-
-    from vlmrm_exp.envs.cameras import camera_schedule, ensemble_views, resolve_views
+    from vlmrm_exp.envs.cameras import camera_schedule
 
     schedule = camera_schedule(cfg)
     if schedule is None:
         return None
     named = [(f"camera={cfg.camera.name}", cam) for cam in schedule.views]
-    named += [("rm.views", cam) for cam in ensemble_views(cfg) or []]
-    for key in ("task.camera", "task.views"):  # task=probe / task=robustness score from these too
-        spec = OmegaConf.select(cfg, key)
-        if spec:
-            try:
-                named += [
-                    (key, cam) for cam in resolve_views([spec] if isinstance(spec, str) else spec, cfg.env)
-                ]
-            except ConfigError as e:
-                raise ConfigError(f"{key}: {e}") from None
+    # rm.views, and task=probe / task=robustness score from their camera and views too
+    named += [(key, cam) for key in ("rm.views", "task.camera", "task.views") for cam in _views_of(cfg, key)]
     out: dict[str, tuple[str, Camera]] = {}
     for source, cam in named:
         # Example sets are matched to a frame by its camera's name, so a name means one view.
@@ -66,6 +56,21 @@ def run_cameras(cfg) -> list[Camera] | None:
                 f"{source} ({_geometry(cam)}); give one of them another name"
             )
     return [cam for _, cam in out.values()]
+
+
+def _views_of(cfg, key: str) -> list[Camera]:
+    """The cameras a config key names (none when unset); its errors say which key."""
+    from omegaconf import OmegaConf
+
+    from vlmrm_exp.envs.cameras import resolve_views
+
+    spec = OmegaConf.select(cfg, key)
+    if not spec:
+        return []
+    try:
+        return resolve_views([spec] if isinstance(spec, str) else spec, cfg.env)
+    except ConfigError as e:
+        raise ConfigError(f"{key}: {e}") from None
 
 
 def _geometry(cam: Camera) -> str:
