@@ -158,15 +158,17 @@ def test_checkpoint_of_another_config_is_refused(tmp_path):
     from vlmrm_exp.run import run
 
     run(compose(FAST + ["total_timesteps=20", "eval.n_episodes=0"]), tmp_path)
-    with pytest.raises(ConfigError, match="n_envs=4"):
+    with pytest.raises(ConfigError, match="^n_envs=4: "):
         run(compose(FAST + ["total_timesteps=40", "n_envs=4"]), tmp_path)
     # a key that changes what the reward means is refused too: one metrics.json, one reward
     with pytest.raises(ConfigError, match=r"rm.every_k=2: the run dir's checkpoint .* rm.every_k=1"):
         run(compose(FAST + ["total_timesteps=40", "rm.every_k=2"]), tmp_path)
-    with pytest.raises(ConfigError, match=r"env.success=\{'threshold': 0.1\}"):
+    with pytest.raises(ConfigError, match=r"^env.success.threshold=0.1: "):
         run(compose(FAST + ["total_timesteps=40", "env.success.threshold=0.1"]), tmp_path)
     # a camera moved under the same name: the frames would change mid-run
-    with pytest.raises(ConfigError, match=r"^camera.views=\{'front': \{'azimuth': 170.0"):
+    with pytest.raises(
+        ConfigError, match=r"^camera.views.front.azimuth=170.0: .* with camera.views.front.azimuth=180.0;"
+    ):
         run(compose(FAST + ["total_timesteps=40", "env.views.front.azimuth=170"]), tmp_path)
     with pytest.raises(ConfigError, match="resume=never"):
         run(compose(FAST + ["total_timesteps=40", "task.checkpoint.resume=never"]), tmp_path)

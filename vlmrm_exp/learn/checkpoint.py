@@ -32,52 +32,29 @@ from pathlib import Path
 from vlmrm_exp.learn import run_state
 
 CHECKPOINT_NAME = "checkpoint.zip"
-FORMAT_VERSION = 2  # 2: sub-envs, SB3 collection state and callbacks saved mid-episode
-# The config keys a checkpoint must agree with to be resumed (anything else may change): the
-# run's identity and every key that changes what the reward means, so that one metrics.json
-# never mixes two rewards.
-COMPATIBILITY_KEYS = (
-    "env.id",
-    "algo.name",
-    "rm.name",
-    "camera.name",
-    "camera.views",  # the geometry, so a resume cannot move a camera under the same name
-    "camera.ranges",
-    "env.default_camera",
-    "env.views",
-    "n_envs",
-    "seed",
-    "env.normalize_obs",
-    "env.success",
-    "rm.model",
-    "rm.mode",
-    "rm.offset",
-    "rm.fallback",
-    "rm.alpha",
-    "rm.goal",
-    "rm.baseline",
-    "rm.every_k",
-    "rm.fill",
-    "rm.views",
-    "rm.combine",
-    "rm.gt_mix",
-    "rm.gt_scale",
-    "rm.precompute",
-    "rm.scale",
-)
+FORMAT_VERSION = 3  # 3: the whole resume identity (resume_identity) instead of a list of keys
+# What a resumed run must share with its checkpoint besides the reward's identity: what the
+# learner was built with. Anything else (total_timesteps, devices, logging) may change.
+RUN_NODES = ("algo", "seed", "n_envs")
+
+
+def resume_identity(cfg) -> dict:
+    """Everything that must not change across a resume, so that one metrics.json never mixes two
+    rewards or two learners: the reward's identity (vlmrm_exp/rewards/identity.py) and RUN_NODES."""
+    from omegaconf import OmegaConf
+
+    from vlmrm_exp.rewards.identity import reward_identity
+
+    run = {}
+    for node in RUN_NODES:
+        value = cfg.get(node)
+        run[node] = OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
+    return {**reward_identity(cfg), **run}
 
 
 class CheckpointError(Exception):
     """A checkpoint file that cannot be read (corrupt, or of another format version); the run
     turns it into its exit status (errors.EXIT_CORRUPT_CHECKPOINT)."""
-
-
-def _select(cfg, key: str):
-    """The key's value as plain data (lists and dicts too, as meta.json stores them)."""
-    from omegaconf import OmegaConf
-
-    value = OmegaConf.select(cfg, key)
-    return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
 
 
 class Checkpoint:
@@ -112,15 +89,18 @@ class Checkpoint:
         return bool(self.meta["final"]) and self.num_timesteps >= total_timesteps
 
     def check_compatible(self, cfg) -> None:
+        """ConfigError naming the first key whose value differs from the checkpoint's run."""
         from vlmrm_exp.errors import ConfigError
+        from vlmrm_exp.rewards.identity import first_difference, flatten
 
-        for key in COMPATIBILITY_KEYS:
-            saved, now = self.meta["config"].get(key), _select(cfg, key)
-            if saved != now:
-                raise ConfigError(
-                    f"{key}={now}: the run dir's checkpoint ({self.path}) was trained with "
-                    f"{key}={saved}; resume with the same value or use another hydra.run.dir"
-                )
+        saved_identity, now_identity = self.meta["identity"], resume_identity(cfg)
+        key = first_difference(saved_identity, now_identity)
+        if key is not None:
+            saved, now = flatten(saved_identity).get(key), flatten(now_identity).get(key)
+            raise ConfigError(
+                f"{key}={_short(now)}: the run dir's checkpoint ({self.path}) was trained with "
+                f"{key}={_short(saved)}; resume with the same value or use another hydra.run.dir"
+            )
 
     def read(self, name: str) -> bytes:
         try:
@@ -148,6 +128,12 @@ class Checkpoint:
         run_state.restore(model, reward_env, callbacks, pickle.loads(self.read("state.pkl")))
 
 
+def _short(value, limit: int = 80) -> str:
+    """A value for a one-line message: long prompts are cut."""
+    text = " ".join(str(value).split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def find(run_dir: Path) -> Checkpoint | None:
     """The run dir's checkpoint, verified; None when there is none. Corrupt -> CheckpointError."""
     path = Path(run_dir) / CHECKPOINT_NAME
@@ -173,7 +159,7 @@ def write(
         "envs_saved": snapshot.envs_saved,
         "written": time.strftime("%Y-%m-%dT%H:%M:%S"),
         "train_time_s": float(train_time_s),
-        "config": {k: _select(cfg, k) for k in COMPATIBILITY_KEYS},
+        "identity": resume_identity(cfg),
         "replay_buffer_transitions": None,
     }
     model_bytes = io.BytesIO()

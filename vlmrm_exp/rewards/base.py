@@ -182,6 +182,9 @@ class RewardSetup:
     # The static cameras (vlmrm_exp.envs.Camera) the model sees frames from, or None (no free
     # cameras): few-shot examples labelled per view are rendered from each (rewards/vlm/views.py).
     cameras: object = None
+    # What the run's reward means (vlmrm_exp/rewards/identity.py: reward_identity); reward tables
+    # are keyed by it. None outside a composed run.
+    identity: dict | None = None
 
 
 class RewardModelUnavailable(RuntimeError):

@@ -10,6 +10,7 @@ from omegaconf import DictConfig, OmegaConf
 from vlmrm_exp.envs.adapters import adapter_for
 from vlmrm_exp.render import StateRenderer
 from vlmrm_exp.rewards.base import RewardSetup
+from vlmrm_exp.rewards.identity import reward_identity
 from vlmrm_exp.rewards.vlm.views import run_cameras
 
 
@@ -29,4 +30,5 @@ def reward_setup(cfg: DictConfig, run_dir: Path, renderer: StateRenderer | None)
         seed=cfg.seed,
         state_success=state_success,
         cameras=run_cameras(cfg),
+        identity=reward_identity(cfg),
     )

@@ -6,9 +6,10 @@ directions) is rendered once with the run's own renderer, scored in batches by t
 model, and stored as JSON under ``rm.table_dir``. Training then looks rewards up by the
 state in each step's context: no rendering and no model calls.
 
-A table's file name carries a hash of the reward model's settings, the prompts, the env and
-a spread sample of the rendered frames, so any change to the model, the prompt or the rendering (size,
-tiles, layout) gives a new table instead of stale rewards.
+A table's file name carries a hash of the run's reward identity (vlmrm_exp/rewards/identity.py,
+less the keys applied around the table) and a spread sample of the rendered frames, so any
+change to the model, the prompt, the examples or the rendering (size, tiles, layout) gives a
+new table instead of stale rewards.
 
 Which states a table covers and how a context is keyed is the env adapter's knowledge
 (``table_states``, ``table_key``). Only models whose reward is a function of the state alone
@@ -29,14 +30,13 @@ import numpy as np
 from vlmrm_exp.envs.adapters import ADAPTERS, adapter_for
 from vlmrm_exp.errors import ConfigError
 from vlmrm_exp.rewards.base import TRANSIENT_ERRORS, Capabilities, RewardBatch, RewardModel, RewardSetup
+from vlmrm_exp.rewards.identity import table_identity
 
 log = logging.getLogger("vlmrm_exp")
 
 DEFAULT_TABLE_DIR = Path("outputs") / "reward_tables"  # relative: to the directory the run starts from
 SCORE_BATCH = 64  # states per call to the inner model while building
 KEY_FRAMES = 32  # frames rendered to fingerprint the rendering in a table's key
-# Settings that change where or how fast a model runs, not what it answers: not part of the key.
-KEY_EXCLUDED = ("device", "batch_size")
 
 
 def observe(renderer, states: list[dict], need_frames: bool, env_index: int = 0):
@@ -51,22 +51,12 @@ def observe(renderer, states: list[dict], need_frames: bool, env_index: int = 0)
 
 
 def table_key(
-    rm_kwargs: dict,
-    setup: RewardSetup,
-    states: list[dict],
-    frames: np.ndarray | None,
-    precision: str | None = None,
+    identity: dict, states: list[dict], frames: np.ndarray | None, precision: str | None = None
 ) -> str:
-    """``precision``: the one the model resolved (rm.precision=auto is bf16 on a GPU, fp32 on most CPUs)."""
-    settings = {
-        "rm": {k: v for k, v in rm_kwargs.items() if k not in KEY_EXCLUDED},
-        "prompt": setup.prompt,
-        "precision": precision,
-        "few_shot": setup.few_shot,
-        "env": setup.env_name,
-        "image_size": list(setup.image_size),
-        "states": states,
-    }
+    """The table's key: the reward identity a table depends on (``table_identity``), the states,
+    a sample of their frames and ``precision``, the one the model resolved (rm.precision=auto is
+    bf16 on a GPU, fp32 on most CPUs)."""
+    settings = {"identity": table_identity(identity), "precision": precision, "states": states}
     h = hashlib.sha256(json.dumps(settings, sort_keys=True, default=str).encode())
     if frames is not None:
         h.update(np.ascontiguousarray(frames).data)
@@ -74,7 +64,7 @@ def table_key(
 
 
 def build_table(
-    model: RewardModel, setup: RewardSetup, rm_kwargs: dict, rm_name: str, adapter, table_dir: Path
+    model: RewardModel, setup: RewardSetup, rm_name: str, adapter, table_dir: Path
 ) -> tuple[dict, Path, bool]:
     """(key -> reward, the table's file, whether it was computed now rather than loaded)."""
     renderer = setup.render_states
@@ -85,7 +75,9 @@ def build_table(
     # just to find a stored table could take longer than training with it.
     sample = states[:: max(1, len(states) // KEY_FRAMES)]
     sample_frames, _ = observe(renderer, sample, model.needs_frames)
-    key = table_key(rm_kwargs, setup, states, sample_frames, getattr(model, "precision", None))
+    if setup.identity is None:
+        raise ConfigError("rm.precompute=true needs the run's reward identity in setup.identity")
+    key = table_key(setup.identity, states, sample_frames, getattr(model, "precision", None))
     path = Path(table_dir) / f"{setup.env_name}_{rm_name}_{key[:16]}.json"
     built = not path.is_file()
     if built:
@@ -111,9 +103,7 @@ def build_table(
             "key": key,
             "env": setup.env_name,
             "rm": rm_name,
-            "rm_kwargs": rm_kwargs,
-            "prompt": setup.prompt,
-            "image_size": list(setup.image_size),
+            "identity": table_identity(setup.identity),
             "states": states,
             "rewards": rewards,
         }
@@ -175,13 +165,11 @@ def check(caps: Capabilities, value, rm_cfg, adapter) -> Capabilities:
 
 def wrap(model: RewardModel, value, rm_cfg, setup: RewardSetup) -> RewardModel:
     """COMPOSERS hook: ``rm.precompute=true`` (discrete envs only)."""
-    from vlmrm_exp.rewards import model_kwargs
-
     adapter = adapter_for(setup.env_name)
     caps = check(model.caps, value, rm_cfg, adapter)
     # Absolute now: jobs of one sweep share the tables of the directory the sweep started from.
     table_dir = Path(rm_cfg.get("table_dir") or DEFAULT_TABLE_DIR).expanduser().resolve()
-    table, path, built = build_table(model, setup, model_kwargs(rm_cfg), rm_cfg.name, adapter, table_dir)
+    table, path, built = build_table(model, setup, rm_cfg.name, adapter, table_dir)
     stats = dict(model.stats, table_states=len(table), table_built=int(built))
     model.close()  # training only looks rewards up: free the model (GPU memory, servers) now
     tabled = PrecomputedReward(table, adapter, path, stats)

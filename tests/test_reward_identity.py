@@ -1,0 +1,133 @@
+"""One reward identity (vlmrm_exp/rewards/identity.py) guards resume and keys reward tables.
+
+Each part of what a reward means is changed in turn against a checkpoint written under the
+base config: resume refuses in one line naming that key. Keys that only change where or how
+fast the model runs are accepted. (A real run that writes and then refuses a checkpoint is
+tests/test_checkpoint.py::test_checkpoint_of_another_config_is_refused.)
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+
+import pytest
+
+from tests.conftest import compose
+from vlmrm_exp.errors import ConfigError
+from vlmrm_exp.learn.checkpoint import FORMAT_VERSION, resume_identity
+from vlmrm_exp.rewards.identity import reward_identity
+from vlmrm_exp.rewards.table import table_key
+from vlmrm_exp.run import find_resume_checkpoint
+
+VLM = ["env=cartpole", "rm=vlm_tiny", "rm.backend=transformers"]
+CLIP = ["env=cartpole", "rm=clip_tiny"]
+FETCH = ["env=fetch_reach", "rm=depth_blind", "camera=front"]
+
+# (base config, the change, the key the refusal must name)
+REFUSED = [
+    # the three resumes the consolidation issue measured as accepted
+    (VLM, "few_shot=none", "few_shot.examples"),
+    (VLM, "rm.logprobs=true", "rm.logprobs"),
+    (VLM, "prompt.vlm.objective=Balance the pole", "prompt.vlm.objective"),
+    (VLM, "rm.mode=relative", "rm.mode"),
+    (VLM, "rm.fallback=0", "rm.fallback"),
+    (VLM, "rm.max_tokens=6", "rm.max_tokens"),
+    (VLM, "rm.transformers.dtype=bfloat16", "rm.transformers.dtype"),
+    (VLM, "rm.vllm.jpeg_quality=50", "rm.vllm.jpeg_quality"),
+    (VLM, "rm.every_k=2", "rm.every_k"),
+    (VLM, "rm.fill=extrapolate", "rm.fill"),
+    (VLM, "env.render_size=[112,112]", "env.render_size"),
+    (CLIP, "rm.pretrained=openai", "rm.pretrained"),
+    (CLIP, "rm.precision=bf16", "rm.precision"),
+    (CLIP, "rm.alpha=0.25", "rm.alpha"),
+    (CLIP, "rm.goal=a pole", "rm.goal"),
+    (CLIP, "rm.gt_mix=0.5", "rm.gt_mix"),
+    (CLIP, "rm.cache_size=16", "rm.cache_size"),
+    (FETCH, "env.success.threshold=0.1", "env.success.threshold"),
+    (FETCH, "camera=side", "camera.name"),
+    (FETCH, "env.views.front.azimuth=170", "camera.views.front.azimuth"),
+    (FETCH, "rm.views=[front,side]", "rm.views"),
+    (FETCH, "rm.scale=2", "rm.scale"),
+    (FETCH, "env.normalize_obs=false", "env.normalize_obs"),
+    # what the learner was built with
+    (FETCH, "algo=ddpg", "algo._target_"),
+    (FETCH, "env.algo_kwargs.sac.gamma=0.9", "env.algo_kwargs.sac.gamma"),
+    (FETCH, "seed=1", "seed"),
+    (FETCH, "n_envs=4", "n_envs"),
+]
+
+# Changes of where, how long or how fast a run goes: resume accepts them.
+ACCEPTED = [
+    (VLM, "total_timesteps=999"),
+    (VLM, "rm.transformers.batch_size=4"),
+    (VLM, "rm.transformers.device=cpu"),
+    (VLM, "rm.log_answers=true"),
+    (VLM, "rm.tiny_dir=/tmp/elsewhere"),
+    (VLM, "rm.vllm.timeout_s=5"),
+    (VLM, "rm.vllm.server.port=8123"),
+    (VLM, "rm.vllm.endpoints=[http://127.0.0.1:9000/v1]"),
+    (CLIP, "device=cpu"),
+    (CLIP, "rm.batch_size=8"),
+    (FETCH, "env.vec_env=subproc"),
+    (FETCH, "eval.n_episodes=7"),
+    (FETCH, "torch_threads=2"),
+    (FETCH, "task.checkpoint.every=50"),
+]
+
+
+@pytest.fixture(scope="module")
+def checkpoint_of(tmp_path_factory):
+    """Base config -> a run dir whose checkpoint's meta is what ``checkpoint.write`` stores for it
+    (written once per base: composing is the cost of these tests)."""
+    dirs = {}
+
+    def make(base: list[str]):
+        if tuple(base) not in dirs:
+            run_dir = tmp_path_factory.mktemp("run")
+            meta = {"version": FORMAT_VERSION, "num_timesteps": 10, "final": False}
+            meta["identity"] = resume_identity(compose(base))
+            with zipfile.ZipFile(run_dir / "checkpoint.zip", "w") as zf:
+                zf.writestr("meta.json", json.dumps(meta))
+            assert find_resume_checkpoint(compose(base), run_dir) is not None  # unchanged: resumes
+            dirs[tuple(base)] = run_dir
+        return dirs[tuple(base)]
+
+    return make
+
+
+@pytest.mark.parametrize("base,change,key", REFUSED, ids=[c for _, c, _ in REFUSED])
+def test_resume_refuses_a_changed_reward_in_one_line_naming_the_key(base, change, key, checkpoint_of):
+    run_dir = checkpoint_of(base)
+    with pytest.raises(ConfigError) as refused:
+        find_resume_checkpoint(compose(base + [change]), run_dir)
+    message = str(refused.value)
+    assert message.startswith(f"{key}=") and "was trained with" in message, message
+    assert "\n" not in message
+
+
+@pytest.mark.parametrize("base,change", ACCEPTED, ids=[c for _, c in ACCEPTED])
+def test_resume_accepts_what_only_changes_how_the_run_goes(base, change, checkpoint_of):
+    assert find_resume_checkpoint(compose(base + [change]), checkpoint_of(base)) is not None
+
+
+def test_the_table_key_is_the_identity_less_the_keys_applied_around_the_table():
+    states = [{"taxi_row": 0}]
+
+    def key(*overrides):
+        return table_key(reward_identity(compose(["env=taxi", "rm=vlm_tiny", *overrides])), states, None)
+
+    base = key()
+    # what the tabled model answers: a new table
+    for change in ("few_shot=none", "prompt.vlm.objective=Drive", "rm.logprobs=true", "rm.fallback=0"):
+        assert key(change) != base, change
+    # applied to the table's rewards, or only how the run goes: the same table
+    for change in (
+        "rm.every_k=2",
+        "rm.gt_mix=0.5",
+        "rm.gt_scale=2",
+        "seed=3",
+        "n_envs=3",
+        "rm.log_answers=true",
+    ):
+        assert key(change) == base, change

@@ -1,0 +1,104 @@
+"""What a run's reward means: the one definition that resume, reward tables and cache keys use.
+
+A reward is fixed by the reward model's config (its constructor arguments, the prompt texts it
+interpolates, mode, fallback, log-probabilities, weights, precision, every_k/fill and the
+composers' keys), the few-shot examples it is shown, the prompt files, the env (its id, render
+size, views and success rule) and the camera it is seen from. All of that is taken as it was
+composed, so a new key counts without anyone listing it here. Only ``RUNTIME_ONLY`` is left
+out: keys that change where, how fast or how robustly a model runs, never what it answers.
+"""
+
+from __future__ import annotations
+
+from omegaconf import DictConfig, OmegaConf
+
+# The config nodes a reward is made of (a missing optional one, e.g. few_shot of an env without
+# examples, counts as null).
+REWARD_NODES = ("rm", "few_shot", "prompt", "env", "camera")
+
+# Dotted keys that never change a reward: devices, batch sizes, caches of downloads and where
+# logs, tables and tiny models are written; the vLLM client's transport and the server's
+# process settings (its dtype is part of the reward: it changes the numbers); the env's run
+# length and how its sub-envs are spread over processes.
+RUNTIME_ONLY = (
+    "rm.device",
+    "rm.batch_size",
+    "rm.cache_dir",
+    "rm.log_answers",
+    "rm.table_dir",
+    "rm.tiny_dir",
+    "rm.transformers.device",
+    "rm.transformers.batch_size",
+    "rm.vllm.endpoints",
+    "rm.vllm.served_model_name",
+    "rm.vllm.concurrency",
+    "rm.vllm.timeout_s",
+    "rm.vllm.retries",
+    "rm.vllm.backoff_s",
+    "rm.vllm.connect_timeout_s",
+    "rm.vllm.health_interval_s",
+    "rm.vllm.dead_after_s",
+    "rm.vllm.api_key",
+    "rm.vllm.server.autostart",
+    "rm.vllm.server.executable",
+    "rm.vllm.server.host",
+    "rm.vllm.server.port",
+    "rm.vllm.server.max_model_len",
+    "rm.vllm.server.max_num_seqs",
+    "rm.vllm.server.gpu_memory_utilization",
+    "rm.vllm.server.data_parallel_size",
+    "rm.vllm.server.prefix_caching",
+    "rm.vllm.server.startup_timeout_s",
+    "rm.vllm.server.env",
+    "rm.vllm.server.extra_flags",
+    "env.total_timesteps",
+    "env.n_envs",
+    "env.vec_env",
+    "env.workers",
+)
+
+# The rm keys that say how the model's scores become training rewards around a reward table
+# (applied outside it): a table stays valid when only these change.
+SCORING_KEYS = ("every_k", "fill", "views", "combine", "gt_mix", "gt_scale")
+
+
+def reward_identity(cfg: DictConfig) -> dict:
+    """Plain, resolved data of every key that changes the run's reward (``REWARD_NODES`` minus
+    ``RUNTIME_ONLY``); two configs with equal identities give the same rewards."""
+    identity = {}
+    for node in REWARD_NODES:
+        value = cfg.get(node)
+        identity[node] = OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
+    for key in RUNTIME_ONLY:
+        *parents, leaf = key.split(".")
+        node = identity
+        for part in parents:
+            node = node.get(part) if isinstance(node, dict) else None
+        if isinstance(node, dict):
+            node.pop(leaf, None)
+    return identity
+
+
+def table_identity(identity: dict) -> dict:
+    """The part of a reward identity a reward table depends on: all but ``SCORING_KEYS``."""
+    rm = {k: v for k, v in (identity.get("rm") or {}).items() if k not in SCORING_KEYS}
+    return {**identity, "rm": rm}
+
+
+def flatten(data, prefix: str = "") -> dict:
+    """``{"rm": {"mode": "absolute"}}`` -> ``{"rm.mode": "absolute"}`` (lists stay values)."""
+    if not isinstance(data, dict) or (prefix and not data):
+        return {prefix: data}
+    out = {}
+    for key, value in data.items():
+        out.update(flatten(value, f"{prefix}.{key}" if prefix else str(key)))
+    return out
+
+
+def first_difference(saved: dict, now: dict) -> str | None:
+    """The first dotted key (in sorted order) whose value differs between two identities."""
+    saved, now = flatten(saved), flatten(now)
+    for key in sorted(set(saved) | set(now)):
+        if saved.get(key, "<absent>") != now.get(key, "<absent>"):
+            return key
+    return None
