@@ -10,6 +10,8 @@ import pytest
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("WANDB_MODE", "offline")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
+# A training callback that breaks fails the test instead of switching itself off (hack_monitor.py).
+os.environ.setdefault("VLMRM_STRICT_CALLBACKS", "1")
 
 CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
 

@@ -108,37 +108,49 @@ def test_sigterm_then_resume_trains_exactly_the_target(tmp_path):
     assert run(compose([*FAST, "task.checkpoint.every=100"]), run_dir) == metrics
 
 
-class UnavailableAfter(DepthBlindReward):
-    """A fault that cannot be provoked otherwise here: the model's server disappears mid-run."""
+def _fail_after(monkeypatch, batches: int, error: Exception) -> None:
+    """Faults that cannot be provoked otherwise here: depth_blind's score raises ``error`` after
+    ``batches`` calls (patched, so the run's config and so its reward identity stay the same)."""
+    calls = {"n": 0}
+    score = DepthBlindReward.score
 
-    def __init__(self, setup, fail_after: int, scale: float = 1.0):
-        super().__init__(setup, scale=scale)
-        self.fail_after, self.batches = fail_after, 0
+    def failing(self, batch):
+        calls["n"] += 1
+        if calls["n"] > batches:
+            raise error
+        return score(self, batch)
 
-    def score(self, batch):
-        self.batches += 1
-        if self.batches > self.fail_after:
-            raise RewardModelUnavailable("server at 127.0.0.1:8000 gone after 3 retries")
-        return super().score(batch)
+    monkeypatch.setattr(DepthBlindReward, "score", failing)
 
 
-def test_reward_model_lost_checkpoints_and_resumes(tmp_path, capsys):
+def test_reward_model_lost_checkpoints_and_resumes(tmp_path, capsys, monkeypatch):
     from vlmrm_exp.errors import RunInterrupted
     from vlmrm_exp.run import run
 
-    cfg = compose(
-        FAST + ["task.checkpoint.every=0", f"rm._target_={__name__}.UnavailableAfter", "+rm.fail_after=60"]
-    )
-    with pytest.raises(RunInterrupted) as stop:
-        run(cfg, tmp_path)
+    cfg = compose(FAST + ["task.checkpoint.every=0"])
+    with monkeypatch.context() as patch:
+        _fail_after(patch, 60, RewardModelUnavailable("server at 127.0.0.1:8000 gone after 3 retries"))
+        with pytest.raises(RunInterrupted) as stop:
+            run(cfg, tmp_path)
     assert stop.value.code == 3
     assert "reward model unavailable" in capsys.readouterr().err.strip().splitlines()[-1]
     assert _meta(tmp_path)["num_timesteps"] == 60 * N_ENVS  # every scored step kept
     # Off-policy, the lost call cut a step the envs had already taken: they restart fresh episodes.
     assert not _meta(tmp_path)["envs_saved"] and _saved_state(tmp_path)["envs"] is None
 
-    metrics = run(compose(FAST), tmp_path)  # the server is back: same rm name, resumes
+    metrics = run(cfg, tmp_path)  # the server is back: resumes
     assert metrics["total_timesteps"] == TOTAL and _meta(tmp_path)["replay_buffer_transitions"] == TOTAL
+
+
+def test_a_bug_in_the_reward_model_checkpoints_then_fails_with_its_own_traceback(tmp_path, monkeypatch):
+    """Not a transport or parse failure: no fallback reward, the run fails; what it learned stays."""
+    from vlmrm_exp.run import run
+
+    _fail_after(monkeypatch, 40, KeyError("gripper"))
+    with pytest.raises(KeyError, match="gripper") as failed:
+        run(compose(FAST + ["task.checkpoint.every=0"]), tmp_path)
+    assert failed.traceback[-1].name == "failing"  # the model's own frame, not a wrapper's
+    assert _meta(tmp_path)["num_timesteps"] == 40 * N_ENVS and not (tmp_path / "metrics.json").exists()
 
 
 def test_corrupt_checkpoint_is_one_line_and_left_alone(tmp_path):

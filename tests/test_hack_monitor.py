@@ -89,7 +89,7 @@ def test_no_alarm_when_nothing_changes():
     assert not any(r["alarm"] for r in results)
 
 
-def test_callback_warns_once_and_never_crashes(caplog, tmp_path):
+def test_callback_warns_once_and_a_broken_monitor_fails_tests_not_runs(caplog, tmp_path, monkeypatch):
     from stable_baselines3.common.logger import configure
 
     monitor = HackMonitor(check_every=N_ENVS * EPISODE, episode_window=8, patience=3)
@@ -107,11 +107,23 @@ def test_callback_warns_once_and_never_crashes(caplog, tmp_path):
             assert monitor._on_step() is True
     warnings = [r for r in caplog.records if "reward hacking suspected" in r.getMessage()]
     assert len(warnings) == 1 and monitor.alarm_at is not None
-    # A malformed info switches the monitor off with one warning; training is never stopped.
+    # A malformed info: in tests (VLMRM_STRICT_CALLBACKS=1, conftest.py) the error fails the step...
     monitor.locals = {"dones": np.zeros(2, bool), "infos": [{"rm_reward": "bad", "gt_reward": None}] * 2}
-    assert monitor._on_step() is True and monitor._broken
+    with pytest.raises(ValueError, match="could not convert string to float: 'bad'"):
+        monitor._on_step()
+    # ...in a run it switches the monitor off with one warning, a metric and its name in the summary;
+    # training is never stopped.
+    monkeypatch.delenv("VLMRM_STRICT_CALLBACKS")
+    with caplog.at_level(logging.WARNING, logger="vlmrm_exp"):
+        assert monitor._on_step() is True and monitor._on_step() is True
+    assert [r.getMessage() for r in caplog.records if "switched off" in r.getMessage()] == [
+        "hack monitor switched off after an error: ValueError: could not convert string to float: 'bad'"
+    ]
+    assert monitor.logger.name_to_value["hack/monitor_failed"] == 1
     monitor._on_training_end()
-    assert json.loads((tmp_path / "hack_monitor.json").read_text())["alarm_at"] == monitor.alarm_at
+    summary = json.loads((tmp_path / "hack_monitor.json").read_text())
+    assert summary["alarm_at"] == monitor.alarm_at
+    assert summary["failed"] == "ValueError: could not convert string to float: 'bad'"
 
 
 def test_monitor_logs_during_real_training(tmp_path):

@@ -400,3 +400,21 @@ def test_server_key_reaches_vllm_through_its_environment_only(tmp_path):
     server = VLLMServer("m", executable=exe, port=1, api_key="s3cret-key")
     assert "s3cret-key" not in " ".join(server.args) and "--api-key" not in server.args
     assert server.process_env()["VLLM_API_KEY"] == "s3cret-key"
+
+
+def test_a_bug_in_sending_fails_instead_of_taking_the_fallback(monkeypatch):
+    """Only transport and parse failures become error answers (the fallback reward); an exception
+    of any other kind inside the client is a bug and reaches the run, which checkpoints and fails."""
+    server = _ScriptedServer([(200, _reply("0"))])
+    backend = VLLMBackend("m", endpoints=[server.url], retries=0, backoff_s=0.01)
+
+    async def broken(endpoint, body):
+        raise TypeError("a bug in the client")
+
+    try:
+        monkeypatch.setattr(backend, "_post_once", broken)
+        with pytest.raises(TypeError, match="a bug in the client"):
+            backend.generate([_ask()])
+    finally:
+        backend.close()
+        server.close()

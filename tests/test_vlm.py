@@ -23,6 +23,7 @@ from vlmrm_exp.rewards.vlm.backend import (
     TokenStep,
     VLMAnswer,
     VLMBackend,
+    VLMRequest,
     expected_number,
 )
 from vlmrm_exp.rewards.vlm.modes import Absolute, Relative, Scale, mode_of
@@ -496,3 +497,28 @@ def test_modes_behind_one_interface():
     assert (Absolute().label(-37.0, scale), Relative().label(-1.0, scale)) == ("-37", "-1")
     few_shot = {"examples": [{"state": {}}], "pairs": [{}, {}]}
     assert (len(Absolute().shots(few_shot)), len(Relative().shots(few_shot))) == (1, 2)
+
+
+def test_transformers_backend_takes_the_fallback_only_for_expected_failures():
+    """Out of memory on one batch: an error answer per request (the fallback reward, counted by
+    the model). Any other exception is a bug and propagates (the run checkpoints, then fails)."""
+    from types import SimpleNamespace
+
+    import torch
+
+    from vlmrm_exp.rewards.vlm.transformers_backend import TransformersBackend
+
+    def backend(fail_with):
+        def generate(chunk):
+            if len(chunk) == 1:  # the second batch of 2 + 1 requests
+                raise fail_with
+            return [VLMAnswer(text="0.5") for _ in chunk]
+
+        return SimpleNamespace(batch_size=2, _generate=generate)
+
+    requests = [VLMRequest([{"role": "user", "content": "x"}]) for _ in range(3)]
+    answers = TransformersBackend.generate(backend(torch.OutOfMemoryError("CUDA out of memory")), requests)
+    assert [a.text for a in answers] == ["0.5", "0.5", ""] and [a.error for a in answers[:2]] == [None, None]
+    assert answers[2].error == "OutOfMemoryError: CUDA out of memory"
+    with pytest.raises(TypeError, match="a bug"):
+        TransformersBackend.generate(backend(TypeError("a bug")), requests)

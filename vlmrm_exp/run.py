@@ -212,12 +212,12 @@ def learn(pipeline: Pipeline) -> float:
     from vlmrm_exp.learn.checkpoint import CHECKPOINT_NAME
     from vlmrm_exp.learn.checkpointer import Checkpointer
     from vlmrm_exp.learn.signals import Preempted, SignalCatcher, stop_message
-    from vlmrm_exp.rewards import RewardModelUnavailable
+    from vlmrm_exp.rewards.base import RewardModelFailed, RewardModelUnavailable
     from vlmrm_exp.tracking import dump_final_step
 
     cfg, model, run_dir, resume = pipeline.cfg, pipeline.model, pipeline.run_dir, pipeline.resume
     remaining = max(int(cfg.total_timesteps) - model.num_timesteps, 0)
-    every = OmegaConf.select(cfg, "task.checkpoint.every", default=0)
+    every = cfg.task.checkpoint.every
     trained_before = resume.meta.get("train_time_s", 0.0) if resume else 0.0
     with SignalCatcher() as signals:
         checkpointer = Checkpointer(
@@ -243,6 +243,10 @@ def learn(pipeline: Pipeline) -> float:
         except Preempted as p:
             message = stop_message(p.signum, checkpointer.saved_at, cfg.total_timesteps, run_dir)
             raise RunInterrupted(signal_exit_code(p.signum), message, signals.forward) from None
+        except RewardModelFailed as e:  # a bug: keep what was learned, then fail with its traceback
+            steps = checkpointer.save(inside_step=True)
+            log.error("%s: checkpoint at step %d saved in %s", e, steps, run_dir)
+            raise e.__cause__ from None
         except RewardModelUnavailable as e:
             steps = checkpointer.save(inside_step=True)
             raise RunInterrupted(

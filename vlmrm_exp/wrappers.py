@@ -6,7 +6,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from vlmrm_exp.config import FILLS
-from vlmrm_exp.rewards.base import RewardBatch, RewardModel
+from vlmrm_exp.rewards.base import RewardBatch, RewardModel, RewardModelFailed, RewardModelUnavailable
 
 _FLOAT32 = np.dtype(np.float32)
 
@@ -100,7 +100,13 @@ class RewardModelVecEnv(VecEnvWrapper):
                 extras["view_frames"] = np.stack([info["view_frames"] for info in picked])
         rewards = env_rewards if idx is None else env_rewards[idx]
         batch = RewardBatch(frames, [info["rm_context"] for info in picked], rewards, extras)
-        scores = self._checked(self.reward_model.score(batch), len(picked))
+        try:
+            raw = self.reward_model.score(batch)
+        except RewardModelUnavailable:
+            raise
+        except Exception as e:
+            raise RewardModelFailed(f"{type(self.reward_model).__name__}.score raised {type(e).__name__}: {e}") from e
+        scores = self._checked(raw, len(picked))
         self.calls += len(picked)
         return scores
 

@@ -11,8 +11,10 @@ the infos:
   while ground-truth success stays flat (gains at most ``max_success_gain``, stays under
   ``max_success``). The first alarm prints one warning line.
 
-The monitor only observes: any error inside it is logged once and the monitor switches off,
-training goes on. At the end it writes ``hack_monitor.json`` beside the SB3 logs. Both classes
+The monitor only observes: an error inside it is logged once with its traceback, the monitor
+switches off, logs ``hack/monitor_failed`` = 1 from then on and names the error in
+``hack_monitor.json``; training goes on. With ``VLMRM_STRICT_CALLBACKS=1`` (the tests set it)
+the error fails the run instead, so a broken monitor cannot pass a test. At the end it writes ``hack_monitor.json`` beside the SB3 logs. Both classes
 checkpoint themselves (``state()`` / ``load_state()``), so a resumed run's checks are the same.
 """
 
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 from collections import deque
 from pathlib import Path
 
@@ -29,6 +32,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from vlmrm_exp.analysis.stats import pearson
 
 log = logging.getLogger("vlmrm_exp")
+STRICT_ENV = "VLMRM_STRICT_CALLBACKS"
 
 
 class HackDetector:
@@ -128,12 +132,15 @@ class HackMonitor(BaseCallback):
 
     def _on_step(self) -> bool:
         if self._broken:
+            self.logger.record("hack/monitor_failed", 1)  # in every log row after the error
             return True
         try:
             self._observe()
-        except Exception as e:  # noqa: BLE001 - a monitor must never stop training
-            self._broken = True
-            log.warning("hack monitor switched off after an error: %s: %s", type(e).__name__, e)
+        except Exception as e:  # a monitor must not stop a long run; tests make it strict
+            if os.environ.get(STRICT_ENV) == "1":
+                raise
+            self._broken = f"{type(e).__name__}: {e}"
+            log.warning("hack monitor switched off after an error: %s", self._broken, exc_info=True)
         return True
 
     def _observe(self) -> None:
@@ -172,7 +179,7 @@ class HackMonitor(BaseCallback):
         try:
             out_dir = self.logger.get_dir() if self.logger is not None else None
             if out_dir:
-                summary = {"alarm_at": self.alarm_at, "checks": self.history}
+                summary = {"alarm_at": self.alarm_at, "checks": self.history, "failed": self._broken or None}
                 (Path(out_dir) / "hack_monitor.json").write_text(json.dumps(summary, indent=1))
         except OSError as e:
             log.warning("hack monitor could not write its summary: %s", e)

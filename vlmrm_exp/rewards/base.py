@@ -187,6 +187,12 @@ class RewardSetup:
     identity: dict | None = None
 
 
+class RewardModelFailed(RuntimeError):
+    """The model raised something other than an expected transport or parse failure (those take
+    the fallback reward and are counted): a bug. Raised from the original error (``__cause__``)
+    by the reward wrapper; the run checkpoints, then fails with the original traceback."""
+
+
 class RewardModelUnavailable(RuntimeError):
     """The model cannot answer any more (server gone after all retries). The run saves a
     checkpoint and exits non-zero instead of training on made-up rewards."""

@@ -95,16 +95,17 @@ class TransformersBackend(VLMBackend):
         self._tokens_of_chars: dict[frozenset, tuple[list[int], list[str]]] = {}
 
     def generate(self, requests: list[VLMRequest]) -> list[VLMAnswer]:
+        import torch
+
         answers: list[VLMAnswer] = []
         for start in range(0, len(requests), self.batch_size):
             chunk = requests[start : start + self.batch_size]
             try:
                 answers += self._generate(chunk)
-            except RewardModelUnavailable:
-                raise
-            except Exception as e:  # noqa: BLE001 - one bad batch must not end a run
-                log.warning("transformers backend: a batch of %d failed: %s", len(chunk), e)
+            except torch.OutOfMemoryError as e:  # an expected failure: fallback rewards, counted
+                log.warning("transformers backend: a batch of %d ran out of memory: %s", len(chunk), e)
                 answers += [VLMAnswer(error=f"{type(e).__name__}: {e}") for _ in chunk]
+            # anything else is a bug: it fails the run, which checkpoints first (run.learn)
         return answers
 
     def _inputs(self, convs: list[list[dict]]):

@@ -430,8 +430,10 @@ class VLLMBackend(VLMBackend):
                 answers.append(VLMAnswer(error=str(res)))
             elif isinstance(res, _HTTPError):
                 answers.append(VLMAnswer(error=str(res).splitlines()[0]))
-            elif isinstance(res, Exception):
+            elif isinstance(res, ValueError):  # a 200 reply that is not JSON
                 answers.append(VLMAnswer(error=f"{type(res).__name__}: {res}".splitlines()[0][:300]))
+            elif isinstance(res, BaseException):
+                raise res  # not a transport or parse failure: a bug, which fails the run (run.learn)
             else:
                 answers.append(self._answer(req, res))
         exact = [
@@ -577,7 +579,7 @@ class VLLMBackend(VLMBackend):
 
         try:
             return exact_expectation(req.choices, next_token_logprobs)
-        except Exception as e:  # noqa: BLE001 - the digit-by-digit value stands in
+        except (_ServerGone, _HTTPError, ValueError, KeyError, IndexError) as e:  # the digit-by-digit value stands in
             log.warning("vLLM backend: exact expected value failed (%s: %s)", type(e).__name__, str(e)[:200])
             return None
 
