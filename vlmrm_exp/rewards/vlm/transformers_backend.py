@@ -17,7 +17,6 @@ import logging
 
 import numpy as np
 
-from vlmrm_exp.rewards.base import RewardModelUnavailable
 from vlmrm_exp.rewards.vlm.backend import (
     END,
     TokenStep,
