@@ -105,7 +105,9 @@ class RewardModelVecEnv(VecEnvWrapper):
         except RewardModelUnavailable:
             raise
         except Exception as e:
-            raise RewardModelFailed(f"{type(self.reward_model).__name__}.score raised {type(e).__name__}: {e}") from e
+            raise RewardModelFailed(
+                f"{type(self.reward_model).__name__}.score raised {type(e).__name__}: {e}"
+            ) from e
         scores = self._checked(raw, len(picked))
         self.calls += len(picked)
         return scores

@@ -169,6 +169,11 @@ class _ServerGone(Exception):
     """A request that could not reach any server (connection refused, timeouts) after all retries."""
 
 
+# What may cut the exact log-probability expectation short without being a bug: a continuation
+# request that failed, or a reply without the expected entries.
+EXPECTATION_FAILURES = (_ServerGone, _HTTPError, ValueError, KeyError, IndexError)
+
+
 class _EndpointDown(Exception):
     """The liveness check declared the endpoint a request was waiting on down."""
 
@@ -579,7 +584,7 @@ class VLLMBackend(VLMBackend):
 
         try:
             return exact_expectation(req.choices, next_token_logprobs)
-        except (_ServerGone, _HTTPError, ValueError, KeyError, IndexError) as e:  # the digit-by-digit value stands in
+        except EXPECTATION_FAILURES as e:  # the digit-by-digit value stands in
             log.warning("vLLM backend: exact expected value failed (%s: %s)", type(e).__name__, str(e)[:200])
             return None
 
