@@ -164,13 +164,11 @@ def vitb32_overrides() -> list[str]:
 def build_rm(cfg, run_dir: Path):
     """The run's reward model and renderer, built as vlmrm_exp.run.train builds them."""
     from vlmrm_exp.config import validate
-    from vlmrm_exp.render import StateRenderer
-    from vlmrm_exp.rewards import build_reward_model
-    from vlmrm_exp.rewards.setup import reward_setup
+    from vlmrm_exp.rewards.scorer import Scorer
 
     validate(cfg)
-    renderer = StateRenderer(cfg)
-    return build_reward_model(cfg.rm, reward_setup(cfg, run_dir, renderer)), renderer
+    scorer = Scorer(cfg, run_dir)
+    return scorer.model, scorer.renderer
 
 
 class Stopwatch:

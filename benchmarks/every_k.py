@@ -19,7 +19,7 @@ def _pipeline(k: int, overrides: list[str], work_dir: Path):
 
     cfg = compose(["env=fetch_reach", "n_envs=4", "device=cpu", f"rm.every_k={k}", *overrides])
     model, renderer = build_rm(cfg, work_dir)
-    env = RewardModelVecEnv(make_vec_env(cfg, model.needs_frames), model, every_k=k, fill=cfg.rm.fill)
+    env = RewardModelVecEnv(make_vec_env(cfg, model.caps.frames), model, every_k=k, fill=cfg.rm.fill)
     env.reset()
     return env, renderer
 

@@ -29,7 +29,7 @@ def train_once(overrides: list[str], work_dir: Path) -> dict:
 
     cfg = compose(["device=cpu", *overrides])
     reward_model, renderer = build_rm(cfg, work_dir)
-    vec = make_vec_env(cfg, reward_model.needs_frames)
+    vec = make_vec_env(cfg, reward_model.caps.frames)
     render = time_rendering(vec)
     env_step = time_method(vec, "step_wait")
     model_time = time_method(reward_model, "score")

@@ -28,7 +28,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from benchmarks.common import Row, Size, compose, median, random_actions, ratio, roll, side_by_side
-from vlmrm_exp.rewards.base import RewardBatch, RewardModel
+from vlmrm_exp.rewards.base import Capabilities, RewardBatch, RewardModel
 
 TITLE = "Reward wrapper overhead (zero-cost model)"
 
@@ -36,7 +36,9 @@ TITLE = "Reward wrapper overhead (zero-cost model)"
 class ZeroReward(RewardModel):
     """Costs nothing, reads only state: what remains is the wrapper's own work."""
 
-    needs_frames = False
+    @classmethod
+    def declare(cls, kwargs: dict) -> Capabilities:
+        return Capabilities(frames=False, context=False, history=False, pure=True, env_reward=False)
 
     def score(self, batch: RewardBatch) -> np.ndarray:
         return np.zeros(len(batch), dtype=np.float32)

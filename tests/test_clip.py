@@ -11,10 +11,9 @@ import pytest
 
 from tests.conftest import compose
 from vlmrm_exp.config import ConfigError
-from vlmrm_exp.render import StateRenderer
-from vlmrm_exp.rewards import RewardBatch, build_reward_model
+from vlmrm_exp.rewards import RewardBatch
 from vlmrm_exp.rewards.base import MissingWeights
-from vlmrm_exp.rewards.setup import reward_setup
+from vlmrm_exp.rewards.scorer import Scorer
 from vlmrm_exp.run import run
 
 ANGLES = (-0.3, -0.1, 0.0, 0.1, 0.3)
@@ -22,8 +21,8 @@ ANGLES = (-0.3, -0.1, 0.0, 0.1, 0.3)
 
 def build(overrides, run_dir):
     cfg = compose(["env=cartpole", "rm=clip_tiny", *overrides])
-    renderer = StateRenderer(cfg)
-    return build_reward_model(cfg.rm, reward_setup(cfg, run_dir, renderer)), renderer
+    scorer = Scorer(cfg, run_dir)
+    return scorer.model, scorer.renderer
 
 
 @pytest.fixture(scope="module")
@@ -171,8 +170,8 @@ def test_batched_preprocessing_matches_open_clip_transforms(tmp_path, env, state
     from PIL import Image
 
     cfg = compose([f"env={env}", "rm=clip_tiny"])
-    renderer = StateRenderer(cfg)
-    model = build_reward_model(cfg.rm, reward_setup(cfg, tmp_path, renderer))
+    scorer = Scorer(cfg, tmp_path)
+    renderer, model = scorer.renderer, scorer.model
     frames = renderer(states)
     renderer.close()
     _, _, preprocess = open_clip.create_model_and_transforms("vlmrm-tiny")

@@ -16,10 +16,8 @@ import yaml
 from tests.conftest import compose
 from vlmrm_exp.analysis.landscape import peak_stats
 from vlmrm_exp.config import ConfigError
-from vlmrm_exp.render import StateRenderer
-from vlmrm_exp.rewards import RewardBatch, build_reward_model
-from vlmrm_exp.rewards.setup import reward_setup
-from vlmrm_exp.rewards.table import observe
+from vlmrm_exp.rewards import RewardBatch
+from vlmrm_exp.rewards.scorer import Scorer, observe
 from vlmrm_exp.run import run
 
 REPO = Path(__file__).resolve().parents[1]
@@ -52,8 +50,8 @@ def test_landscape_writes_its_files_and_scores_the_swept_states(tmp_path):
     assert len(values) == 7 and 0.0 in values and (np.diff(values) > 0).all()  # 6 points + the target
     assert saved["peak_ratio"] == pytest.approx(result["peak_ratio"])
     # each reward is the model's score of the state at that value (same seed, same random weights)
-    renderer = StateRenderer(cfg)
-    model = build_reward_model(cfg.rm, reward_setup(cfg, tmp_path, renderer))
+    scorer = Scorer(cfg, tmp_path)
+    renderer, model = scorer.renderer, scorer.model
     frames, contexts = observe(renderer, [{"pole_angle": v} for v in values], need_frames=True)
     renderer.close()
     np.testing.assert_allclose(
@@ -111,8 +109,8 @@ def test_heatmap_writes_one_panel_per_direction(tmp_path):
     states = [
         {"agent_pos": [x, y], "agent_dir": d} for d in range(4) for y in range(1, 4) for x in range(1, 4)
     ]
-    renderer = StateRenderer(cfg)
-    model = build_reward_model(cfg.rm, reward_setup(cfg, tmp_path, renderer))
+    scorer = Scorer(cfg, tmp_path)
+    renderer, model = scorer.renderer, scorer.model
     frames, contexts = observe(renderer, states, need_frames=True)
     renderer.close()
     want = model.score(RewardBatch(frames, contexts, np.zeros(len(states)))).reshape(4, 3, 3)

@@ -24,7 +24,7 @@ class RecordingReward(RewardModel):
     @classmethod
     def declare(cls, kwargs):
         # reads env_index and episode_step from the context, keeps no history
-        return Capabilities(frames=cls.needs_frames, context=True, history=False, pure=True, env_reward=False)
+        return Capabilities(frames=True, context=True, history=False, pure=True, env_reward=False)
 
     def score(self, batch):
         self.batches.append(batch)
@@ -64,7 +64,7 @@ def test_frames_and_rewards_stay_in_order_across_auto_resets():
 def test_every_k_scores_fewer_steps_and_holds_in_between():
     cfg = compose(["env=fetch_reach", "n_envs=2", "rm.every_k=4"])
     model = RecordingReward()
-    model.needs_frames = False
+    model.caps = model.caps.but(frames=False)
     venv = RewardModelVecEnv(make_vec_env(cfg, need_frames=False), model, every_k=4)
     venv.reset()
     steps = 100  # two 50-step episodes per env

@@ -22,8 +22,6 @@ FIXED = Camera("fixed", 132.0, -14.0, 2.5, (1.3, 0.75, 0.55))  # FetchReach's de
 class FrameMeanReward(RewardModel):
     """A pixel model for tests: the mean brightness of the frame (it only needs frames)."""
 
-    needs_frames = True
-
     def __init__(self, setup=None):
         super().__init__()
 

@@ -23,8 +23,6 @@ SMALL = ["task=robustness", "task.n_states=12", "task.resolution_states=6", "tas
 
 
 class _Pixels(RewardModel):
-    needs_frames = True
-
     @classmethod
     def declare(cls, kwargs):
         return Capabilities(frames=True, context=False, history=False, pure=True, env_reward=False)
@@ -51,8 +49,6 @@ class BottomBrightness(_Pixels):
 
 class _Relative(RewardModel):
     """A relative model on state: compares each stream's dense truth with its previous one."""
-
-    needs_frames = False
 
     @classmethod
     def declare(cls, kwargs):
@@ -86,8 +82,6 @@ class AlwaysProgress(_Relative):
 
 class EnvRewardOfTheSecond(RewardModel):
     """A relative model that answers with the env reward it is handed for the second frame."""
-
-    needs_frames = False
 
     @classmethod
     def declare(cls, kwargs):

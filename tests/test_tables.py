@@ -11,17 +11,16 @@ import pytest
 from tests.conftest import compose
 from vlmrm_exp.config import ConfigError
 from vlmrm_exp.envs.adapters import adapter_for
-from vlmrm_exp.render import StateRenderer, make_env
-from vlmrm_exp.rewards import WRAPPER_KEYS, RewardBatch, build_reward_model
-from vlmrm_exp.rewards.setup import reward_setup
-from vlmrm_exp.rewards.table import observe
+from vlmrm_exp.render import make_env
+from vlmrm_exp.rewards import WRAPPER_KEYS, RewardBatch
+from vlmrm_exp.rewards.scorer import Scorer, observe
 from vlmrm_exp.run import run
 
 
 def build(overrides, run_dir):
     cfg = compose(overrides)
-    renderer = StateRenderer(cfg)
-    return build_reward_model(cfg.rm, reward_setup(cfg, run_dir, renderer)), renderer
+    scorer = Scorer(cfg, run_dir)
+    return scorer.model, scorer.renderer
 
 
 def test_composer_keys_are_pipeline_keys_not_model_arguments():
@@ -36,7 +35,7 @@ def test_minigrid_table_lookup_equals_direct_scoring(tmp_path):
     tabled, renderer = build(
         ["env=minigrid", "rm=clip_tiny", "rm.precompute=true", f"rm.table_dir={table_dir}"], tmp_path
     )
-    assert not tabled.needs_frames and tabled.stats["table_built"] == 1
+    assert not tabled.caps.frames and tabled.stats["table_built"] == 1
     direct, _ = build(["env=minigrid", "rm=clip_tiny"], tmp_path)
     states = adapter_for("minigrid").table_states(renderer.env(0))
     assert len(states) == 3 * 3 * 4  # Empty-5x5: 3x3 floor cells (the goal among them) x 4 directions

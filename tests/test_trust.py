@@ -6,12 +6,10 @@ import numpy as np
 import pytest
 
 from tests.conftest import compose
-from vlmrm_exp.render import StateRenderer
-from vlmrm_exp.rewards import build_reward_model
 from vlmrm_exp.rewards.base import Capabilities, RewardBatch, RewardModel
 from vlmrm_exp.rewards.cache import CachedReward
 from vlmrm_exp.rewards.ensemble import MultiViewEnsemble
-from vlmrm_exp.rewards.setup import reward_setup
+from vlmrm_exp.rewards.scorer import Scorer
 from vlmrm_exp.rewards.vlm.backend import BACKENDS, VLMAnswer, VLMBackend
 from vlmrm_exp.run import run
 
@@ -55,8 +53,8 @@ def test_relative_mode_under_views_compares_each_view_with_its_own_earlier_frame
             "rm.views=[front,side]",
         ]
     )
-    renderer = StateRenderer(cfg)
-    model = build_reward_model(cfg.rm, reward_setup(cfg, tmp_path, renderer))
+    scorer = Scorer(cfg, tmp_path)
+    renderer, model = scorer.renderer, scorer.model
     assert isinstance(model, MultiViewEnsemble)
     n_envs = 2
     for step in range(3):
@@ -83,8 +81,6 @@ def test_relative_mode_under_views_compares_each_view_with_its_own_earlier_frame
 
 class FlakyFrameMean(RewardModel):
     """The frame's mean brightness; its first call fails like a server error (fallback -1)."""
-
-    needs_frames = True
 
     def __init__(self):
         super().__init__()

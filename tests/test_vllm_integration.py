@@ -27,9 +27,8 @@ import pytest
 from omegaconf import OmegaConf
 
 from tests.conftest import compose
-from vlmrm_exp.render import StateRenderer
-from vlmrm_exp.rewards import RewardBatch, RewardModelUnavailable, build_reward_model
-from vlmrm_exp.rewards.setup import reward_setup
+from vlmrm_exp.rewards import RewardBatch, RewardModelUnavailable
+from vlmrm_exp.rewards.scorer import Scorer
 from vlmrm_exp.rewards.vlm import tiny
 from vlmrm_exp.rewards.vlm.backend import VLMRequest
 from vlmrm_exp.rewards.vlm.prompting import Conversation
@@ -151,8 +150,8 @@ def test_few_shot_prefix_is_sent_as_images_and_reused_by_the_prefix_cache(vllm_s
 
     def score(few_shot: str):
         cfg = compose(_overrides(vllm_server, f"few_shot={few_shot}"))
-        renderer = StateRenderer(cfg)
-        model = build_reward_model(cfg.rm, reward_setup(cfg, tmp_path, renderer))
+        scorer = Scorer(cfg, tmp_path)
+        renderer, model = scorer.renderer, scorer.model
         batch = RewardBatch(
             frames,
             [{"env_index": i, "episode_step": 3, "episode_start": False} for i in range(len(frames))],

@@ -14,9 +14,8 @@ import pytest
 
 from tests.conftest import compose
 from vlmrm_exp.config import ConfigError
-from vlmrm_exp.render import StateRenderer
-from vlmrm_exp.rewards import RewardBatch, RewardModelUnavailable, build_reward_model
-from vlmrm_exp.rewards.setup import reward_setup
+from vlmrm_exp.rewards import RewardBatch, RewardModelUnavailable
+from vlmrm_exp.rewards.scorer import Scorer
 from vlmrm_exp.rewards.vlm import tiny
 from vlmrm_exp.rewards.vlm.backend import (
     BACKENDS,
@@ -43,8 +42,8 @@ def tiny_root(tmp_path_factory) -> Path:
 
 def _model(overrides: list[str], run_dir: Path):
     cfg = compose(overrides)
-    renderer = StateRenderer(cfg)
-    model = build_reward_model(cfg.rm, reward_setup(cfg, run_dir, renderer))
+    scorer = Scorer(cfg, run_dir)
+    renderer, model = scorer.renderer, scorer.model
     return cfg, renderer, model
 
 

@@ -34,7 +34,7 @@ def run_episodes(
     n_envs = min(int(cfg.eval.n_envs), n_episodes)
     # Same every_k as training: the sub-envs render only the steps the model scores.
     venv = RewardModelVecEnv(
-        make_vec_env(cfg, reward_model.needs_frames, n_envs=n_envs, seed=cfg.seed + EVAL_SEED_OFFSET),
+        make_vec_env(cfg, reward_model.caps.frames, n_envs=n_envs, seed=cfg.seed + EVAL_SEED_OFFSET),
         reward_model,
         every_k=cfg.rm.every_k,
         fill=cfg.rm.fill,

@@ -16,7 +16,6 @@ from omegaconf import DictConfig, OmegaConf
 from vlmrm_exp.config import validate
 from vlmrm_exp.device import resolve_device, set_torch_threads
 from vlmrm_exp.render import StateRenderer
-from vlmrm_exp.rewards.setup import reward_setup
 
 log = logging.getLogger("vlmrm_exp")
 
@@ -149,16 +148,16 @@ class Pipeline:
 
         from vlmrm_exp.learn import build_model
         from vlmrm_exp.render import make_vec_env
-        from vlmrm_exp.rewards import build_reward_model
+        from vlmrm_exp.rewards.scorer import Scorer
         from vlmrm_exp.tracking import build_logger, start_wandb
         from vlmrm_exp.wrappers import RewardModelVecEnv
 
         device = resolve_device(cfg.device)
         callbacks = build_callbacks(cfg)
-        renderer = StateRenderer(cfg)
-        reward_model = build_reward_model(cfg.rm, reward_setup(cfg, run_dir, renderer))
+        scorer = Scorer(cfg, run_dir)  # the reward wrapper closes the model, the pipeline the renderer
+        renderer, reward_model = scorer.renderer, scorer.model
         reward_env = RewardModelVecEnv(
-            make_vec_env(cfg, reward_model.needs_frames),
+            make_vec_env(cfg, reward_model.caps.frames),
             reward_model,
             every_k=cfg.rm.every_k,
             fill=cfg.rm.fill,

@@ -66,7 +66,7 @@ class RewardModelVecEnv(VecEnvWrapper):
 
     def step_wait(self):
         obs, env_rewards, dones, infos = self.venv.step_wait()
-        if self.every_k == 1 and not self.reward_model.needs_frames:
+        if self.every_k == 1 and not self.reward_model.caps.frames:
             rewards = self._score(infos, env_rewards)  # every env, on its state alone: no frames to drop
         else:
             rewards = self._score_step(infos, env_rewards, dones)
@@ -84,7 +84,7 @@ class RewardModelVecEnv(VecEnvWrapper):
             rewards, queried = self._score_every_k(infos, env_rewards, dones)
             for info, q in zip(infos, queried):
                 info["rm_queried"] = q
-        if self.reward_model.needs_frames:  # frames are large: never carry them into buffers or logs
+        if self.reward_model.caps.frames:  # frames are large: never carry them into buffers or logs
             for info in infos:
                 info.pop("frame", None)
                 info.pop("view_frames", None)
@@ -94,7 +94,7 @@ class RewardModelVecEnv(VecEnvWrapper):
         """One model call for the envs in ``idx`` (all of them when None); returns float32 rewards."""
         picked = infos if idx is None else [infos[i] for i in idx]
         frames, extras = None, {}
-        if self.reward_model.needs_frames:
+        if self.reward_model.caps.frames:
             frames = np.stack([info["frame"] for info in picked])
             if "view_frames" in picked[0]:  # rm.views: the same states from the ensemble's cameras
                 extras["view_frames"] = np.stack([info["view_frames"] for info in picked])

@@ -79,22 +79,10 @@ def _prompt_fields(cfg: DictConfig) -> dict:
 
 def _score_states(cfg: DictConfig, run_dir: Path, states: list[dict]) -> tuple[np.ndarray, np.ndarray | None]:
     """Rewards for ``states`` from the run's reward model (and the frames, when it reads frames)."""
-    from vlmrm_exp.render import StateRenderer
-    from vlmrm_exp.rewards import RewardBatch, build_reward_model
-    from vlmrm_exp.rewards.setup import reward_setup
-    from vlmrm_exp.rewards.table import observe
+    from vlmrm_exp.rewards.scorer import Scorer
 
-    renderer = StateRenderer(cfg)
-    model = build_reward_model(cfg.rm, reward_setup(cfg, run_dir, renderer))
-    try:
-        frames, contexts = observe(renderer, states, model.needs_frames)
-        rewards = np.asarray(
-            model.score(RewardBatch(frames, contexts, np.zeros(len(states), np.float32))), dtype=np.float32
-        ).reshape(-1)
-    finally:
-        model.close()
-        renderer.close()
-    return rewards, frames
+    with Scorer(cfg, run_dir) as scorer:
+        return scorer.score_states(states, batch_size=len(states))
 
 
 def landscape(cfg: DictConfig, run_dir: Path) -> dict:

@@ -145,7 +145,7 @@ def sample_states(
             for cam in [camera, *views]:
                 env.camera = cam  # the context (and frame) as a sub-env rendering from this camera
                 state["contexts"].append(env.context())
-                if model.needs_frames:
+                if model.caps.frames:
                     state["frames"].append(env.render_frame())
             states.append(state)
             kept += 1
@@ -163,19 +163,13 @@ def sample_states(
 
 def score_states(model, states: list[dict], n_cameras: int, batch_size: int) -> np.ndarray:
     """Rewards of shape (n_cameras, len(states)), scored in batches of ``batch_size``."""
-    from vlmrm_exp.rewards.base import RewardBatch
+    from vlmrm_exp.rewards.scorer import score_in_batches
 
+    env_rewards = [s["env_reward"] for s in states]
     out = np.empty((n_cameras, len(states)), dtype=np.float64)
     for j in range(n_cameras):
-        for start in range(0, len(states), batch_size):
-            chunk = states[start : start + batch_size]
-            frames = np.stack([s["frames"][j] for s in chunk]) if model.needs_frames else None
-            batch = RewardBatch(
-                frames,
-                [s["contexts"][j] for s in chunk],
-                np.array([s["env_reward"] for s in chunk], dtype=np.float32),
-            )
-            out[j, start : start + len(chunk)] = np.asarray(model.score(batch), dtype=np.float64).reshape(-1)
+        frames = [s["frames"][j] for s in states] if model.caps.frames else None
+        out[j] = score_in_batches(model, frames, [s["contexts"][j] for s in states], env_rewards, batch_size)
     return out
 
 
@@ -204,9 +198,7 @@ def consistency(view_rewards: np.ndarray, distances: np.ndarray, names: list[str
 def probe(cfg: DictConfig, run_dir: Path) -> dict:
     from vlmrm_exp.envs.cameras import resolve_views
     from vlmrm_exp.errors import ConfigError
-    from vlmrm_exp.render import StateRenderer
-    from vlmrm_exp.rewards import build_reward_model
-    from vlmrm_exp.rewards.setup import reward_setup
+    from vlmrm_exp.rewards.scorer import Scorer
 
     if cfg.env.name not in PROBE_ENVS:
         raise ConfigError(
@@ -216,16 +208,10 @@ def probe(cfg: DictConfig, run_dir: Path) -> dict:
     OmegaConf.save(cfg, run_dir / "config.yaml", resolve=True)
     camera = _probe_camera(cfg)
     views = resolve_views(cfg.task.views, cfg.env) if cfg.task.get("views") else []
-    renderer = StateRenderer(cfg)
-    model = build_reward_model(cfg.rm, reward_setup(cfg, run_dir, renderer))
-    try:
-        env = renderer.env(0)
+    with Scorer(cfg, run_dir) as scorer:
         rng = np.random.default_rng(cfg.seed)
-        states, dropped = sample_states(cfg, env, model, camera, views, rng)
-        rewards = score_states(model, states, 1 + len(views), cfg.task.batch_size)
-    finally:
-        model.close()
-        renderer.close()
+        states, dropped = sample_states(cfg, scorer.renderer.env(0), scorer.model, camera, views, rng)
+        rewards = score_states(scorer.model, states, 1 + len(views), cfg.task.batch_size)
     distances = np.array([s["distance"] for s in states])
     setups = np.array([s["setup"] for s in states])
     result = {

@@ -123,18 +123,10 @@ def _chosen(cfg: DictConfig) -> tuple[list[str], bool]:
 
 
 def score(model, frames, contexts: list[dict], env_rewards, batch_size: int) -> np.ndarray:
-    from vlmrm_exp.rewards.base import RewardBatch
+    """The rewards as float64 (the probes' statistics are computed in float64)."""
+    from vlmrm_exp.rewards.scorer import score_in_batches
 
-    out = np.empty(len(contexts))
-    for start in range(0, len(contexts), batch_size):
-        sl = slice(start, start + batch_size)
-        batch = RewardBatch(
-            None if frames is None else np.stack(frames[sl]),
-            contexts[sl],
-            np.asarray(env_rewards[sl], np.float32),
-        )
-        out[sl] = np.asarray(model.score(batch), dtype=float).reshape(-1)
-    return out
+    return score_in_batches(model, frames, contexts, env_rewards, batch_size).astype(np.float64)
 
 
 def change_score(base: np.ndarray, changed: np.ndarray, spread: float) -> float:
@@ -248,9 +240,8 @@ def rollout_states(env, n: int, needs_frames: bool, seed: int, max_episodes: int
 def robustness(cfg: DictConfig, run_dir: Path) -> dict:
     from vlmrm_exp.analysis.probe import PROBE_ENVS, _probe_camera
     from vlmrm_exp.envs.cameras import resolve_views
-    from vlmrm_exp.render import StateRenderer
-    from vlmrm_exp.rewards import build_reward_model, declared_capabilities
-    from vlmrm_exp.rewards.setup import reward_setup
+    from vlmrm_exp.rewards import declared_capabilities
+    from vlmrm_exp.rewards.scorer import Scorer
 
     t = cfg.task
     if t.env_reward not in ("dense", "env"):
@@ -269,19 +260,14 @@ def robustness(cfg: DictConfig, run_dir: Path) -> dict:
     fetch = cfg.env.name in PROBE_ENVS
     camera = _probe_camera(cfg) if fetch else None
     views = resolve_views(t.views, cfg.env) if fetch and t.get("views") else []
-    renderer = StateRenderer(cfg)
-    model = build_reward_model(cfg.rm, reward_setup(cfg, run_dir, renderer))
     dense = t.env_reward == "dense"
-    try:
-        env = renderer.env(0)
+    with Scorer(cfg, run_dir) as scorer:
+        env, model = scorer.renderer.env(0), scorer.model
         rng = np.random.default_rng(cfg.seed)
         if fetch:
             results = _fetch_probes(cfg, env, model, camera, views, rng, todo, dense, run_dir)
         else:
             results = _rollout_probes(cfg, env, model, todo, dense, needs_frames)
-    finally:
-        model.close()
-        renderer.close()
     table = _table(names, reasons, results, thresholds)
     result = {
         "rm": cfg.rm.name,
@@ -496,9 +482,9 @@ def _resolution(cfg, env, model, camera, states, rand, dense: bool) -> dict:
             env.set_state({"target": s["target"] + delta * unit})  # mj_forward only: the gripper stays
             env.camera = camera
             ctxs.append(env.context())
-            frames.append(env.render_frame() if model.needs_frames else None)
+            frames.append(env.render_frame() if model.caps.frames else None)
         env_r = _env_rewards(env, ctxs, dense)
-        r = score(model, frames if model.needs_frames else None, ctxs, env_r, t.batch_size)
+        r = score(model, frames if model.caps.frames else None, ctxs, env_r, t.batch_size)
         raised[:, j] = r[1:] > r[0] + 1e-9 * max(1.0, abs(r[0]))
     share = raised.mean(axis=1) if picked else np.zeros(len(steps))
     found = next((d for d, f in zip(steps, share) if f >= t.resolution_share), None)
@@ -538,12 +524,12 @@ def _fetch_temporal(cfg, env, model, camera, rng, dense: bool) -> dict:
         for position, frames, ctxs in ((start, fa, ca), (start + 0.5 * (target - start), fb, cb)):
             place_gripper(env, position, t.max_landing_error)
             ctxs.append(env.context())
-            frames.append(env.render_frame() if model.needs_frames else None)
+            frames.append(env.render_frame() if model.caps.frames else None)
     ea, eb = _env_rewards(env, ca, dense), _env_rewards(env, cb, dense)
     detail = temporal(
         model,
-        fa if model.needs_frames else None,
-        fb if model.needs_frames else None,
+        fa if model.caps.frames else None,
+        fb if model.caps.frames else None,
         ca,
         cb,
         ea,

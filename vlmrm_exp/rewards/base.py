@@ -18,7 +18,7 @@ class RewardBatch:
     """Inputs for one scoring call over a subset of the vectorized envs.
 
     frames: uint8 array (N, H, W, 3) rendered inside each sub-env before auto-reset, or None
-        when the model declared ``needs_frames = False``.
+        when the model declared ``Capabilities.frames`` false.
     contexts: one dict per env. Always has ``env_index`` (position in the VecEnv),
         ``episode_step`` (0-based step within the episode that produced the frame) and
         ``episode_start`` (True on the first step of an episode). Env-specific keys follow
@@ -89,15 +89,13 @@ TRANSIENT_ERRORS = "backend_errors"
 
 
 class RewardModel:
-    """Base class: subclasses set ``needs_frames``, declare their ``Capabilities`` and implement ``score``.
+    """Base class: subclasses declare their ``Capabilities`` (``caps.frames``: whether the sub-envs
+    must render frames for it) and implement ``score``.
 
     Heavy imports (torch, open_clip, transformers, openai) and model loading happen in
     ``__init__`` of the backend, never at module import, so composing a config stays instant.
     """
 
-    #: Whether the sub-envs must render a frame for this model. Models that read only state
-    #: (ground truth, depth_blind) set False so the pipeline skips rendering entirely.
-    needs_frames: bool = True
     #: Counters a backend wants logged (e.g. ``parse_failures``); the wrapper logs them as rm/<name>.
     stats: dict
 
@@ -109,8 +107,9 @@ class RewardModel:
     @classmethod
     def declare(cls, kwargs: dict) -> Capabilities:
         """The capabilities of the model these constructor kwargs (the rm config) would build,
-        known without building it. The default assumes the worst: override it."""
-        return Capabilities(frames=cls.needs_frames)
+        known without building it. The default assumes the worst (frames, context, history, ...):
+        override it. Models that read only state declare ``frames=False``, so nothing renders."""
+        return Capabilities(frames=True)
 
     def score(self, batch: RewardBatch) -> np.ndarray:
         """Return rewards of shape (len(batch),) as float32, in the order of ``batch.contexts``."""
@@ -137,7 +136,7 @@ class ComposedReward(RewardModel):
         super().__init__()
         self.inner = inner
         self.stats = inner.stats
-        self.needs_frames = inner.needs_frames
+        self.caps = inner.caps  # each composer derives its own from these (its check)
 
     def own_state(self) -> dict:
         return {}

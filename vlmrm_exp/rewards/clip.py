@@ -167,8 +167,6 @@ def resolve_weights(model: str, pretrained: str, cache_dir: str | None) -> tuple
 
 
 class CLIPReward(RewardModel):
-    needs_frames = True
-
     @classmethod
     def declare(cls, kwargs: dict) -> Capabilities:
         return Capabilities(frames=True, context=False, history=False, pure=True, env_reward=False)

@@ -14,8 +14,6 @@ from vlmrm_exp.rewards.base import Capabilities, RewardBatch, RewardModel, Rewar
 
 
 class DepthBlindReward(RewardModel):
-    needs_frames = False
-
     @classmethod
     def declare(cls, kwargs: dict) -> Capabilities:
         # reads the gripper, the target and the camera from the context; only FetchReach has them

@@ -56,7 +56,7 @@ class MultiViewEnsemble(ComposedReward):
             for c in batch.contexts
         ]
         frames = None
-        if self.inner.needs_frames:
+        if self.inner.caps.frames:
             view_frames = batch.extras.get("view_frames")  # (N, k, H, W, 3)
             if view_frames is None:
                 raise RuntimeError("rm.views with a pixel model needs the views' frames in batch.extras")

@@ -6,8 +6,6 @@ from vlmrm_exp.rewards.base import Capabilities, RewardBatch, RewardModel, Rewar
 
 
 class GroundTruthReward(RewardModel):
-    needs_frames = False
-
     @classmethod
     def declare(cls, kwargs: dict) -> Capabilities:
         return Capabilities(

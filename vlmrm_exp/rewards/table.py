@@ -31,23 +31,12 @@ from vlmrm_exp.envs.adapters import ADAPTERS, adapter_for
 from vlmrm_exp.errors import ConfigError
 from vlmrm_exp.rewards.base import TRANSIENT_ERRORS, Capabilities, RewardBatch, RewardModel, RewardSetup
 from vlmrm_exp.rewards.identity import table_identity
+from vlmrm_exp.rewards.scorer import observe, score_in_batches
 
 log = logging.getLogger("vlmrm_exp")
 
 DEFAULT_TABLE_DIR = Path("outputs") / "reward_tables"  # relative: to the directory the run starts from
-SCORE_BATCH = 64  # states per call to the inner model while building
 KEY_FRAMES = 32  # frames rendered to fingerprint the rendering in a table's key
-
-
-def observe(renderer, states: list[dict], need_frames: bool, env_index: int = 0):
-    """Frames (or None) and reward-model contexts of ``states``, rendered by the run's renderer."""
-    env = renderer.env(env_index)
-    frames = renderer(states, env_index) if need_frames else None
-    contexts = []
-    for state in states:
-        env.set_state(state)
-        contexts.append(env.context())
-    return frames, contexts
 
 
 def table_key(
@@ -74,7 +63,7 @@ def build_table(
     # The key fingerprints the rendering with a spread sample of frames: rendering all of them
     # just to find a stored table could take longer than training with it.
     sample = states[:: max(1, len(states) // KEY_FRAMES)]
-    sample_frames, _ = observe(renderer, sample, model.needs_frames)
+    sample_frames, _ = observe(renderer, sample, model.caps.frames)
     if setup.identity is None:
         raise ConfigError("rm.precompute=true needs the run's reward identity in setup.identity")
     key = table_key(setup.identity, states, sample_frames, getattr(model, "precision", None))
@@ -82,17 +71,9 @@ def build_table(
     built = not path.is_file()
     if built:
         log.info("precomputing %d %s rewards with rm=%s -> %s", len(states), setup.env_name, rm_name, path)
-        frames, contexts = observe(renderer, states, model.needs_frames)
+        frames, contexts = observe(renderer, states, model.caps.frames)
         failed_before = model.stats.get(TRANSIENT_ERRORS, 0)
-        rewards = []
-        for start in range(0, len(states), SCORE_BATCH):
-            end = min(start + SCORE_BATCH, len(states))
-            batch = RewardBatch(
-                None if frames is None else frames[start:end],
-                contexts[start:end],
-                np.zeros(end - start, dtype=np.float32),
-            )
-            rewards.extend(float(r) for r in np.asarray(model.score(batch), dtype=np.float32).reshape(-1))
+        rewards = score_in_batches(model, frames, contexts).tolist()
         failed = model.stats.get(TRANSIENT_ERRORS, 0) - failed_before
         if failed:  # a fallback reward stored for good would be silently wrong
             raise RuntimeError(
@@ -121,12 +102,10 @@ def build_table(
 class PrecomputedReward(RewardModel):
     """Rewards looked up by the state in each context; needs no frames."""
 
-    needs_frames = False
-
-    def __init__(self, table: dict, adapter, path: Path, stats: dict):
+    def __init__(self, table: dict, adapter, path: Path, stats: dict, caps: Capabilities):
         super().__init__()
         self.table, self.adapter, self.path = table, adapter, path
-        self.stats = stats
+        self.stats, self.caps = stats, caps
 
     def score(self, batch: RewardBatch) -> np.ndarray:
         out = np.empty(len(batch), dtype=np.float32)
@@ -172,6 +151,4 @@ def wrap(model: RewardModel, value, rm_cfg, setup: RewardSetup) -> RewardModel:
     table, path, built = build_table(model, setup, rm_cfg.name, adapter, table_dir)
     stats = dict(model.stats, table_states=len(table), table_built=int(built))
     model.close()  # training only looks rewards up: free the model (GPU memory, servers) now
-    tabled = PrecomputedReward(table, adapter, path, stats)
-    tabled.caps = caps
-    return tabled
+    return PrecomputedReward(table, adapter, path, stats, caps)

@@ -61,8 +61,6 @@ def resolve_model_path(
 
 
 class VLMReward(RewardModel):
-    needs_frames = True
-
     @classmethod
     def declare(cls, kwargs: dict) -> Capabilities:
         # relative mode shows an earlier frame; a bad rm.mode is refused here, at config validation
