@@ -1,5 +1,6 @@
-# The study's mitigation: half the vectorized envs render from the front, half from the side
-# (env i gets view i mod 2). Hacking metrics are measured against the front camera.
+# The study's mitigation (its Section 5.3.3: "we simply allocated half of our parallelized
+# environments to use a side view and half to use a front view"): env i gets view i mod 2. The
+# front and side geometry (env.views) is ours. Hacking metrics are measured against the front camera.
 defaults:
   - /schema/camera@_here_: base  # typed keys (vlmrm_exp/schemas.py)
   - _self_

@@ -1,4 +1,4 @@
-# Qwen2.5-VL 32B, the study's model (CartPole, the FetchReach probes).
+# Qwen2.5-VL 32B, one of the study's two VLMs (its Section 3.1.2; best on CartPole, Section 5.1.1).
 # Served by vLLM by default (rm.backend=transformers runs it in-process); weights come from the
 # HF hub cache or a local path (rm.model=/path/to/dir).
 defaults:

@@ -1,4 +1,5 @@
 # Settings every reward model has; they belong to the VecEnv wrapper, not the model.
+
 # Query the model only every k-th step of each env (1 = every step); the first and the
 # terminal step of each episode are always scored.
 every_k: 1
