@@ -8,7 +8,7 @@ export HF_HUB_OFFLINE ?= 1
 export WANDB_MODE ?= offline
 
 .DEFAULT_GOAL := help
-.PHONY: help install system-deps demo ablation figures test test-full test-integration test-slurm slurm-up slurm-down vllm-cpu vllm-serve vllm-serve-tiny bench bench-gpu lint format clean
+.PHONY: help install system-deps demo ablation figures test test-full test-integration test-slurm slurm-up slurm-down vllm-cpu vllm-serve vllm-serve-tiny bench bench-gpu docs lint format clean
 
 help: ## show this help
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  \033[36m%-18s\033[0m %s\n", $$1, $$2}'
@@ -77,12 +77,15 @@ bench: install ## benchmark suite of measured ratios -> benchmarks/results/*.jso
 bench-gpu: ## GPU checks, one H100, < 10 min: ViT-H-14 bf16 throughput, EGL FetchReach rendering, pipeline ratio 1
 	bash benchmarks/gpu.sh
 
+docs: install ## rewrite the generated parts of docs/ (configuration.md from conf/ and the schemas, performance.md from benchmarks/results/latest.md)
+	$(PY) scripts/gen_docs.py
+
 lint: install ## ruff check and ruff format --check
-	$(VENV)/bin/ruff check vlmrm_exp tests benchmarks
-	$(VENV)/bin/ruff format --check vlmrm_exp tests benchmarks
+	$(VENV)/bin/ruff check vlmrm_exp tests benchmarks scripts
+	$(VENV)/bin/ruff format --check vlmrm_exp tests benchmarks scripts
 
 format: install ## ruff format
-	$(VENV)/bin/ruff format vlmrm_exp tests benchmarks
+	$(VENV)/bin/ruff format vlmrm_exp tests benchmarks scripts
 
 clean: ## caches and build leftovers (keeps .venv and outputs/)
 	rm -rf .pytest_cache .ruff_cache *.egg-info
