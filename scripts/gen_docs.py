@@ -31,6 +31,9 @@ END = "<!-- END GENERATED -->"
 # Sections in reading order; a group not named here follows, alphabetically.
 GROUP_ORDER = ["env", "rm", "rm_common", "vlm_common", "camera", "algo", "prompt", "few_shot", "task"]
 GROUP_ORDER += ["logger", "experiment", "slurm", "hydra", "hydra/launcher"]
+# conf/local/ holds a site's own git-ignored settings (documented by conf/local_example.yaml):
+# never read, or a machine with a site file would write it into the docs.
+SITE_GROUPS = {"local"}
 KEY = re.compile(r"^(\s*)([A-Za-z0-9_.$\\{}/@+-]+|\"[^\"]*\"|'[^']*'):(?:\s+(.*))?$")
 BLOCK_SCALAR = {"|", "|-", "|+", ">", ">-", ">+"}
 
@@ -86,7 +89,7 @@ def take_block(lines: list[str], start: int, indent: int) -> tuple[list[str], in
 
 def take_list(lines: list[str], start: int, indent: int) -> tuple[list[tuple[str, str, bool]], int]:
     """A block sequence under a key at ``indent``: [(item as written, its comment, one line)]."""
-    items: list[tuple[str, str, bool]] = []
+    items: list[list] = []  # [value, comment, one line, indent]
     pending: list[str] = []
     j = start
     while j < len(lines):
@@ -153,7 +156,9 @@ def read_config(path: Path) -> ConfigFile:
     while i < len(lines):
         line = lines[i]
         if not line.strip() or is_comment(line):
-            pending = pending + [line.strip().lstrip("#").strip()] if line.strip() else []
+            pending = (
+                (pending + [line.strip().lstrip("#").strip()]) if line.strip() else []
+            )  # a blank line ends a comment
             i += 1
             continue
         m = KEY.match(line)
@@ -204,8 +209,9 @@ def groups() -> dict[str, list[Path]]:
     """group name (as on the command line) -> its option files."""
     out: dict[str, list[Path]] = {}
     for path in sorted(CONF.rglob("*.yaml")):
-        if path.parent != CONF:
-            out.setdefault(str(path.parent.relative_to(CONF)), []).append(path)
+        group = str(path.parent.relative_to(CONF))
+        if path.parent != CONF and group.split("/")[0] not in SITE_GROUPS:
+            out.setdefault(group, []).append(path)
     order = [g for g in GROUP_ORDER if g in out] + sorted(g for g in out if g not in GROUP_ORDER)
     return {g: out[g] for g in order}
 
