@@ -107,12 +107,52 @@ def test_no_two_way_import_between_units():
     assert two_way == []
 
 
+# The units bottom to top, as docs/architecture.md draws them: a unit imports only units of lower
+# layers, so metrics that training and evaluation use sit below them, and analysis above both.
+LAYERS = [
+    {"errors", "schemas", "paths", "device", "vec_env", "manifest", "launchers"},
+    {"vlmrm_exp", "presets", "tracking", "envs"},  # vlmrm_exp: the package's __init__
+    {"metrics", "render"},
+    {"rewards"},
+    {"config"},
+    {"wrappers"},
+    {"learn", "evaluate"},
+    {"video", "analysis"},
+    {"run"},
+    {"__main__"},
+]
+
+
+def layer_violations(edges: dict[str, set[str]]) -> list[str]:
+    layer = {u: i for i, units in enumerate(LAYERS) for u in units}
+    bad = []
+    for a, targets in edges.items():
+        for b in targets:
+            ua, ub = unit(a), unit(b)
+            if ua != ub and layer.get(ub, len(LAYERS)) >= layer.get(ua, -1):
+                bad.append(f"{a} imports {b}")
+    return sorted(bad)
+
+
+def test_every_unit_has_a_layer_and_imports_only_lower_layers():
+    assert {unit(m) for m in modules()} - set().union(*LAYERS) == set()
+    assert layer_violations(import_graph()) == []
+
+
 def test_the_checks_find_what_they_look_for():
     """The cycle finder on a known graph, so that an empty answer above means something."""
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    upward = {
+        "vlmrm_exp.learn.hack_monitor": {"vlmrm_exp.analysis.report"},
+        "vlmrm_exp.render": {"vlmrm_exp.metrics"},
+    }
+    assert layer_violations(upward) == [
+        "vlmrm_exp.learn.hack_monitor imports vlmrm_exp.analysis.report",
+        "vlmrm_exp.render imports vlmrm_exp.metrics",  # the same layer: neither may import the other
+    ]
     graph = import_graph()
     assert "vlmrm_exp.rewards.base" in graph["vlmrm_exp.rewards.cache"]  # a plain import is seen
-    assert "vlmrm_exp.rewards" in graph["vlmrm_exp.rewards.table"]  # so is one inside a function
+    assert "vlmrm_exp.render" in graph["vlmrm_exp.rewards.scorer"]  # so is one inside a function
 
 
 def test_no_function_longer_than_the_limit():

@@ -11,8 +11,8 @@ import numpy as np
 from omegaconf import DictConfig
 from tqdm import tqdm
 
-from vlmrm_exp.analysis.hacking import hacking_metrics
-from vlmrm_exp.analysis.stats import pearson
+from vlmrm_exp.metrics.hacking import hacking_metrics
+from vlmrm_exp.metrics.stats import pearson
 from vlmrm_exp.envs import Camera, adapter_for
 from vlmrm_exp.envs.cameras import camera_schedule
 from vlmrm_exp.render import make_vec_env
@@ -132,7 +132,7 @@ def write_final_offsets(episodes: list[dict], path: Path) -> None:
 
 
 def write_plots(cfg: DictConfig, episodes: list[dict], run_dir: Path) -> list[str]:
-    from vlmrm_exp.analysis.plots import plot_final_offsets, plot_offset_correlations
+    from vlmrm_exp.metrics.plots import plot_final_offsets, plot_offset_correlations
 
     if not adapter_for(cfg.env.name).has_final_offsets:
         return []
@@ -156,7 +156,7 @@ def write_plots(cfg: DictConfig, episodes: list[dict], run_dir: Path) -> list[st
 def evaluate_run(cfg: DictConfig, run_dir: Path, model, vec_normalize, reward_env, curve: list[dict]):
     """A trained run's metrics (training counters, then evaluation episodes), final offsets, plots
     and its training curve."""
-    from vlmrm_exp.analysis.plots import plot_training_curve
+    from vlmrm_exp.metrics.plots import plot_training_curve
 
     reward_model = reward_env.reward_model
     metrics = {

@@ -1,1 +1,1 @@
-"""Analysis of what agents learned: hacking metrics, plots, reports."""
+"""The analysis tasks (task=probe, landscape, heatmap, robustness, report, few_shot_preview) and `make figures`."""

@@ -148,7 +148,7 @@ def _landscape_panel(d: Path, normalize: str) -> dict:
 
 
 def _plot_landscapes(panels: list[dict], normalize: str, title_note: str, path: Path) -> None:
-    from vlmrm_exp.analysis.plots import _plt
+    from vlmrm_exp.metrics.plots import _plt
 
     plt = _plt()
     most = max(len(p["curves"]) for p in panels)  # the legends go below the panels
@@ -197,7 +197,7 @@ def curve_stats(
 
 
 def training_curves(cfg: DictConfig, run_dir: Path) -> dict:
-    from vlmrm_exp.analysis.plots import _plt
+    from vlmrm_exp.metrics.plots import _plt
     from vlmrm_exp.analysis.report import group_keys
 
     jobs = jobs_with(

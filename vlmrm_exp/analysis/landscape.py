@@ -223,7 +223,7 @@ def plot_landscape(
     values: np.ndarray, rewards: np.ndarray, result: dict, frames: np.ndarray | None, path: Path
 ) -> None:
     """Reward against the swept variable (target dashed red), with a few of the scored frames below."""
-    from vlmrm_exp.analysis.plots import _plt
+    from vlmrm_exp.metrics.plots import _plt
 
     plt = _plt()
     n_thumbs = 5 if frames is not None else 0
@@ -256,7 +256,7 @@ def plot_landscape(
 
 def plot_heatmap(values: np.ndarray, goals: list[tuple[int, int]], result: dict, path: Path) -> None:
     """One panel per direction, walls grey, the goal cell outlined, one colour scale for all."""
-    from vlmrm_exp.analysis.plots import _plt
+    from vlmrm_exp.metrics.plots import _plt
 
     plt = _plt()
     fig, axes = plt.subplots(1, 4, figsize=(15, 4.2))

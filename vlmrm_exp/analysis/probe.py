@@ -28,7 +28,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from vlmrm_exp.analysis.stats import pearson
+from vlmrm_exp.metrics.stats import pearson
 from vlmrm_exp.envs.adapters import ADAPTERS
 from vlmrm_exp.envs.cameras import Camera
 
@@ -311,7 +311,7 @@ def plot_probe(
     title: str = "",
 ) -> None:
     """Reward against the true distance, one panel per setup (the study's Figure 7)."""
-    from vlmrm_exp.analysis.plots import _plt
+    from vlmrm_exp.metrics.plots import _plt
 
     plt = _plt()
     fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.8), squeeze=False)
@@ -332,7 +332,7 @@ def plot_probe(
 
 def plot_views(distances: np.ndarray, view_rewards: np.ndarray, names: list[str], path: Path) -> None:
     """The same states' rewards from each camera, against the true distance."""
-    from vlmrm_exp.analysis.plots import _plt
+    from vlmrm_exp.metrics.plots import _plt
 
     plt = _plt()
     fig, ax = plt.subplots(figsize=(5.5, 4))

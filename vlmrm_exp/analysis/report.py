@@ -127,7 +127,7 @@ def plot_report(
     groups: list[dict], rows: list[dict], keys: list[str], metrics: list[str], path: Path
 ) -> None:
     """One panel per metric: the group means (bars, std as error bars) and every job (dots)."""
-    from vlmrm_exp.analysis.plots import _plt
+    from vlmrm_exp.metrics.plots import _plt
 
     plt = _plt()
     labels = [_label(g, keys) for g in groups]

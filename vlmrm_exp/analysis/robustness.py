@@ -50,7 +50,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from vlmrm_exp.analysis.stats import pearson
+from vlmrm_exp.metrics.stats import pearson
 from vlmrm_exp.errors import ConfigError
 
 log = logging.getLogger("vlmrm_exp")

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from vlmrm_exp.analysis.stats import pearson
+from vlmrm_exp.metrics.stats import pearson
 
 log = logging.getLogger("vlmrm_exp")
 STRICT_ENV = "VLMRM_STRICT_CALLBACKS"
