@@ -8,7 +8,7 @@ export HF_HUB_OFFLINE ?= 1
 export WANDB_MODE ?= offline
 
 .DEFAULT_GOAL := help
-.PHONY: help install system-deps demo ablation figures test test-full test-integration test-slurm slurm-up slurm-down vllm-cpu vllm-serve vllm-serve-tiny bench bench-gpu docs lint format clean
+.PHONY: help install system-deps demo ablation figures test test-slow test-full test-integration test-slurm slurm-up slurm-down vllm-cpu vllm-serve vllm-serve-tiny bench bench-gpu docs lint format clean
 
 help: ## show this help
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  \033[36m%-18s\033[0m %s\n", $$1, $$2}'
@@ -38,8 +38,11 @@ FIGURES_ARGS ?=
 figures: install ## every CPU-reproducible figure of the study into $(FIGURES_DIR) with index.md (~15-25 min, small step counts)
 	$(PY) -m vlmrm_exp.analysis.make_figures --out $(FIGURES_DIR) $(FIGURES_ARGS)
 
-test: install ## the fast test suite (the one CI runs)
+test: install ## the fast suite (< 5 min on 2 cores): unit tests, the composition draw, one end-to-end run per concept
 	$(PY) -m pytest -q
+
+test-slow: install ## the slow tier CI runs too: subprocess, multirun, pip-install and long-resume tests, a larger draw
+	VLMRM_COMPOSITIONS=40 $(PY) -m pytest -q -m "slow and not integration and not slurm"
 
 test-full: install ## every test but the vLLM-server ones, slow ones included (make test-integration runs those)
 	VLMRM_COMPOSITIONS=60 $(PY) -m pytest -q -m "not integration and not slurm"

@@ -10,6 +10,8 @@ import ast
 from collections import defaultdict
 from pathlib import Path
 
+import pytest
+
 PACKAGE = Path(__file__).resolve().parents[1] / "vlmrm_exp"
 MAX_FUNCTION_LINES = 60
 
@@ -110,7 +112,8 @@ def test_no_two_way_import_between_units():
 # The units bottom to top, as docs/architecture.md draws them: a unit imports only units of lower
 # layers, so metrics that training and evaluation use sit below them, and analysis above both.
 LAYERS = [
-    {"errors", "schemas", "paths", "device", "vec_env", "manifest", "launchers"},
+    {"errors", "schemas", "paths", "device", "compat"},
+    {"vec_env", "manifest", "launchers"},
     {"vlmrm_exp", "presets", "tracking", "envs"},  # vlmrm_exp: the package's __init__
     {"metrics", "render"},
     {"rewards"},
@@ -137,6 +140,60 @@ def layer_violations(edges: dict[str, set[str]]) -> list[str]:
 def test_every_unit_has_a_layer_and_imports_only_lower_layers():
     assert {unit(m) for m in modules()} - set().union(*LAYERS) == set()
     assert layer_violations(import_graph()) == []
+
+
+# Private attributes the package sets on other libraries' objects for its own use (not their API).
+OWN_PRIVATE_ATTRIBUTES = {"_vlmrm_goal"}  # envs/adapters.py: MiniGrid's goal cell, kept on its grid
+
+
+def private_accesses(mod: str, path: Path) -> list[str]:
+    """``x._name`` where x is not self/cls: another object's private attribute."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__"):
+            owner = node.value
+            if isinstance(owner, ast.Name) and owner.id in ("self", "cls"):
+                continue
+            if node.attr in OWN_PRIVATE_ATTRIBUTES or node.attr == "_target_":  # Hydra's public key
+                continue
+            found.append(f"{mod}:{node.lineno} .{node.attr}")
+    return found
+
+
+def test_private_apis_of_dependencies_are_used_in_compat_alone():
+    outside = [
+        hit
+        for mod, path in modules().items()
+        if mod != "vlmrm_exp.compat"
+        for hit in private_accesses(mod, path)
+    ]
+    assert outside == []
+    assert private_accesses("vlmrm_exp.compat", PACKAGE / "compat.py")  # the scan sees what compat does
+
+
+def test_compat_was_written_for_the_installed_versions(caplog):
+    """The pins in pyproject.toml are the versions compat.py was written for; another version
+    warns once per use, naming it."""
+    import logging
+
+    from vlmrm_exp import compat
+
+    compat._checked.cache_clear()
+    with caplog.at_level(logging.WARNING, logger="vlmrm_exp"):
+        for distribution in compat.WRITTEN_FOR:
+            compat._checked(distribution, "a test")
+    assert caplog.records == []
+    compat.WRITTEN_FOR["torch"] = "1.0"
+    try:
+        with caplog.at_level(logging.WARNING, logger="vlmrm_exp"):
+            compat._checked("torch", "module_view")
+            compat._checked("torch", "module_view")
+    finally:
+        compat.WRITTEN_FOR["torch"] = "2.14"
+        compat._checked.cache_clear()
+    assert [r.getMessage().split(", installed")[0] for r in caplog.records] == [
+        "vlmrm_exp.compat.module_view uses private API of torch 1.0"
+    ]
 
 
 def test_the_checks_find_what_they_look_for():
@@ -188,6 +245,7 @@ def test_a_new_env_is_its_adapter_and_one_config_file(tmp_path):
     assert pixels["rm_calls"] == 200 and pixels["rm/image_forwards"] == 100  # 2 envs: one forward per step
 
 
+@pytest.mark.slow  # subprocess, multirun or long: the slow tier (make test-slow)
 def test_an_installed_package_runs_from_another_directory(tmp_path):
     """``pip install .`` (not editable) then a run from elsewhere: the configs and model files come
     from the package, not from the source tree, and outputs land under the directory run from."""

@@ -449,6 +449,7 @@ def test_clip_tiny_cartpole_resumes_exactly(tmp_path, monkeypatch):
     _assert_same(_outcome(tmp_path / "resumed", "A2C"), _outcome(tmp_path / "straight", "A2C"))
 
 
+@pytest.mark.slow  # subprocess, multirun or long: the slow tier (make test-slow)
 def test_a_relative_vlm_under_two_views_resumes_exactly(tmp_path, monkeypatch):
     """The random-weight VLM answers nonsense: most answers fail to parse and repeat the stream's
     last reward (fallback=previous). Its state is per env and view: each stream's previous frame
@@ -475,6 +476,7 @@ def test_a_relative_vlm_under_two_views_resumes_exactly(tmp_path, monkeypatch):
     assert counted and any(v for v in counted.values()), counted
 
 
+@pytest.mark.slow  # subprocess, multirun or long: the slow tier (make test-slow)
 def test_subproc_vec_env_resumes_exactly(tmp_path, monkeypatch):
     """env.vec_env=subproc: the sub-envs live in worker processes and answer state() from there."""
     overrides = [

@@ -133,6 +133,7 @@ def test_her_follows_what_the_reward_is_not_its_name():
         validate(compose(["algo=ddpg_her", "rm=depth_blind", "rm.name=ground_truth"]))
 
 
+@pytest.mark.slow  # subprocess, multirun or long: the slow tier (make test-slow)
 def test_refused_combinations_exit_2_with_one_line_before_anything_is_built(tmp_path):
     """The one stderr line is the proof nothing was built: building a model or an env logs more
     (a wall-clock bound would only measure how loaded the machine is)."""
@@ -157,6 +158,7 @@ def test_bad_config_is_one_clear_error(overrides, names):
     assert names in str(e.value) and "\n" not in str(e.value)
 
 
+@pytest.mark.slow  # subprocess, multirun or long: the slow tier (make test-slow)
 def test_bad_input_on_the_command_line_exits_before_work(tmp_path):
     run_dir = tmp_path / "run"
     out = subprocess.run(

@@ -113,6 +113,7 @@ def check_summary(metrics: dict, episodes: list[dict], env: str) -> None:
             assert metrics[key] == pytest.approx(pearsonr(rm, gt)[0], rel=1e-9)
 
 
+@pytest.mark.slow  # subprocess, multirun or long: the slow tier (make test-slow)
 def test_cli_fetch_reach_writes_metrics_offsets_and_plots(tmp_path):
     out = subprocess.run(
         [
@@ -178,6 +179,7 @@ def test_cli_fetch_reach_writes_metrics_offsets_and_plots(tmp_path):
     assert table["rm_calls"].strip() == "300"
 
 
+@pytest.mark.slow  # subprocess, multirun or long: the slow tier (make test-slow)
 def test_subproc_envs_render_frames_in_their_own_processes_and_train(tmp_path, monkeypatch):
     from vlmrm_exp.render import make_vec_env
     from vlmrm_exp.vec_env import GroupedSubprocVecEnv
@@ -209,7 +211,15 @@ def test_subproc_envs_render_frames_in_their_own_processes_and_train(tmp_path, m
     check_summary(metrics, recorder.episodes(2), "fetch_reach")
 
 
-@pytest.mark.parametrize("env", ["cartpole", "pendulum", "minigrid", "taxi"])
+@pytest.mark.parametrize(
+    "env",
+    [
+        "cartpole",
+        "pendulum",
+        pytest.param("minigrid", marks=pytest.mark.slow),
+        pytest.param("taxi", marks=pytest.mark.slow),
+    ],
+)
 def test_every_env_trains_and_evaluates(env, tmp_path, monkeypatch):
     recorder = EvalRecorder(monkeypatch)
     metrics = run(compose([f"env={env}"]), tmp_path)

@@ -52,6 +52,7 @@ def env_rm_dir(tmp_path_factory) -> Path:
     return d
 
 
+@pytest.mark.slow  # subprocess, multirun or long: the slow tier (make test-slow)
 def test_env_rm_preset_sweeps_few_shot_and_the_success_table_reads_it(env_rm_dir, tmp_path):
     jobs = sorted(p for p in env_rm_dir.iterdir() if (p / "metrics.json").is_file())
     assert len(jobs) == 4
@@ -134,6 +135,7 @@ def test_curve_stats_interpolate_inside_each_runs_range_only():
     assert n.tolist() == [1, 2, 2, 1]
 
 
+@pytest.mark.slow  # subprocess, multirun or long: the slow tier (make test-slow)
 def test_landscape_figure_draws_every_job_of_an_alpha_sweep(tmp_path):
     sweep = tmp_path / "alpha"
     _multirun(

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from vlmrm_exp.metrics.hacking import hacking_metrics
 from vlmrm_exp.envs import Camera
+from vlmrm_exp.metrics.hacking import hacking_metrics
 
 FRONT = Camera("front", 180.0, -20.0, 1.6, (1.3, 0.75, 0.55))
 

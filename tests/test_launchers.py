@@ -43,6 +43,7 @@ def test_gpus_for_job_round_robin():
     assert gpus_for_job(7, ["5"], 1) == ["5"] and gpus_for_job(0, [], 1) == []
 
 
+@pytest.mark.slow  # subprocess, multirun or long: the slow tier (make test-slow)
 def test_local_multirun_runs_each_job_on_its_own_gpu(tmp_path):
     sweep = tmp_path / "sweep"
     env = dict(os.environ, CUDA_VISIBLE_DEVICES="0,1")  # no GPU here: only the assignment is checked

@@ -5,9 +5,12 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from vlmrm_exp.analysis.make_figures import main
 
 
+@pytest.mark.slow  # subprocess, multirun or long: the slow tier (make test-slow)
 def test_make_figures_writes_the_figures_and_an_index(tmp_path):
     assert main(["--out", str(tmp_path), "--quick", "--only", "fig3,fig7"]) == 0
     index = (tmp_path / "index.md").read_text()

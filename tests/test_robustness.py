@@ -175,6 +175,7 @@ def test_a_probe_that_does_not_apply_is_one_line(tmp_path):
     assert r["depth"]["applies"] is False and r["calibration"]["pass"]  # ground truth vs its dense truth
 
 
+@pytest.mark.slow  # subprocess, multirun or long: the slow tier (make test-slow)
 def test_one_command_compares_reward_models(tmp_path):
     sweep = tmp_path / "sweep"
     out = subprocess.run(

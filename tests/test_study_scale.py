@@ -39,6 +39,7 @@ def test_study_scale_composes_with_the_studys_algorithms(env, algo, rm, steps):
         assert kwargs["n_steps"] * cfg.n_envs == 2048
 
 
+@pytest.mark.slow  # subprocess, multirun or long: the slow tier (make test-slow)
 def test_study_scale_refuses_other_algorithms_in_one_line(tmp_path):
     with pytest.raises(ConfigError, match="add algo=ddpg"):
         validate(compose(["experiment=study_scale", "rm=gemma3"], shrink=False))  # FetchReach's SAC default

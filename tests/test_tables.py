@@ -66,6 +66,7 @@ def test_minigrid_table_lookup_equals_direct_scoring(tmp_path):
     renderer.close()
 
 
+@pytest.mark.slow  # subprocess, multirun or long: the slow tier (make test-slow)
 def test_taxi_table_has_all_500_states_in_4_orientations(tmp_path):
     model, renderer = build(
         ["env=taxi", "rm=clip_tiny", "rm.precompute=true", f"rm.table_dir={tmp_path}"], tmp_path
@@ -77,6 +78,7 @@ def test_taxi_table_has_all_500_states_in_4_orientations(tmp_path):
     assert record["env"] == "taxi" and {s["state"] for s in record["states"]} == set(range(500))
 
 
+@pytest.mark.slow  # subprocess, multirun or long: the slow tier (make test-slow)
 def test_taxi_table_lookup_equals_scoring_the_live_frame(tmp_path):
     """Frames from real Taxi steps (the taxi turned by its moves) score as their table entries."""
     tabled, _ = build(

@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -30,6 +31,7 @@ def _stray(text: str) -> list[str]:
     return [line for line in lines if line.strip() and not any(p.fullmatch(line) for p in OURS)]
 
 
+@pytest.mark.slow  # subprocess, multirun or long: the slow tier (make test-slow)
 def test_short_cartpole_run_prints_only_our_lines(tmp_path):
     # A headless session as on a cluster node: no display, no runtime dir, no SDL settings.
     drop = ("SDL_", "XDG_RUNTIME_DIR", "DISPLAY", "WAYLAND_DISPLAY")

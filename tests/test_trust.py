@@ -137,6 +137,7 @@ def test_a_vlm_declares_what_its_fallback_makes_it_depend_on(fallback, cacheable
     assert VLMReward.declare({"mode": "relative", "fallback": 0.0}).history
 
 
+@pytest.mark.slow  # subprocess, multirun or long: the slow tier (make test-slow)
 def test_missing_weights_are_one_error_for_clip_and_vlm(tmp_path):
     """Both kinds of model stop at once with the same one line and exit code 3, never random weights."""
     import os

@@ -11,10 +11,10 @@ import numpy as np
 from omegaconf import DictConfig
 from tqdm import tqdm
 
-from vlmrm_exp.metrics.hacking import hacking_metrics
-from vlmrm_exp.metrics.stats import pearson
 from vlmrm_exp.envs import Camera, adapter_for
 from vlmrm_exp.envs.cameras import camera_schedule
+from vlmrm_exp.metrics.hacking import hacking_metrics
+from vlmrm_exp.metrics.stats import pearson
 from vlmrm_exp.render import make_vec_env
 from vlmrm_exp.rewards.base import RewardModel
 from vlmrm_exp.wrappers import RewardModelVecEnv

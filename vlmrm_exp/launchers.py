@@ -34,6 +34,8 @@ from pathlib import Path
 
 from hydra.experimental.callback import Callback
 
+from vlmrm_exp import compat
+
 log = logging.getLogger("vlmrm_exp")
 
 SLURM_TARGET_SUFFIX = "SlurmLauncher"
@@ -218,7 +220,7 @@ class SlurmJobStates(Callback):
 
         watcher = SlurmJob.watcher
         if type(watcher).__name__ != "QueueWatcher":
-            SlurmJob.watcher = queue_watcher_class()(delay_s=watcher._delay_s)
+            SlurmJob.watcher = queue_watcher_class()(delay_s=compat.submitit_watcher_delay(watcher))
 
 
 class SubmititLogOnce(Callback):

@@ -18,6 +18,8 @@ import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper
 
+from vlmrm_exp import compat
+
 
 class FreshInfos(list):
     """DummyVecEnv's info list. SB3 deep-copies it every step; our sub-envs return new info
@@ -47,7 +49,7 @@ def _worker(remote, parent_remote, env_fns: CloudpickleWrapper) -> None:
             if vec is None:  # the first message builds the group, so build errors travel back too
                 vec = dummy_vec_env(env_fns.var)
             if method == "reset":
-                vec._seeds, vec._options = args  # the parent holds the seeds, as VecEnv.seed sets them
+                compat.set_reset_seeds(vec, *args)  # the parent holds the seeds, as VecEnv.seed sets them
                 result = (vec.reset(), vec.reset_infos)
             elif method == "step":
                 vec.step_async(*args)

@@ -197,8 +197,8 @@ def curve_stats(
 
 
 def training_curves(cfg: DictConfig, run_dir: Path) -> dict:
-    from vlmrm_exp.metrics.plots import _plt
     from vlmrm_exp.analysis.report import group_keys
+    from vlmrm_exp.metrics.plots import _plt
 
     jobs = jobs_with(
         multirun_dirs(cfg),

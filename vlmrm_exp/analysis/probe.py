@@ -28,9 +28,9 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from vlmrm_exp.metrics.stats import pearson
 from vlmrm_exp.envs.adapters import ADAPTERS
 from vlmrm_exp.envs.cameras import Camera
+from vlmrm_exp.metrics.stats import pearson
 
 # envs with a gripper, a target and free cameras, as their adapters declare
 PROBE_ENVS = tuple(name for name, a in ADAPTERS.items() if a.has_final_offsets and a.mujoco)

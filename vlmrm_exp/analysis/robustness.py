@@ -50,8 +50,8 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from vlmrm_exp.metrics.stats import pearson
 from vlmrm_exp.errors import ConfigError
+from vlmrm_exp.metrics.stats import pearson
 
 log = logging.getLogger("vlmrm_exp")
 

@@ -17,6 +17,7 @@ from collections import deque
 import gymnasium as gym
 import numpy as np
 
+from vlmrm_exp import compat
 from vlmrm_exp.envs.cameras import Camera
 
 
@@ -369,9 +370,11 @@ class FetchReachAdapter(EnvAdapter):
         return gym.make(env_cfg.id, **dict(env_cfg.get("make_kwargs") or {}))
 
     def context(self, env):
+        from gymnasium_robotics.utils import mujoco_utils
+
         u = env.unwrapped
         return {
-            "gripper": u._utils.get_site_xpos(u.model, u.data, "robot0:grip").tolist(),
+            "gripper": mujoco_utils.get_site_xpos(u.model, u.data, "robot0:grip").tolist(),
             "target": np.asarray(u.goal, dtype=float).tolist(),
             "fovy": float(u.model.vis.global_.fovy),
         }
@@ -383,14 +386,19 @@ class FetchReachAdapter(EnvAdapter):
 
     def set_state(self, env, state):
         """Place the target and drive the gripper (through its mocap body) to a position."""
+        import mujoco
+        from gymnasium_robotics.utils import mujoco_utils
+
         u = env.unwrapped
         if "target" in state:
             u.goal = np.asarray(state["target"], dtype=float).copy()
         if "gripper" in state:
-            u._utils.set_mocap_pos(u.model, u.data, "robot0:mocap", np.asarray(state["gripper"], dtype=float))
+            mujoco_utils.set_mocap_pos(
+                u.model, u.data, "robot0:mocap", np.asarray(state["gripper"], dtype=float)
+            )
             for _ in range(10):
-                u._mujoco.mj_step(u.model, u.data, nstep=u.n_substeps)
-        u._mujoco.mj_forward(u.model, u.data)
+                mujoco.mj_step(u.model, u.data, nstep=u.n_substeps)
+        mujoco.mj_forward(u.model, u.data)
 
     def get_sim_state(self, env):
         import mujoco
@@ -421,7 +429,7 @@ class FetchReachAdapter(EnvAdapter):
             _import_triton_before_egl()
             self._renderers[key] = mujoco.Renderer(u.model, height=size[0], width=size[1])
         renderer = self._renderers[key]
-        u._render_callback()  # moves the red target site to the current goal
+        compat.place_fetch_target_site(u)
         renderer.update_scene(u.data, camera=camera.to_mjv())
         return renderer.render()
 

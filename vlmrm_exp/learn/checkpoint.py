@@ -29,6 +29,7 @@ import time
 import zipfile
 from pathlib import Path
 
+from vlmrm_exp import compat
 from vlmrm_exp.learn import run_state
 
 CHECKPOINT_NAME = "checkpoint.zip"
@@ -155,7 +156,7 @@ def write(
         "num_timesteps": snapshot.num_timesteps,
         "final": final,
         "target_timesteps": int(cfg.total_timesteps),
-        "n_updates": int(getattr(model, "_n_updates", 0)),
+        "n_updates": compat.sb3_n_updates(model),
         "envs_saved": snapshot.envs_saved,
         "written": time.strftime("%Y-%m-%dT%H:%M:%S"),
         "train_time_s": float(train_time_s),

@@ -9,7 +9,7 @@ A snapshot holds:
 - the reward wrapper's ``state()`` and the reward model's ``stats`` and ``state()``;
 - VecNormalize (pickled: statistics; plus its per-env discounted returns, which its pickle drops);
 - the ``state()`` of every callback that has one;
-- SB3's collection state (``ROLLOUT_ATTRS``): last observations, episode starts, episode count,
+- SB3's collection state (``compat.SB3_ROLLOUT_ATTRS``): last observations, episode starts, episode count,
   episode-info buffers, step count. SB3's own ``save()`` stores these too; checkpoint.py saves the
   model with the snapshot's values set, so that its zip agrees with the snapshot.
 
@@ -29,26 +29,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-# The algorithm's attributes that change while it collects steps (not its networks or optimisers).
-# Most are SB3 private attributes: SB3 has no public state()/load_state() for its collection
-# state, so reading and setting them here, in this one module, is unavoidable. Our own objects
-# (sub-envs, reward wrapper, reward model, callbacks) are only ever asked for state()/load_state().
-ROLLOUT_ATTRS = (
-    "num_timesteps",
-    "_last_obs",
-    "_last_original_obs",
-    "_last_episode_starts",
-    "_episode_num",
-    "ep_info_buffer",
-    "ep_success_buffer",
-    "_current_progress_remaining",
-)
+from vlmrm_exp import compat
 
 
 @dataclass(frozen=True)
 class Snapshot:
     num_timesteps: int
-    model_attrs: bytes  # pickled {name: value} of ROLLOUT_ATTRS
+    model_attrs: bytes  # pickled SB3 collection state (compat.sb3_rollout_state)
     state: dict  # the checkpoint's state.pkl
     vecnormalize: bytes | None  # pickled VecNormalize (without its venv), None without one
     envs_saved: bool  # False: the sub-envs restart at fresh episodes on resume
@@ -101,7 +88,7 @@ def take(model, vec_normalize, reward_env, callbacks: dict, envs: bool = True) -
     }
     return Snapshot(
         num_timesteps=int(model.num_timesteps),
-        model_attrs=_pickle({name: getattr(model, name) for name in ROLLOUT_ATTRS}),
+        model_attrs=_pickle(compat.sb3_rollout_state(model)),
         state=state,
         vecnormalize=None if vec_normalize is None else _pickle(vec_normalize),
         envs_saved=envs,
@@ -115,14 +102,12 @@ def _pickle(obj) -> bytes:
 @contextlib.contextmanager
 def model_at(model, snapshot: Snapshot):
     """The model's collection state set to the snapshot's for the duration (SB3's ``save``)."""
-    now = {name: getattr(model, name) for name in ROLLOUT_ATTRS}
-    for name, value in pickle.loads(snapshot.model_attrs).items():
-        setattr(model, name, value)
+    now = compat.sb3_rollout_state(model)
+    compat.set_sb3_rollout_state(model, pickle.loads(snapshot.model_attrs))
     try:
         yield
     finally:
-        for name, value in now.items():
-            setattr(model, name, value)
+        compat.set_sb3_rollout_state(model, now)
 
 
 def restore(model, reward_env, callbacks: dict, state: dict) -> None:
@@ -132,7 +117,7 @@ def restore(model, reward_env, callbacks: dict, state: dict) -> None:
         for i, env_state in enumerate(state["envs"]):
             reward_env.env_method("load_state", env_state, indices=[i])
     else:  # fresh, deterministic episodes, different from the ones the run started with
-        model._last_obs = None  # SB3 private, no public way: its next rollout resets the envs
+        compat.sb3_reset_on_next_rollout(model)
         reward_env.seed(
             int(np.random.SeedSequence([int(model.seed or 0), int(model.num_timesteps)]).generate_state(1)[0])
         )

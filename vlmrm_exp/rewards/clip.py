@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vlmrm_exp import compat
 from vlmrm_exp.errors import ConfigError
 from vlmrm_exp.rewards.base import Capabilities, MissingWeights, RewardBatch, RewardModel, RewardSetup
 from vlmrm_exp.rewards.weights import hub_offline_reason
@@ -84,7 +85,6 @@ def fold_normalisation(visual, scale, shift):
     For open_clip's ViTs this removes the two passes over every pixel that normalising costs,
     which are a visible share of a small tower's forward pass on a CPU; the model itself is left
     unchanged."""
-    import copy
 
     import torch
 
@@ -109,8 +109,7 @@ def fold_normalisation(visual, scale, shift):
     with torch.no_grad():
         folded.weight.copy_(conv.weight * scale.view(1, 3, 1, 1))
         folded.bias.copy_((conv.weight * shift.view(1, 3, 1, 1)).sum(dim=(1, 2, 3)))
-    view = copy.copy(visual)
-    view._modules = dict(visual._modules)  # its own module table: only conv1 differs
+    view = compat.module_view(visual)  # its own module table: only conv1 differs
     view.conv1 = folded
     return view.eval()
 

@@ -60,7 +60,7 @@ def describe(conversation, prefix: list[dict]) -> list[dict]:
                 shape = "x".join(str(s) for s in np.shape(p["image"])[:2])
                 parts.append({"type": "image", "image": f"example image {k} ({shape})"})
         messages.append({"role": m["role"], "content": parts})
-    query = conversation._user([np.zeros((1, 1, 3), np.uint8)] * len(query_frames))
+    query = conversation.user_turn([np.zeros((1, 1, 3), np.uint8)] * len(query_frames))
     names = iter(query_frames)
     messages.append(
         {

@@ -123,7 +123,7 @@ class Conversation:
             for cam in cameras:
                 turns = []
                 for frames, label in per_view[cam.name]:
-                    turns += [self._user(frames), self._assistant(self.mode.label(label, self.scale))]
+                    turns += [self.user_turn(frames), self._assistant(self.mode.label(label, self.scale))]
                 self.prefixes[cam.name] = base + turns
             self.views = list(cameras)
             self.prefix = self.prefixes[cameras[0].name]
@@ -146,10 +146,10 @@ class Conversation:
 
         turns = []
         for frames, label in self.mode.examples(shots, render):
-            turns += [self._user(frames), self._assistant(self.mode.label(label, self.scale))]
+            turns += [self.user_turn(frames), self._assistant(self.mode.label(label, self.scale))]
         return turns
 
-    def _user(self, frames: list[np.ndarray]) -> dict:
+    def user_turn(self, frames: list[np.ndarray]) -> dict:
         if len(frames) == 1:
             content = [_image(frames[0]), _text(self.query_text)]
         else:  # relative: the earlier frame, then the current one
@@ -170,4 +170,4 @@ class Conversation:
         """The messages for one query: the shared prefix (call ``render_examples`` first; with
         per-view examples, the prefix of ``camera``'s view), then the frame (absolute) or the
         earlier and current frames (relative)."""
-        return self.prefix_for(camera) + [self._user(frames)]
+        return self.prefix_for(camera) + [self.user_turn(frames)]
