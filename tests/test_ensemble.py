@@ -8,7 +8,7 @@ import pytest
 from tests.conftest import compose
 from vlmrm_exp.config import ConfigError
 from vlmrm_exp.envs.adapters import adapter_for
-from vlmrm_exp.envs.cameras import Camera, camera_schedule, ensemble_views, resolve_views
+from vlmrm_exp.envs.cameras import Camera, camera_schedule, resolve_views, run_views
 from vlmrm_exp.rewards import build_reward_model
 from vlmrm_exp.rewards.base import RewardBatch, RewardSetup
 from vlmrm_exp.rewards.depth_blind import DepthBlindReward
@@ -74,7 +74,7 @@ def test_resolve_views_from_the_env_config_and_explicit():
     assert front.azimuth == 170.0 and front.lookat == (1.0, 1.0, 1.0)
     moved_camera = compose(["camera=split", "env.views.front.azimuth=170"])
     assert [v.azimuth for v in camera_schedule(moved_camera).views] == [170.0, 90.0]
-    assert [c.name for c in ensemble_views(compose(["rm.views=[side,study45]"]))] == ["side", "study45"]
+    assert [c.name for c in run_views(compose(["rm.views=[side,study45]"])).ensemble] == ["side", "study45"]
     for name in ("nowhere", "random", "split"):  # camera configs are not views
         with pytest.raises(ConfigError, match=f"view '{name}'.*allowed: fixed, front, side, study45"):
             resolve_views([name], ENV)
@@ -135,9 +135,12 @@ def test_composers_build_from_the_rm_config():
     model = build_reward_model(cfg.rm, SETUP)
     assert isinstance(model, GroundTruthMix) and model.gt_scale == 20.0 and model.check is _reached
     assert isinstance(model.inner, MultiViewEnsemble) and model.inner.combine == "min"
-    assert [c.name for c in ensemble_views(cfg)] == ["front", "side"]
+    assert [c.name for c in run_views(cfg).ensemble] == ["front", "side"]
     plain = compose([])
-    assert isinstance(build_reward_model(plain.rm, SETUP), DepthBlindReward) and ensemble_views(plain) is None
+    assert (
+        isinstance(build_reward_model(plain.rm, SETUP), DepthBlindReward)
+        and run_views(plain).ensemble is None
+    )
 
 
 def test_training_with_a_pixel_model_scores_every_view(tmp_path, monkeypatch):
@@ -178,3 +181,26 @@ def test_training_with_a_pixel_model_scores_every_view(tmp_path, monkeypatch):
         stds.append(np.std(per_view, axis=1))
     assert metrics["rm/view_std_mean"] == pytest.approx(np.mean(stds), rel=1e-6)
     assert metrics["rm/view_std"] == pytest.approx(np.mean(stds[-1]), rel=1e-6)  # the last batch
+
+
+def test_a_runs_views_are_resolved_once_for_renderer_composers_examples_and_probes():
+    """One RunViews per run: the schedule's views, rm.views, the probe's camera and views, and the
+    static views few-shot sets are rendered from (each name once, in that order)."""
+    cfg = compose(
+        ["camera=split", "rm.views=[front,study45]", "task=probe", "task.camera=side", "task.views=[fixed]"]
+    )
+    views = run_views(cfg)
+    assert [c.name for c in views.schedule.views] == [
+        "front",
+        "side",
+    ] and views.schedule.reference.name == "front"
+    assert [c.name for c in views.ensemble] == ["front", "study45"]
+    assert views.probe.name == "side" and [c.name for c in views.probe_views] == ["fixed"]
+    assert [c.name for c in views.static] == ["front", "side", "study45", "fixed"]
+    # camera=fixed lists no views: it renders from its reference, the env's generated `fixed` view
+    fixed = run_views(compose(["camera=fixed", "env.default_camera.azimuth=140"]))
+    assert [(c.name, c.azimuth) for c in fixed.schedule.views] == [("fixed", 140.0)]
+    assert fixed.probe == fixed.schedule.reference == fixed.static[0]
+    assert run_views(compose(["env=cartpole"])) is None  # no free cameras
+    with pytest.raises(ConfigError, match=r"^task.views: camera view 'top'"):
+        run_views(compose(["task=probe", "task.views=[top]"]))

@@ -52,7 +52,7 @@ def _check_choices(cfg: DictConfig) -> None:
             "task.hack_monitor moved to task.callbacks.hack_monitor "
             "(task.callbacks.hack_monitor=null turns the monitor off)"
         )
-    if not env.get("mujoco", False) and camera.name != "fixed":
+    if not env.get("mujoco", False) and (camera.get("views") or camera.mode != "static"):
         raise ConfigError(f"camera={camera.name}: env={env.name} has no MuJoCo camera; allowed: camera=fixed")
     spaces = list(algo.get("action_spaces") or [])
     if spaces and env.action_space not in spaces:
@@ -72,9 +72,9 @@ def _check_choices(cfg: DictConfig) -> None:
     if rm.get("fill") not in FILLS:
         raise ConfigError(f"rm.fill={rm.get('fill')!r}: allowed values are {', '.join(FILLS)}")
     if env.get("mujoco", False):
-        from vlmrm_exp.rewards.vlm.views import run_cameras
+        from vlmrm_exp.envs.cameras import run_views
 
-        run_cameras(cfg)  # every view the run scores from (rm.views too), each name one view
+        run_views(cfg)  # every view the run scores from (rm.views too), each name one view
 
 
 def _check_capabilities(cfg: DictConfig) -> None:

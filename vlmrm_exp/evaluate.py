@@ -12,7 +12,7 @@ from omegaconf import DictConfig
 from tqdm import tqdm
 
 from vlmrm_exp.envs import Camera, adapter_for
-from vlmrm_exp.envs.cameras import camera_schedule
+from vlmrm_exp.envs.cameras import run_views
 from vlmrm_exp.metrics.hacking import hacking_metrics
 from vlmrm_exp.metrics.stats import pearson
 from vlmrm_exp.render import make_vec_env
@@ -99,7 +99,7 @@ def summarize(cfg: DictConfig, rollout: dict) -> dict:
     }
     if adapter_for(cfg.env.name).has_final_offsets:
         offsets, targets = final_offsets(eps)
-        reference = camera_schedule(cfg).reference
+        reference = run_views(cfg).schedule.reference
         metrics.update(hacking_metrics(offsets, targets, reference, float(cfg.env.success.threshold)))
         metrics["reference_camera"] = reference.name
     return metrics
@@ -141,7 +141,7 @@ def write_plots(cfg: DictConfig, episodes: list[dict], run_dir: Path) -> list[st
     names.update({v["name"]: v for v in episodes[0]["final_context"].get("views", [])})  # rm.views cameras
     # Draw every static camera used; a random camera draws only the reference (front) axis.
     cams = [Camera.from_dict(n, c) for n, c in names.items() if not n.startswith("random")][:3]
-    cams = cams or [camera_schedule(cfg).reference]
+    cams = cams or [run_views(cfg).schedule.reference]
     plot_final_offsets(
         offsets,
         cams,

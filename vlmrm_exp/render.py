@@ -17,7 +17,7 @@ import numpy as np
 from omegaconf import DictConfig
 
 from vlmrm_exp.envs.adapters import EnvAdapter, adapter_for
-from vlmrm_exp.envs.cameras import Camera, CameraSchedule, camera_schedule, ensemble_views
+from vlmrm_exp.envs.cameras import Camera, CameraSchedule, RunViews, run_views
 from vlmrm_exp.vec_env import GroupedSubprocVecEnv, dummy_vec_env
 
 GOAL_ENV_METHODS = ("compute_reward", "compute_terminated", "compute_truncated")
@@ -173,8 +173,16 @@ class RewardInputs(gym.Wrapper):
         super().close()
 
 
-def make_env(cfg: DictConfig, rank: int = 0, need_frames: bool = True, render: bool | None = None):
-    """One env wrapped in Monitor (the env's own returns) and RewardInputs."""
+def make_env(
+    cfg: DictConfig,
+    rank: int = 0,
+    need_frames: bool = True,
+    render: bool | None = None,
+    views: RunViews | None | bool = True,
+):
+    """One env wrapped in Monitor (the env's own returns) and RewardInputs; ``views``: the run's
+    (True: resolve them from ``cfg`` here)."""
+    views = run_views(cfg) if views is True else views
     from stable_baselines3.common.monitor import Monitor
 
     adapter = adapter_for(cfg.env.name)
@@ -186,10 +194,10 @@ def make_env(cfg: DictConfig, rank: int = 0, need_frames: bool = True, render: b
         rank,
         tuple(cfg.env.render_size),
         need_frames,
-        camera_schedule(cfg),
+        views.schedule if views else None,
         cfg.env.success,
         frame_every=cfg.rm.get("every_k", 1),
-        views=ensemble_views(cfg),
+        views=views.ensemble if views else None,
     )
 
 
@@ -203,7 +211,8 @@ def make_vec_env(
     """The vectorized env: all in this process (``env.vec_env=dummy``), or in worker processes
     (``subproc``), one per env or ``env.workers`` of them, each stepping a group of envs."""
     n = n_envs or cfg.n_envs
-    fns = [(lambda r=r: make_env(cfg, r, need_frames, render)) for r in range(n)]
+    views = run_views(cfg)  # once for every env
+    fns = [(lambda r=r: make_env(cfg, r, need_frames, render, views)) for r in range(n)]
     if cfg.env.get("vec_env", "dummy") == "subproc":
         vec = GroupedSubprocVecEnv(fns, workers=min(cfg.env.get("workers") or n, n))
     else:
@@ -217,10 +226,11 @@ class StateRenderer:
 
     def __init__(self, cfg: DictConfig):
         self.cfg, self._envs = cfg, {}
+        self.views = run_views(cfg)
 
     def env(self, env_index: int = 0):
         if env_index not in self._envs:
-            env = make_env(self.cfg, rank=env_index, need_frames=True)
+            env = make_env(self.cfg, rank=env_index, need_frames=True, views=self.views)
             env.reset(seed=self.cfg.seed + env_index)
             self._envs[env_index] = env
         return self._envs[env_index]

@@ -15,6 +15,7 @@ import numpy as np
 from omegaconf import DictConfig
 
 from vlmrm_exp.envs import Camera
+from vlmrm_exp.envs.cameras import FIXED, named_views
 from vlmrm_exp.evaluate import EVAL_SEED_OFFSET
 from vlmrm_exp.render import make_env
 
@@ -24,7 +25,7 @@ VIDEO_DIR = "videos"
 def _overview_camera(cfg: DictConfig) -> Camera | None:
     if not cfg.env.get("mujoco", False):
         return None  # one fixed view only: the model's frame already is the overview
-    return Camera.from_dict("fixed", cfg.env.default_camera)
+    return Camera.from_dict(FIXED, named_views(cfg.env)[FIXED])
 
 
 def _batch_of_one(obs):

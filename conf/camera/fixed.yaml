@@ -5,3 +5,5 @@ defaults:
   - _self_
 name: fixed
 mode: static
+# No views listed: every env renders from its reference view, the env's own (env.default_camera).
+reference: fixed

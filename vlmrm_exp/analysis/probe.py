@@ -91,14 +91,6 @@ def place_gripper(env, position: np.ndarray, tolerance: float) -> np.ndarray:
     return actual
 
 
-def _probe_camera(cfg: DictConfig) -> Camera:
-    from vlmrm_exp.envs.cameras import camera_schedule, resolve_views
-
-    if cfg.task.get("camera"):
-        return resolve_views([cfg.task.camera], cfg.env)[0]
-    return camera_schedule(cfg).reference
-
-
 def sample_states(
     cfg: DictConfig, env, model, camera: Camera, views: list[Camera], rng: np.random.Generator
 ) -> tuple[list[dict], dict]:
@@ -196,7 +188,7 @@ def consistency(view_rewards: np.ndarray, distances: np.ndarray, names: list[str
 
 
 def probe(cfg: DictConfig, run_dir: Path) -> dict:
-    from vlmrm_exp.envs.cameras import resolve_views
+    from vlmrm_exp.envs.cameras import run_views
     from vlmrm_exp.errors import ConfigError
     from vlmrm_exp.rewards.scorer import Scorer
 
@@ -206,8 +198,8 @@ def probe(cfg: DictConfig, run_dir: Path) -> dict:
             f"not env={cfg.env.name}"
         )
     OmegaConf.save(cfg, run_dir / "config.yaml", resolve=True)
-    camera = _probe_camera(cfg)
-    views = resolve_views(cfg.task.views, cfg.env) if cfg.task.get("views") else []
+    views = run_views(cfg)
+    camera, views = views.probe, list(views.probe_views)
     with Scorer(cfg, run_dir) as scorer:
         rng = np.random.default_rng(cfg.seed)
         states, dropped = sample_states(cfg, scorer.renderer.env(0), scorer.model, camera, views, rng)

@@ -238,8 +238,8 @@ def rollout_states(env, n: int, needs_frames: bool, seed: int, max_episodes: int
 
 
 def robustness(cfg: DictConfig, run_dir: Path) -> dict:
-    from vlmrm_exp.analysis.probe import PROBE_ENVS, _probe_camera
-    from vlmrm_exp.envs.cameras import resolve_views
+    from vlmrm_exp.analysis.probe import PROBE_ENVS
+    from vlmrm_exp.envs.cameras import run_views
     from vlmrm_exp.rewards import declared_capabilities
     from vlmrm_exp.rewards.scorer import Scorer
 
@@ -258,8 +258,8 @@ def robustness(cfg: DictConfig, run_dir: Path) -> dict:
     OmegaConf.save(cfg, run_dir / "config.yaml", resolve=True)
     thresholds = OmegaConf.to_container(t.thresholds, resolve=True)
     fetch = cfg.env.name in PROBE_ENVS
-    camera = _probe_camera(cfg) if fetch else None
-    views = resolve_views(t.views, cfg.env) if fetch and t.get("views") else []
+    run = run_views(cfg) if fetch else None
+    camera, views = (run.probe, list(run.probe_views)) if run else (None, [])
     dense = t.env_reward == "dense"
     with Scorer(cfg, run_dir) as scorer:
         env, model = scorer.renderer.env(0), scorer.model

@@ -114,16 +114,32 @@ class CameraSchedule:
         return self.views[rank % len(self.views)]
 
 
+FIXED = "fixed"  # every MuJoCo env's own view (env.default_camera), generated beside env.views
+
+
+def _plain(node):
+    return OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else node
+
+
+def named_views(env) -> dict[str, dict]:
+    """The env's static views by name: ``env.views``, and ``fixed`` made from ``default_camera``.
+    ``env`` is the composed env config, so the views are the run's own."""
+    env = _plain(env)
+    return {FIXED: env["default_camera"], **(env.get("views") or {})}
+
+
 def camera_schedule(cfg: DictConfig) -> CameraSchedule | None:
-    """The run's cameras, or None for envs without MuJoCo (they have one fixed view)."""
+    """The run's cameras, or None for envs without MuJoCo (they have one fixed view). A camera
+    config that lists no views (camera=fixed) renders from its reference view."""
     if not cfg.env.get("mujoco", False):
         return None
     cam = cfg.camera
-    if cam.name == "fixed":
-        return CameraSchedule("static", {"fixed": cfg.env.default_camera})
+    views = _plain(cam.get("views")) or {}
+    if not views:
+        views = {cam.reference: named_views(cfg.env)[cam.reference]}
     return CameraSchedule(
         cam.mode,
-        dict(cam.get("views") or {}),
+        views,
         cam.get("ranges"),
         lookat=cfg.env.default_camera.lookat,
         reference=cam.get("reference"),
@@ -131,17 +147,14 @@ def camera_schedule(cfg: DictConfig) -> CameraSchedule | None:
 
 
 def resolve_views(spec, env) -> list[Camera]:
-    """Cameras named by ``spec``: a list of the env's view names (``env.views``; ``fixed`` is its
-    ``default_camera``), or a dict ``name -> {azimuth, elevation, distance, lookat?}`` (lookat
-    defaults to the env's). ``env`` is the composed env config, so the views are the run's own."""
-    env = OmegaConf.to_container(env, resolve=True) if OmegaConf.is_config(env) else env
-    spec = OmegaConf.to_container(spec, resolve=True) if OmegaConf.is_config(spec) else spec
-    default = env["default_camera"]
+    """Cameras named by ``spec``: a list of the env's view names (``named_views``), or a dict
+    ``name -> {azimuth, elevation, distance, lookat?}`` (lookat defaults to the env's)."""
+    env, spec = _plain(env), _plain(spec)
+    known = named_views(env)
     if isinstance(spec, str):
         spec = [spec]
     if isinstance(spec, dict):
-        return [Camera.from_dict(str(n), {"lookat": default["lookat"], **v}) for n, v in spec.items()]
-    known = {"fixed": default, **(env.get("views") or {})}
+        return [Camera.from_dict(str(n), {"lookat": known[FIXED]["lookat"], **v}) for n, v in spec.items()]
     cameras = []
     for name in spec:
         if name not in known:
@@ -155,9 +168,59 @@ def resolve_views(spec, env) -> list[Camera]:
     return cameras
 
 
-def ensemble_views(cfg) -> list[Camera] | None:
-    """The cameras each sub-env scores its state from when ``rm.views`` is set, else None."""
-    spec = cfg.rm.get("views")
-    if not spec or not cfg.env.get("mujoco", False):  # validate() refuses views off MuJoCo envs
+@dataclass(frozen=True)
+class RunViews:
+    """Every camera a run renders or scores from, resolved once from the composed config: the
+    renderer, the ensemble composer, the few-shot example sets and the probes take theirs here."""
+
+    schedule: CameraSchedule  # which view each sub-env renders from, per episode
+    ensemble: tuple[Camera, ...] | None  # rm.views: every state scored from each of these
+    probe: Camera  # task.camera, else the schedule's reference view (probes, robustness)
+    probe_views: tuple[Camera, ...]  # task.views
+    static: tuple[Camera, ...]  # every static view the model sees frames from; a name is one view
+
+
+# The config keys that name views beside the camera config, in the order their views are listed.
+VIEW_KEYS = ("rm.views", "task.camera", "task.views")
+
+
+def run_views(cfg: DictConfig) -> RunViews | None:
+    """The run's ``RunViews``; None for envs without free cameras. ConfigError (naming the key)
+    for an unknown view, or for one name given two geometries: few-shot sets are matched to a
+    frame by its camera's name."""
+    schedule = camera_schedule(cfg)
+    if schedule is None:
         return None
-    return resolve_views(spec, cfg.env)
+    keyed = {key: _views_of(cfg, key) for key in VIEW_KEYS}
+    named = [(f"camera={cfg.camera.name}", cam) for cam in schedule.views]
+    named += [(key, cam) for key in VIEW_KEYS for cam in keyed[key]]
+    static: dict[str, tuple[str, Camera]] = {}
+    for source, cam in named:
+        first, seen = static.setdefault(cam.name, (source, cam))
+        if seen != cam:
+            raise ConfigError(
+                f"camera view {cam.name!r} names two different views: {first} ({_geometry(seen)}) and "
+                f"{source} ({_geometry(cam)}); give one of them another name"
+            )
+    return RunViews(
+        schedule,
+        tuple(keyed["rm.views"]) or None,
+        keyed["task.camera"][0] if keyed["task.camera"] else schedule.reference,
+        tuple(keyed["task.views"]),
+        tuple(cam for _, cam in static.values()),
+    )
+
+
+def _views_of(cfg, key: str) -> list[Camera]:
+    """The cameras a config key names (none when unset); its errors say which key."""
+    spec = OmegaConf.select(cfg, key)
+    if not spec:
+        return []
+    try:
+        return resolve_views(spec, cfg.env)
+    except ConfigError as e:
+        raise ConfigError(f"{key}: {e}") from None
+
+
+def _geometry(cam: Camera) -> str:
+    return f"azimuth {cam.azimuth:g}, elevation {cam.elevation:g}, distance {cam.distance:g}"

@@ -8,10 +8,10 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 
 from vlmrm_exp.envs.adapters import adapter_for
+from vlmrm_exp.envs.cameras import run_views
 from vlmrm_exp.render import StateRenderer
 from vlmrm_exp.rewards.base import RewardSetup
 from vlmrm_exp.rewards.identity import reward_identity
-from vlmrm_exp.rewards.vlm.views import run_cameras
 
 
 def reward_setup(cfg: DictConfig, run_dir: Path, renderer: StateRenderer | None) -> RewardSetup:
@@ -29,6 +29,6 @@ def reward_setup(cfg: DictConfig, run_dir: Path, renderer: StateRenderer | None)
         render_states=renderer,
         seed=cfg.seed,
         state_success=state_success,
-        cameras=run_cameras(cfg),
+        cameras=list(views.static) if (views := run_views(cfg)) else None,
         identity=reward_identity(cfg),
     )

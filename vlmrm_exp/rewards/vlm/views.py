@@ -3,7 +3,7 @@
 FetchReach's examples are labelled with pixel distances (the study's A.3 prompt: "the negative
 distance in pixels between the end effector and the red target sphere"), which depend on the
 camera. A few-shot config that says ``labels: pixel_distance`` is therefore rendered from every
-static camera the run's reward model sees frames from (``run_cameras``), and each view's labels
+static camera the run's reward model sees frames from (``RunViews.static``, envs/cameras.py), and each view's labels
 are recomputed there: each example state is placed once, rendered from every view, and its label
 is minus the pixel distance between the gripper (where it actually landed) and the target
 projected into that view, exactly what ``rm=depth_blind`` answers. Relative pairs get the sign of
@@ -32,49 +32,6 @@ if TYPE_CHECKING:
     from vlmrm_exp.rewards.vlm.modes import Mode
 
 LABEL_KINDS = ("pixel_distance",)
-
-
-def run_cameras(cfg) -> list[Camera] | None:
-    """The static cameras the run's reward model sees frames from, in order, without repeats: the
-    camera schedule's views (for camera=random the views its config lists), rm.views, and a probe
-    task's camera and views. None for envs without free cameras."""
-    from vlmrm_exp.envs.cameras import camera_schedule
-
-    schedule = camera_schedule(cfg)
-    if schedule is None:
-        return None
-    named = [(f"camera={cfg.camera.name}", cam) for cam in schedule.views]
-    # rm.views, and task=probe / task=robustness score from their camera and views too
-    named += [(key, cam) for key in ("rm.views", "task.camera", "task.views") for cam in _views_of(cfg, key)]
-    out: dict[str, tuple[str, Camera]] = {}
-    for source, cam in named:
-        # Example sets are matched to a frame by its camera's name, so a name means one view.
-        first, seen = out.setdefault(cam.name, (source, cam))
-        if seen != cam:
-            raise ConfigError(
-                f"camera view {cam.name!r} names two different views: {first} ({_geometry(seen)}) and "
-                f"{source} ({_geometry(cam)}); give one of them another name"
-            )
-    return [cam for _, cam in out.values()]
-
-
-def _views_of(cfg, key: str) -> list[Camera]:
-    """The cameras a config key names (none when unset); its errors say which key."""
-    from omegaconf import OmegaConf
-
-    from vlmrm_exp.envs.cameras import resolve_views
-
-    spec = OmegaConf.select(cfg, key)
-    if not spec:
-        return []
-    try:
-        return resolve_views([spec] if isinstance(spec, str) else spec, cfg.env)
-    except ConfigError as e:
-        raise ConfigError(f"{key}: {e}") from None
-
-
-def _geometry(cam: Camera) -> str:
-    return f"azimuth {cam.azimuth:g}, elevation {cam.elevation:g}, distance {cam.distance:g}"
 
 
 def nearest(cameras: list[Camera], camera: dict | None) -> Camera:
