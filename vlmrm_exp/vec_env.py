@@ -16,7 +16,8 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
-from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper
+from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper, VecEnvObs
+from stable_baselines3.common.vec_env.util import dict_to_obs, obs_space_info
 
 
 class FreshInfos(list):
@@ -64,12 +65,6 @@ def _worker(remote, parent_remote, env_fns: CloudpickleWrapper) -> None:
             break
 
 
-def _concat_obs(parts: list):
-    if isinstance(parts[0], dict):
-        return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
-    return np.concatenate(parts)
-
-
 class GroupedSubprocVecEnv(VecEnv):
     """``n`` envs in ``workers`` processes; see the module docstring."""
 
@@ -95,6 +90,8 @@ class GroupedSubprocVecEnv(VecEnv):
         self.closed = False
         observation_space, action_space = self._call_all("spaces")[0]
         super().__init__(n, observation_space, action_space)
+        # SB3's keys of the space's parts: a Dict's keys, a Tuple's positions, or None for one array.
+        self._obs_keys = obs_space_info(observation_space)[0]
 
     @property
     def workers(self) -> int:
@@ -120,12 +117,17 @@ class GroupedSubprocVecEnv(VecEnv):
     def _slices(self, values: Sequence) -> list:
         return [values[a:b] for a, b in zip(self.bounds[:-1], self.bounds[1:])]
 
+    def _concat_obs(self, parts: list) -> VecEnvObs:
+        """The workers' observations as one batch, shaped as SB3's DummyVecEnv shapes it."""
+        stacked = {k: np.concatenate([p if k is None else p[k] for p in parts]) for k in self._obs_keys}
+        return dict_to_obs(self.observation_space, stacked)
+
     def reset(self):
         results = self._call_all("reset", list(zip(self._slices(self._seeds), self._slices(self._options))))
         self.reset_infos = [info for _, infos in results for info in infos]
         self._reset_seeds()
         self._reset_options()
-        return _concat_obs([obs for obs, _ in results])
+        return self._concat_obs([obs for obs, _ in results])
 
     def step_async(self, actions: np.ndarray) -> None:
         for w, part in enumerate(self._slices(actions)):
@@ -135,32 +137,40 @@ class GroupedSubprocVecEnv(VecEnv):
         results = [self._receive(w) for w in range(self.workers)]
         self.reset_infos = [info for *_, infos in results for info in infos]
         return (
-            _concat_obs([r[0] for r in results]),
+            self._concat_obs([r[0] for r in results]),
             np.concatenate([r[1] for r in results]),
             np.concatenate([r[2] for r in results]),
             [info for r in results for info in r[3]],
         )
 
-    def _by_worker(self, indices) -> list[tuple[int, list[int]]]:
-        """Global env indices as (worker, local indices) in the order given."""
-        groups: dict[int, list[int]] = {}
-        for i in self._get_indices(indices):
+    def _by_worker(self, indices) -> dict[int, list[tuple[int, int]]]:
+        """Each worker's share of ``indices``: (position in ``indices``, index within its group)."""
+        plan: dict[int, list[tuple[int, int]]] = {}
+        for position, i in enumerate(self._get_indices(indices)):
+            i = range(self.num_envs)[i]  # negative indices count from the end, as on SB3's lists
             w = int(np.searchsorted(self.bounds, i, side="right")) - 1
-            groups.setdefault(w, []).append(i - self.bounds[w])
-        return list(groups.items())
+            plan.setdefault(w, []).append((position, i - self.bounds[w]))
+        return plan
 
     def _per_env(self, method: str, indices, *args, **kwargs) -> list:
+        """One answer per index, in the order of ``indices``; every worker asked at once."""
         plan = self._by_worker(indices)
-        for w, local in plan:
-            self._send(w, method, *args, indices=local, **kwargs)
-        return [value for w, _ in plan for value in self._receive(w)]
+        for w, share in plan.items():
+            self._send(w, method, *args, indices=[local for _, local in share], **kwargs)
+        answers = [None] * sum(len(share) for share in plan.values())
+        for w, share in plan.items():
+            for (position, _), answer in zip(share, self._receive(w)):
+                answers[position] = answer
+        return answers
 
     def get_attr(self, attr_name: str, indices=None) -> list:
         return self._per_env("get_attr", indices, attr_name)
 
     def set_attr(self, attr_name: str, value, indices=None) -> None:
-        for w, local in self._by_worker(indices):
-            self._send(w, "set_attr", attr_name, value, indices=local)
+        plan = self._by_worker(indices)
+        for w, share in plan.items():
+            self._send(w, "set_attr", attr_name, value, indices=[local for _, local in share])
+        for w in plan:
             self._receive(w)
 
     def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list:
