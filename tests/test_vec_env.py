@@ -54,7 +54,9 @@ def step_both(dummy, grouped, actions) -> int:
             60,
             [],
         ),  # uneven groups (2 + 3), CartPole ends episodes early: auto-reset mid-group
-        ("fetch_reach", 3, 2, 55, ["camera=random"]),  # 50-step truncation, a new random camera per episode
+        pytest.param(  # 50-step truncation, a new random camera per episode
+            "fetch_reach", 3, 2, 55, ["camera=random"], marks=pytest.mark.slow
+        ),
     ],
 )
 def test_grouped_workers_step_like_one_process(env, n, workers, steps, extra):
