@@ -212,7 +212,7 @@ def bare_scores(cfg_bare, run_dir, steps, queried, views) -> np.ndarray:
                 if views:
                     ctx["camera"] = views[j]
                 contexts.append(ctx)
-                if model.needs_frames:
+                if model.caps.frames:
                     frames.append(step["view_frames"][i][j] if views else step["frames"][i])
         if not len(envs):
             continue
@@ -331,8 +331,6 @@ def test_every_k_fill_gives_the_documented_reward_at_each_step(fill, expected):
     from vlmrm_exp.rewards.base import Capabilities, RewardModel
 
     class StepScore(RewardModel):
-        needs_frames = False
-
         @classmethod
         def declare(cls, kwargs):
             return Capabilities(frames=False, context=True, history=False, pure=True, env_reward=False)
