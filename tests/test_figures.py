@@ -102,6 +102,7 @@ def test_success_table_calls_few_shot_only_runs_whose_model_was_shown_examples(t
     }
 
 
+@pytest.mark.slow  # reads the multirun of env_rm_dir
 def test_training_curves_are_the_mean_and_spread_over_seeds(env_rm_dir, tmp_path):
     result = run(compose(["task=training_curves", f"task.multirun_dir={env_rm_dir}"]), tmp_path)
     assert result["group_keys"] == ["few_shot"]  # env, rm and experiment are equal in every job
