@@ -2,7 +2,8 @@
 # this in after rm_common); each rm file then names its model and overrides what differs.
 _target_: vlmrm_exp.rewards.vlm.model.VLMReward
 # Which backend runs the model: vllm (a local OpenAI-compatible vLLM server) or transformers
-# (in-process). Their own settings are the `vllm` and `transformers` nodes below.
+# (in-process). Their own settings are the `vllm` and `transformers` nodes below. (scripted: the
+# test model of rm=vlm_scripted, no VLM.)
 backend: vllm
 # absolute: one frame -> a number on the prompt's scale. relative: the frame `offset` steps
 # back and the current one -> progress (+1) / no change (0) / regression (-1).

@@ -65,6 +65,8 @@ __all__ = [
 BACKENDS: dict[str, str] = {
     "vllm": "vlmrm_exp.rewards.vlm.vllm_backend.VLLMBackend",
     "transformers": "vlmrm_exp.rewards.vlm.transformers_backend.TransformersBackend",
+    # TEST MODEL (rm=vlm_scripted): answers a number computed from the pixels, loads nothing
+    "scripted": "vlmrm_exp.testing.scripted_vlm.ScriptedVLMBackend",
 }
 
 
