@@ -71,6 +71,9 @@ def _check_choices(cfg: DictConfig) -> None:
         raise ConfigError(f"env.workers={workers}: allowed values are 1 to n_envs={cfg.n_envs}")
     if rm.get("fill") not in FILLS:
         raise ConfigError(f"rm.fill={rm.get('fill')!r}: allowed values are {', '.join(FILLS)}")
+    from vlmrm_exp.rewards.gt_mix import check_scale
+
+    check_scale(rm.get("gt_scale", 1.0))
     if env.get("mujoco", False):
         from vlmrm_exp.rewards.vlm.views import run_cameras
 

@@ -54,10 +54,18 @@ def check(caps: Capabilities, weight, rm_cfg, adapter) -> Capabilities:
             f"rm.gt_mix: no per-state success check for env={adapter.name}; allowed envs: "
             f"{', '.join(n for n, a in ADAPTERS.items() if a.has_state_success)}"
         )
-    gt_scale = rm_cfg.get("gt_scale", 1.0)
-    if not isinstance(gt_scale, (int, float)) or gt_scale <= 0:
-        raise ConfigError(f"rm.gt_scale={gt_scale!r}: must be a number > 0")
+    check_scale(rm_cfg.get("gt_scale", 1.0))
     return caps.but(context=True, equals_env_reward=False)
+
+
+def check_scale(gt_scale) -> None:
+    """``rm.gt_scale`` must be a number > 0, whether or not ``rm.gt_mix`` is on: 0 would silently
+    drop the check from the mix (``validate()`` runs this on every config)."""
+    if isinstance(gt_scale, bool) or not isinstance(gt_scale, (int, float)) or not gt_scale > 0:
+        raise ConfigError(
+            f"rm.gt_scale={gt_scale!r}: allowed values are numbers > 0 (the success check's weight "
+            "in the model's units)"
+        )
 
 
 def wrap(model: RewardModel, weight, rm_cfg, setup: RewardSetup) -> RewardModel:
