@@ -1,12 +1,16 @@
-"""Every composition of the reward pipeline is either refused by ``validate()`` or computes, at
-every step, the reward an independent recomputation gives.
+"""Every composition of the reward pipeline is refused by ``validate()`` or computes, at every step,
+the reward an independent recomputation of its composers gives; which of the two it must be is
+decided by the test's own reading of the rules, never by asking ``validate()``.
 
-Hypothesis draws env x rm x every_k x fill x views x cache x gt_mix x precompute x n_envs x
-vec_env x env.workers. A drawn composition runs a few hundred env steps with random actions through
-the real pipeline (sub-envs rendering, composers, the reward wrapper). A recorder between the VecEnv
-and the reward wrapper keeps what the envs produced (frames, the views' frames, contexts, env
-rewards, dones). The oracle then recomputes each reward from those alone, with the bare
-model (no composer) built anew and the documented formulas:
+What the oracle recomputes, and what it takes from the model. A composition runs 30 vectorized
+steps (FetchReach 52: one reset) with random actions through the real pipeline (sub-envs rendering, composers, the reward
+wrapper). A recorder between the VecEnv and the reward wrapper keeps what the envs produced
+(frames, the views' frames, contexts, env rewards, dones). The oracle recomputes every reward
+from those alone: the composers from their documented formulas, the base score from the bare
+model (no composer, built anew). So this file checks the composers (every_k fill, views and
+combine, gt_mix, cache, table) and trusts the base models, which have exact tests of their own
+(CLIP against its formula in test_clip.py; depth_blind against a hand projection and the scripted
+VLM's answers and their parse in test_base_models.py):
 
 - views: each view is scored as a stream of its own (its own env index for the bare model, so
   a model with history compares each view with that view's earlier frame), combined by mean/min;
@@ -17,67 +21,125 @@ model (no composer) built anew and the documented formulas:
   two scores times the steps since the last one;
 - cache and precompute change nothing: the bare model scores the live frame.
 
-``COMPOSITIONS`` examples (fixed seed) run in ``make test``; ``make test-full`` sets
-``VLMRM_COMPOSITIONS`` higher. The test prints how many it tried, refused and verified.
+Signal. Every VLM arm runs ``rm=vlm_scripted`` (vlmrm_exp/testing/scripted_vlm.py): the real
+VLMReward whose backend answers a hash of the query's pixels (relative mode: the sign of the
+hash's change between the two frames), so a composer that mixes up frames, envs or views changes
+the rewards. A composition verifies only if its rewards vary across the steps of every env and
+across envs: a constant can never verify. Rewards that are constant by nature under random actions
+(the env's own reward on cartpole, minigrid and fetch_reach; ``rm.gt_mix=1``) are not drawn;
+``LEGAL`` holds such configurations, which ``validate()`` must accept.
+
+Outcomes. ``refusals(c)`` is the test's reading of the documented rules, from the arms' and envs'
+declared capabilities (``ARMS``, ``ENVS``): the keys composition ``c`` breaks. None: ``validate()``
+must accept it and the oracle verify it; else ``validate()`` must refuse it, in one line naming
+one of those keys.
+
+- ``KNOWN``: compositions that were once silently wrong, each with its stated outcome.
+- The draw: per arm, compositions from the space the rules accept and as many from the space they
+  refuse (an accepted one with one key broken). ``make test``: a fixed seed, 3 + 3 per arm; it
+  prints per arm how many verified and how many were refused. The slow tier draws
+  ``VLMRM_COMPOSITIONS`` accepted ones (default 60) from a fresh seed, printed
+  (``VLMRM_COMPOSITION_SEED`` repeats a draw).
+- ``LEGAL`` / ``REFUSED``: single configurations at the documented edges.
+
+Mutations this file kills (each applied by hand fails a fast test here):
+
+- rewards/vlm/modes.py, ``Relative.frames_to_show``: the history keyed by ``ctx["env_index"]``
+  instead of ``stream_of(ctx)``: KNOWN's fetch_reach vlm_relative rm.views composition differs
+  from the oracle from step 1 on (view 0's frame compared with view 1's earlier one).
+- rewards/table.py, ``check``: ``not caps.pure`` dropped: KNOWN's minigrid vlm_absolute
+  fallback=previous rm.precompute and REFUSED's entry are accepted, stated refused.
+- config.py, ``_check_choices``: the rm.gt_scale check dropped: REFUSED's ``rm.gt_scale=0``
+  without rm.gt_mix is accepted.
 """
 
 from __future__ import annotations
 
 import copy
 import os
-from collections import Counter
+import random
+from collections import Counter, defaultdict
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, example, given, settings
-from hypothesis import strategies as st
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from tests.conftest import compose
 from vlmrm_exp.config import ConfigError, validate
+from vlmrm_exp.device import set_torch_threads
 from vlmrm_exp.render import StateRenderer, make_vec_env
 from vlmrm_exp.rewards import RewardBatch, build_reward_model
 from vlmrm_exp.rewards.setup import reward_setup
 from vlmrm_exp.wrappers import RewardModelVecEnv
 
-COMPOSITIONS = int(os.environ.get("VLMRM_COMPOSITIONS", "12"))
-# Vectorized steps: several episodes per env (auto-resets included); the tiny VLM generates
-# text for every frame, so its runs are shorter (CartPole's random episodes last ~20 steps).
-STEPS = {"vlm_absolute": 30, "vlm_relative": 30}
-DEFAULT_STEPS = 100
+# Vectorized steps per env: each env sees a reset (episodes are cut short below; FetchReach's
+# last 50 steps, and each of its frames costs ~11 ms of MuJoCo rendering on a CPU).
+STEPS = {"fetch_reach": 52}
+DEFAULT_STEPS = 30
+FAST_PER_ARM = 3  # make test: accepted and refused compositions drawn per arm
+FAST_SEED = 138  # draws every arm, env and composer, and refusals of each kind (checked below)
+SLOW_COMPOSITIONS = int(os.environ.get("VLMRM_COMPOSITIONS", "60"))
+VIEWS = "[front,side]"
+VERIFIED = "verified"
 
-RMS = {
-    "ground_truth": ["rm=ground_truth"],
-    "depth_blind": ["rm=depth_blind"],
-    "clip_tiny": ["rm=clip_tiny"],
-    "vlm_absolute": ["rm=vlm_tiny", "few_shot=none", "rm.mode=absolute", "rm.max_tokens=4"],
-    "vlm_relative": ["rm=vlm_tiny", "few_shot=none", "rm.mode=relative", "rm.max_tokens=4"],
+
+# ---- what the rules are read from: the envs' and the arms' declared capabilities
+
+
+@dataclass(frozen=True)
+class Env:
+    mujoco: bool = False  # free cameras: camera=split, rm.views
+    table: bool = False  # a finite state table: rm.precompute
+    success: bool = False  # a per-state success check: rm.gt_mix
+    # cut episodes short so a run of STEPS sees several (gym's TimeLimit); pixels small and cheap
+    overrides: tuple[str, ...] = ()
+
+
+ENVS = {
+    # CartPole draws its cart at a fixed 100 pixels up: a frame under ~130 pixels shows nothing
+    "cartpole": Env(overrides=("env.render_size=[160,160]",)),
+    "pendulum": Env(overrides=("env.render_size=[64,64]", "+env.make_kwargs.max_episode_steps=20")),
+    "minigrid": Env(
+        table=True, overrides=("env.render_size=[60,60]", "+env.make_kwargs.max_episode_steps=15")
+    ),
+    "fetch_reach": Env(mujoco=True, success=True, overrides=("env.render_size=[64,64]",)),
 }
 
 
-def rare(value, default, odds: int = 4):
-    """``value`` once in ``odds`` draws: combinations an env refuses stay in the draw, but rarely."""
-    return st.sampled_from([value] + [default] * (odds - 1))
+@dataclass(frozen=True)
+class Arm:
+    """What an rm's reward depends on, as its docs declare it (``Capabilities``)."""
+
+    overrides: tuple[str, ...]
+    frames: bool  # scores pixels
+    history: bool = False  # compares with earlier frames of the episode (relative mode)
+    env_reward: bool = False  # is the env's own reward
+    reads_state: bool = False  # reads the env's state or camera beyond the frame
+    envs: tuple[str, ...] | None = None  # the envs it works on (None: any)
+    signal_envs: tuple[str, ...] | None = None  # where its reward varies under random actions
+
+    def pure(self, c: dict) -> bool:
+        """A frame's or state's reward never depends on earlier answers (fallback=previous does)."""
+        return not self.history and not (self.frames and c["fallback"] == "previous")
+
+    def frame_only(self, c: dict) -> bool:
+        """A function of the frame's pixels alone: an exact frame cache holds."""
+        return self.frames and self.pure(c) and not (self.reads_state or self.env_reward)
+
+    def state_function(self, c: dict) -> bool:
+        """A function of the state alone: a table over the states holds."""
+        return self.pure(c) and not self.env_reward
 
 
-@st.composite
-def compositions(draw) -> dict:
-    env = draw(st.sampled_from(["cartpole", "fetch_reach", "fetch_reach", "minigrid", "pendulum"]))
-    mujoco, tabled = env == "fetch_reach", env == "minigrid"
-    return {
-        "env": env,
-        "rm": draw(st.sampled_from(sorted(RMS))),
-        "every_k": draw(st.sampled_from([1, 1, 3])),
-        "fill": draw(st.sampled_from(["hold", "extrapolate"])),
-        "views": draw(st.sampled_from([None, "[front,side]"]) if mujoco else rare("[front,side]", None, 6)),
-        "combine": draw(st.sampled_from(["mean", "min"])),
-        "cache_size": draw(st.sampled_from([0, 64])),
-        "gt_mix": draw(st.sampled_from([0.0, 0.5]) if mujoco else rare(0.5, 0.0, 6)),
-        "precompute": draw(st.booleans() if tabled else rare(True, False, 6)),
-        "n_envs": draw(st.integers(1, 3)),
-        "vec_env": draw(rare("subproc", "dummy")),
-        "workers": draw(st.sampled_from([None, 2])),  # subproc with 2+ envs: grouped in 2 worker processes
-    }
+VLM = ("rm=vlm_scripted", "few_shot=none")
+ARMS = {
+    "ground_truth": Arm(("rm=ground_truth",), frames=False, env_reward=True, signal_envs=("pendulum",)),
+    "depth_blind": Arm(("rm=depth_blind",), frames=False, reads_state=True, envs=("fetch_reach",)),
+    "clip_tiny": Arm(("rm=clip_tiny",), frames=True),
+    "vlm_absolute": Arm((*VLM, "rm.mode=absolute"), frames=True),
+    "vlm_relative": Arm((*VLM, "rm.mode=relative"), frames=True, history=True),
+}
 
 
 def composition(env: str, rm: str, **changes) -> dict:
@@ -85,72 +147,68 @@ def composition(env: str, rm: str, **changes) -> dict:
     return {
         "env": env,
         "rm": rm,
+        "fallback": "previous" if rm.startswith("vlm") else None,  # the VLMs' default
         "every_k": 1,
         "fill": "hold",
         "views": None,
         "combine": "mean",
         "cache_size": 0,
         "gt_mix": 0.0,
+        "gt_scale": 2.0,
         "precompute": False,
         "n_envs": 2,
         "vec_env": "dummy",
         "workers": None,
+        "camera": "split" if ENVS[env].mujoco else "fixed",  # two cameras in one run: each env's own matters
         **changes,
     }
 
 
-# Always tried, beside what hypothesis draws: the compositions that were once silently wrong.
-KNOWN = [
-    composition(
-        "fetch_reach", "vlm_relative", views="[front,side]", n_envs=1
-    ),  # one history per env *and view*
-    composition(
-        "fetch_reach",
-        "depth_blind",
-        views="[front,side]",
-        combine="min",
-        gt_mix=0.5,
-        every_k=3,
-        fill="extrapolate",
-        n_envs=3,
-    ),
-    composition("cartpole", "clip_tiny", cache_size=64, every_k=3, fill="extrapolate"),
-    composition("minigrid", "clip_tiny", precompute=True, n_envs=3),
-    composition("cartpole", "ground_truth", n_envs=3, vec_env="subproc", every_k=3, fill="extrapolate"),
-    composition("fetch_reach", "clip_tiny", n_envs=3, vec_env="subproc", workers=2, views="[front,side]"),
-    composition("cartpole", "vlm_relative", cache_size=64),  # refused: the cache would serve stale rewards
-    composition("minigrid", "vlm_relative", precompute=True),  # refused: the table would be all zeros
-]
+def refusals(c: dict) -> list[str]:
+    """The keys composition ``c`` breaks, by the documented rules (empty: it must run)."""
+    env, arm = ENVS[c["env"]], ARMS[c["rm"]]
+    broken = {
+        f"rm={c['rm']}": arm.envs is not None and c["env"] not in arm.envs,
+        f"camera={c['camera']}": c["camera"] != "fixed" and not env.mujoco,
+        "env.workers": c["workers"] is not None
+        and (c["vec_env"] != "subproc" or not 1 <= c["workers"] <= c["n_envs"]),
+        "rm.gt_scale": not c["gt_scale"] > 0,
+        "rm.cache_size": c["cache_size"] != 0 and not arm.frame_only(c),
+        "rm.precompute": c["precompute"] and not (env.table and arm.state_function(c)),
+        "rm.views": c["views"] is not None and not env.mujoco,
+        "rm.gt_mix": c["gt_mix"] != 0 and not (env.success and 0 < c["gt_mix"] <= 1),
+        "rm.every_k": c["every_k"] > 1 and arm.history,
+    }
+    return [key for key, bad in broken.items() if bad]
 
 
-def overrides(c: dict, composers: bool = True) -> list[str]:
+def overrides(c: dict) -> list[str]:
     out = [
         f"env={c['env']}",
-        *RMS[c["rm"]],
+        *ENVS[c["env"]].overrides,
+        *ARMS[c["rm"]].overrides,
+        f"camera={c['camera']}",
         f"n_envs={c['n_envs']}",
         f"env.vec_env={c['vec_env']}",
-        *(
-            [f"env.workers={c['workers']}"]
-            if c["workers"] and c["vec_env"] == "subproc" and c["n_envs"] >= 2
-            else []
-        ),
         f"rm.every_k={c['every_k']}",
         f"rm.fill={c['fill']}",
+        f"rm.cache_size={c['cache_size']}",
+        f"rm.gt_mix={c['gt_mix']}",
+        f"rm.gt_scale={c['gt_scale']}",
+        f"rm.precompute={str(c['precompute']).lower()}",
+        f"rm.combine={c['combine']}",
         "device=cpu",
     ]
-    if c["env"] == "fetch_reach":
-        out.append("camera=split")  # two cameras in one run: each env's own camera matters
-    if composers:
-        out += [
-            f"rm.cache_size={c['cache_size']}",
-            f"rm.gt_mix={c['gt_mix']}",
-            "rm.gt_scale=2.0",
-            f"rm.precompute={str(c['precompute']).lower()}",
-            f"rm.combine={c['combine']}",
-        ]
-        if c["views"]:
-            out.append(f"rm.views={c['views']}")
+    if c["fallback"] is not None:
+        out.append(f"rm.fallback={c['fallback']}")
+    if c["workers"] is not None:
+        out.append(f"env.workers={c['workers']}")
+    if c["views"]:
+        out.append(f"rm.views={c['views']}")
     return out
+
+
+# ---- the pipeline, recorded, and the oracle
 
 
 class Recorder(VecEnvWrapper):
@@ -177,12 +235,13 @@ class Recorder(VecEnvWrapper):
         return obs, rewards, dones, infos
 
 
-def run_pipeline(cfg, run_dir, n_steps: int):
+def run_pipeline(cfg, run_dir, n_steps: int, need_frames: bool):
     """The rewards the pipeline gives at each step, and what the envs produced."""
+    set_torch_threads(cfg.get("torch_threads"))  # as run() does (1: tiny models gain nothing from more)
     renderer = StateRenderer(cfg)
     model = build_reward_model(cfg.rm, reward_setup(cfg, run_dir, renderer))
-    # Frames always: the oracle scores live frames also where a table stands in for the model.
-    recorder = Recorder(make_vec_env(cfg, need_frames=True))
+    # Frames whenever the bare model reads them: the oracle scores live frames where a table stands in.
+    recorder = Recorder(make_vec_env(cfg, need_frames=need_frames))
     venv = RewardModelVecEnv(recorder, model, every_k=cfg.rm.every_k, fill=cfg.rm.fill)
     venv.action_space.seed(cfg.seed)
     venv.reset()
@@ -195,9 +254,17 @@ def run_pipeline(cfg, run_dir, n_steps: int):
     return np.array(rewards), recorder.steps
 
 
-def bare_scores(cfg_bare, run_dir, steps, queried, views) -> np.ndarray:
+def bare_config(cfg):
+    """The run's config with every composer off: the model the oracle takes base scores from."""
+    bare = copy.deepcopy(cfg)
+    bare.rm.cache_size, bare.rm.gt_mix, bare.rm.precompute, bare.rm.views = 0, 0.0, False, None
+    return bare
+
+
+def bare_scores(cfg, run_dir, steps, queried, views) -> np.ndarray:
     """(steps, envs) scores of the bare model on every queried step, views combined; nan elsewhere.
     Each (env, view) is a stream of its own: the bare model sees it as env index env * k + view."""
+    cfg_bare = bare_config(cfg)
     renderer = StateRenderer(cfg_bare)
     model = build_reward_model(cfg_bare.rm, reward_setup(cfg_bare, run_dir, renderer))
     n_views = len(views) if views else 1
@@ -220,20 +287,20 @@ def bare_scores(cfg_bare, run_dir, steps, queried, views) -> np.ndarray:
             np.stack(frames) if frames else None, contexts, np.tile(step["rewards"][envs], n_views)
         )
         scores = np.asarray(model.score(batch), dtype=np.float64).reshape(n_views, len(envs))
-        out[t, envs] = scores.min(axis=0) if cfg_bare.rm.combine == "min" else scores.mean(axis=0)
+        out[t, envs] = scores.min(axis=0) if cfg.rm.combine == "min" else scores.mean(axis=0)
     model.close()
     renderer.close()
     return out
 
 
-def oracle(cfg, cfg_bare, run_dir, steps) -> np.ndarray:
+def oracle(cfg, run_dir, steps) -> np.ndarray:
     k = cfg.rm.every_k
     n_steps, n_envs = len(steps), len(steps[0]["dones"])
     step_of = np.array([[c["episode_step"] for c in s["contexts"]] for s in steps])
     dones = np.array([s["dones"] for s in steps])
     queried = (step_of % k == 0) | dones
     views = steps[0]["contexts"][0].get("views")
-    scores = bare_scores(cfg_bare, run_dir, steps, queried, views)
+    scores = bare_scores(cfg, run_dir, steps, queried, views)
     if cfg.rm.gt_mix:
         w, scale, threshold = cfg.rm.gt_mix, cfg.rm.gt_scale, cfg.env.success.threshold
         success = np.array(
@@ -261,60 +328,277 @@ def oracle(cfg, cfg_bare, run_dir, steps) -> np.ndarray:
     return expected
 
 
-def check_composition(c: dict, run_dir, counts: Counter) -> None:
-    key = tuple(sorted(c.items()))
-    if key in counts:  # hypothesis may draw one composition twice: count (and pay for) it once
-        return
-    counts[key] = 1
-    counts["tried"] += 1
-    cfg = compose(overrides(c) + [f"rm.table_dir={run_dir}"])
+def assert_signal(c: dict, rewards: np.ndarray) -> None:
+    """A constant verifies nothing: every env's rewards vary over the steps, and the envs differ."""
+    flat = [i for i in range(rewards.shape[1]) if np.unique(rewards[:, i]).size == 1]
+    assert not flat, f"{c}: env(s) {flat} got one reward at every step ({rewards[0, flat[0]]})"
+    if rewards.shape[1] > 1:
+        assert any(not np.array_equal(rewards[:, 0], rewards[:, i]) for i in range(1, rewards.shape[1])), (
+            f"{c}: every env got the same rewards"
+        )
+
+
+def outcome(c: dict, run_dir) -> str:
+    """``VERIFIED``, or the refusal's message; fails if the pipeline differs from the oracle."""
+    cfg = compose([*overrides(c), f"rm.table_dir={run_dir}"])
     try:
         validate(cfg)
     except ConfigError as e:
-        assert "\n" not in str(e)
-        counts["refused"] += 1
-        return
-    rewards, steps = run_pipeline(cfg, run_dir, STEPS.get(c["rm"], DEFAULT_STEPS))
-    expected = oracle(
-        cfg, compose(overrides(c, composers=False) + [f"rm.combine={c['combine']}"]), run_dir, steps
-    )
-    pixels = cfg.rm.name in ("clip_tiny",)  # float noise between batch sizes; everything else is exact
+        return str(e)
+    n_steps = STEPS.get(c["env"], DEFAULT_STEPS)
+    rewards, steps = run_pipeline(cfg, run_dir, n_steps, need_frames=ARMS[c["rm"]].frames)
+    expected = oracle(cfg, run_dir, steps)
+    pixels = c["rm"] == "clip_tiny"  # float noise between batch sizes; everything else is exact
     tol = {"rtol": 1e-5, "atol": 1e-5} if pixels else {"rtol": 1e-6, "atol": 1e-6}
     bad = np.argwhere(~np.isclose(rewards, expected.astype(np.float32), **tol))
     assert not len(bad), (
         f"{c}: {len(bad)} rewards differ from the oracle, first at (step, env) "
         f"{tuple(bad[0])}: pipeline {rewards[tuple(bad[0])]} oracle {expected[tuple(bad[0])]}"
     )
-    counts["verified"] += 1
+    assert_signal(c, rewards)
+    return VERIFIED
 
 
-def test_every_composition_is_refused_or_matches_the_oracle(tmp_path_factory, capsys):
-    counts: Counter = Counter()
+def check(c: dict, run_dir) -> str:
+    """Runs ``c`` and fails unless the outcome is the one the rules give: verified when
+    ``refusals(c)`` is empty, else one line naming one of its keys. Returns the outcome."""
+    want = refusals(c)
+    got = outcome(c, run_dir)
+    if not want:
+        assert got == VERIFIED, f"{c}: the rules accept it, validate() refused it: {got}"
+        return VERIFIED
+    assert got != VERIFIED, f"{c}: the rules refuse it ({', '.join(want)}), validate() accepted it"
+    assert "\n" not in got, got
+    assert any(key in got for key in want), f"{c}: refused for {got!r}, the rules name {want}"
+    return "refused"
 
-    def known(fn):
-        for c in KNOWN:
-            fn = example(c)(fn)
-        return fn
 
-    @settings(
-        max_examples=COMPOSITIONS,
-        deadline=None,
-        derandomize=True,
-        database=None,
-        suppress_health_check=list(HealthCheck),
+# ---- the compositions that were once silently wrong, each with its stated outcome
+
+
+KNOWN = [
+    # one history per env *and view*: relative mode under rm.views
+    (composition("fetch_reach", "vlm_relative", views=VIEWS), VERIFIED),
+    (
+        composition(
+            "fetch_reach",
+            "depth_blind",
+            views=VIEWS,
+            combine="min",
+            gt_mix=0.5,
+            every_k=3,
+            fill="extrapolate",
+            n_envs=3,
+        ),
+        VERIFIED,
+    ),
+    (composition("cartpole", "clip_tiny", cache_size=64, every_k=3, fill="extrapolate"), VERIFIED),
+    (composition("minigrid", "clip_tiny", precompute=True, n_envs=3), VERIFIED),
+    (composition("pendulum", "ground_truth", n_envs=3, every_k=3, fill="extrapolate"), VERIFIED),
+    # the one composition in make test with worker processes (each costs seconds to start)
+    (
+        composition("fetch_reach", "vlm_absolute", n_envs=3, vec_env="subproc", workers=2, views=VIEWS),
+        VERIFIED,
+    ),
+    # an absolute VLM with a numeric fallback is a function of the state: cached and tabled exactly
+    (composition("minigrid", "vlm_absolute", fallback=0, precompute=True, cache_size=64), VERIFIED),
+    # the cache would serve stale rewards: relative mode, and fallback=previous (earlier answers)
+    (composition("cartpole", "vlm_relative", cache_size=64), "rm.cache_size"),
+    (composition("cartpole", "vlm_absolute", cache_size=64), "rm.cache_size"),
+    # a table holds one reward per state: relative mode (it would be all zeros), and an absolute
+    # VLM with fallback=previous (its reward depends on the answers before it)
+    (composition("minigrid", "vlm_relative", precompute=True), "rm.precompute"),
+    (composition("minigrid", "vlm_absolute", precompute=True), "rm.precompute"),
+    (composition("fetch_reach", "vlm_relative", every_k=3), "rm.every_k"),
+    (composition("fetch_reach", "depth_blind", gt_mix=0.5, gt_scale=0), "rm.gt_scale"),
+]
+
+
+def _known_id(case) -> str:
+    c, want = case
+    changed = [
+        f"{k}={v}" for k, v in c.items() if k not in ("env", "rm") and v != composition(c["env"], c["rm"])[k]
+    ]
+    return "-".join([c["env"], c["rm"], *changed, want])
+
+
+@pytest.mark.parametrize("case", KNOWN, ids=_known_id)
+def test_known_composition_has_its_stated_outcome(case, tmp_path):
+    c, want = case
+    assert refusals(c) == ([] if want == VERIFIED else [want]), "the rules disagree with the stated outcome"
+    got = check(c, tmp_path)
+    assert got == (VERIFIED if want == VERIFIED else "refused")
+
+
+# ---- the draw: from the compositions the rules accept, and from those they refuse
+
+
+def draw_accepted(rng: random.Random, rm: str, subproc: bool) -> dict:
+    """A composition of ``rm`` that the rules accept and whose reward carries signal; worker
+    processes (env.vec_env=subproc) only if ``subproc``."""
+    arm = ARMS[rm]
+    env = rng.choice([e for e in ENVS if e in (arm.signal_envs or arm.envs or ENVS)])
+    c = composition(env, rm)
+    if rm == "vlm_absolute":
+        c["fallback"] = rng.choice(["previous", 0])
+    n_envs = rng.randint(1, 3)
+    vec_env = rng.choice(["dummy"] * 5 + ["subproc"]) if subproc else "dummy"
+    c.update(
+        n_envs=n_envs,
+        vec_env=vec_env,
+        workers=rng.choice([None, 2]) if vec_env == "subproc" and n_envs >= 2 else None,
+        fill=rng.choice(["hold", "extrapolate"]),
+        every_k=1 if arm.history else rng.choice([1, 3]),
     )
-    @known
-    @given(compositions())
-    def check(c):
-        check_composition(c, tmp_path_factory.mktemp("composition"), counts)
+    if arm.frame_only(c):
+        c["cache_size"] = rng.choice([0, 64])
+    if ENVS[env].table and arm.state_function(c):
+        c["precompute"] = rng.choice([False, True, True])
+    if ENVS[env].mujoco:
+        c.update(views=rng.choice([None, VIEWS]), combine=rng.choice(["mean", "min"]))
+    if ENVS[env].success:
+        c.update(gt_mix=rng.choice([0.0, 0.25, 0.5]), gt_scale=rng.choice([1.0, 2.0]))
+    assert not refusals(c), (c, refusals(c))
+    return c
 
-    check()
+
+def breaks(c: dict) -> dict[str, list[dict]]:
+    """rule -> the ways to break it in accepted composition ``c``, each a change of one or two keys."""
+    env, arm = ENVS[c["env"]], ARMS[c["rm"]]
+    out = {
+        "values": [{"gt_scale": 0}, {"gt_scale": -1.0}, {"gt_mix": 1.5}, {"gt_mix": -0.5}],
+        "workers": [{"vec_env": "dummy", "workers": 1}, {"vec_env": "subproc", "workers": c["n_envs"] + 1}],
+    }
+    if not arm.frame_only(c):
+        out["cache"] = [{"cache_size": 64}]
+    if not (env.table and arm.state_function(c)):
+        out["precompute"] = [{"precompute": True}]
+    if not env.mujoco:
+        out["cameras"] = [{"views": VIEWS}, {"camera": "split"}]
+    if not env.success:
+        out["gt_mix"] = [{"gt_mix": 0.5}]
+    if arm.history:
+        out["every_k"] = [{"every_k": 3}]
+    if arm.envs is not None:
+        out["env"] = [{"env": next(e for e in ENVS if e not in arm.envs)}]
+    return out
+
+
+def draw_refused(rng: random.Random, rm: str) -> dict:
+    """An accepted composition of ``rm`` with one rule broken (refused before anything starts)."""
+    c = draw_accepted(rng, rm, subproc=True)
+    options = breaks(c)
+    c.update(rng.choice(options[rng.choice(sorted(options))]))
+    assert refusals(c), c
+    return c
+
+
+def run_draw(seed: int, per_arm: int, subproc: bool, tmp_path_factory) -> tuple[dict[str, Counter], list]:
+    """Draws and checks ``per_arm`` accepted and ``per_arm`` refused compositions per arm; prints
+    the counts per arm. Returns them, and the (composition, outcome) pairs."""
+    rng = random.Random(seed)
+    counts: dict[str, Counter] = defaultdict(Counter)
+    checked, seen = [], set()
+    for rm in ARMS:
+        draws = [draw_accepted(rng, rm, subproc) for _ in range(per_arm)]
+        draws += [draw_refused(rng, rm) for _ in range(per_arm)]
+        for c in draws:
+            key = tuple(sorted(c.items()))
+            if key in seen:  # one composition drawn twice: count (and pay for) it once
+                continue
+            seen.add(key)
+            checked.append((c, check(c, tmp_path_factory.mktemp("composition"))))
+            counts[rm][checked[-1][1]] += 1
+    total = sum(counts.values(), Counter())
+    lines = [f"compositions drawn (seed {seed}): {total[VERIFIED]} verified, {total['refused']} refused"]
+    lines += [f"  {rm}: {counts[rm][VERIFIED]} verified, {counts[rm]['refused']} refused" for rm in ARMS]
+    print("\n" + "\n".join(lines))
+    return counts, checked
+
+
+def test_drawn_compositions_are_refused_or_verified_as_the_rules_say(tmp_path_factory, capsys):
+    """make test's draw: a fixed seed, FAST_PER_ARM accepted and refused compositions per arm, in
+    this process (KNOWN has the one with worker processes)."""
     with capsys.disabled():
-        print(
-            f"\ncompositions: {counts['tried']} tried, {counts['refused']} refused, "
-            f"{counts['verified']} verified against the oracle"
-        )
-    assert counts["verified"] >= 1 and counts["refused"] >= 1
+        counts, checked = run_draw(FAST_SEED, FAST_PER_ARM, False, tmp_path_factory)
+    assert sum(c[VERIFIED] for c in counts.values()) >= 12
+    for rm in ARMS:
+        assert counts[rm][VERIFIED] >= 2 and counts[rm]["refused"] >= 2, (rm, counts[rm])
+    # what the seed was chosen for: every env, each composer, and refusals of each kind
+    ran = [c for c, got in checked if got == VERIFIED]
+    assert {c["env"] for c in ran} == set(ENVS)
+    for composer in ("cache_size", "precompute", "views", "gt_mix"):
+        assert any(c[composer] for c in ran), composer
+    assert any(c["every_k"] > 1 and c["fill"] == "extrapolate" for c in ran)
+    refused = {key.split("=")[0] for c, got in checked if got != VERIFIED for key in refusals(c)}
+    assert refused >= {"rm.cache_size", "rm.precompute", "rm.gt_mix", "rm.every_k", "rm", "env.workers"}
+
+
+@pytest.mark.slow
+def test_a_fresh_draw_of_compositions(tmp_path_factory, capsys):
+    """make test-full: VLMRM_COMPOSITIONS accepted compositions (and as many refused) from a new seed."""
+    seed = int(os.environ.get("VLMRM_COMPOSITION_SEED") or random.SystemRandom().randrange(2**31))
+    with capsys.disabled():
+        counts, _ = run_draw(seed, SLOW_COMPOSITIONS // len(ARMS), True, tmp_path_factory)
+    assert all(counts[rm][VERIFIED] and counts[rm]["refused"] for rm in ARMS), f"seed {seed}: {counts}"
+
+
+# ---- single configurations at the documented edges
+
+
+LEGAL = [
+    ["env=fetch_reach", "rm.gt_mix=1.0"],  # documented: 1 = the env's sparse ground truth alone
+    ["env=fetch_reach", "rm.gt_mix=1"],
+    ["env=fetch_reach", "rm.gt_mix=0.5", "rm.gt_scale=50"],  # the gt_mix docstring's example
+    ["env=fetch_reach", "rm.gt_mix=0.5", "rm.gt_scale=0.001"],
+    ["env=fetch_reach", "rm=ground_truth", "rm.gt_mix=0.5"],  # constant under random actions, still legal
+    ["env=fetch_reach", "rm=vlm_scripted", "rm.mode=relative", "rm.views=[front,side]", "rm.gt_mix=1.0"],
+    ["env=fetch_reach", "camera=front", "rm.views=[front,side]"],  # the ensemble docstring's example
+    ["env=fetch_reach", "rm.views=[front]", "rm.combine=min"],
+    ["env=fetch_reach", "rm.every_k=3", "rm.fill=extrapolate"],
+    ["env=fetch_reach", "algo=ddpg_her", "rm=ground_truth"],
+    ["env=cartpole", "rm=clip_tiny", "rm.cache_size=1"],  # the smallest cache
+    ["env=cartpole", "rm=vlm_scripted", "rm.fallback=0", "rm.cache_size=4096"],
+    ["env=cartpole", "rm=vlm_scripted", "rm.mode=relative", "rm.every_k=1"],
+    ["env=minigrid", "rm=clip_tiny", "rm.precompute=true", "rm.cache_size=64"],
+    ["env=taxi", "rm=vlm_scripted", "rm.fallback=0", "rm.precompute=true"],
+    ["env=cartpole", "n_envs=3", "env.vec_env=subproc", "env.workers=3"],  # workers = n_envs
+    ["env=cartpole", "n_envs=3", "env.vec_env=subproc", "env.workers=1"],
+]
+
+
+@pytest.mark.parametrize("config", LEGAL, ids=" ".join)
+def test_legal_configuration_passes_validate(config):
+    validate(compose(config))
+
+
+REFUSED = [
+    # rm.gt_scale weighs the success check: 0 drops it, with or without rm.gt_mix on
+    (["env=fetch_reach", "rm.gt_scale=0"], "rm.gt_scale=0: allowed values are numbers > 0"),
+    (["env=fetch_reach", "rm.gt_mix=0.5", "rm.gt_scale=0"], "rm.gt_scale=0: allowed values are numbers > 0"),
+    (
+        ["env=fetch_reach", "rm.gt_mix=0.5", "rm.gt_scale=-1"],
+        "rm.gt_scale=-1: allowed values are numbers > 0",
+    ),
+    (["env=fetch_reach", "rm.gt_mix=1.01"], "rm.gt_mix=1.01: must lie in (0, 1]"),
+    (["env=fetch_reach", "rm.gt_mix=-0.5"], "rm.gt_mix=-0.5: must lie in (0, 1]"),
+    # an absolute VLM with fallback=previous: its reward depends on the answers before it
+    (
+        ["env=minigrid", "rm=vlm_scripted", "rm.precompute=true"],
+        "rm.precompute=true: a table holds one reward per state, and this rm's reward depends on "
+        "earlier answers (rm.fallback=previous); use rm.precompute=false (a VLM: rm.mode=absolute "
+        "with a numeric rm.fallback, e.g. rm.fallback=0)",
+    ),
+    (["env=taxi", "rm=vlm_scripted", "rm.fallback=previous", "rm.precompute=true"], "rm.fallback=previous"),
+    (["env=cartpole", "n_envs=2", "env.vec_env=subproc", "env.workers=3"], "env.workers=3"),
+]
+
+
+@pytest.mark.parametrize("config,message", REFUSED, ids=[" ".join(c) for c, _ in REFUSED])
+def test_refused_configuration_is_one_line_naming_the_key(config, message):
+    with pytest.raises(ConfigError) as e:
+        validate(compose(config))
+    assert message in str(e.value) and "\n" not in str(e.value), str(e.value)
 
 
 @pytest.mark.parametrize(
