@@ -37,9 +37,9 @@ one of those keys.
 - ``KNOWN``: compositions that were once silently wrong, each with its stated outcome.
 - The draw: per arm, compositions from the space the rules accept and as many from the space they
   refuse (an accepted one with one key broken). ``make test``: a fixed seed, 3 + 3 per arm; it
-  prints per arm how many verified and how many were refused. The slow tier draws
-  ``VLMRM_COMPOSITIONS`` accepted ones (default 60) from a fresh seed, printed
-  (``VLMRM_COMPOSITION_SEED`` repeats a draw).
+  prints per arm how many verified and how many were refused. The slow tier (make test-full)
+  draws ``VLMRM_COMPOSITIONS`` / 5 accepted and as many refused per arm (default 60: 12 + 12)
+  from a fresh seed, printed (``VLMRM_COMPOSITION_SEED`` repeats a draw).
 - ``LEGAL`` / ``REFUSED``: single configurations at the documented edges.
 
 Mutations this file kills (each applied by hand fails a fast test here):
