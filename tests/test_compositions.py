@@ -361,7 +361,7 @@ def outcome(c: dict, run_dir) -> str:
 
 def check(c: dict, run_dir) -> str:
     """Runs ``c`` and fails unless the outcome is the one the rules give: verified when
-    ``refusals(c)`` is empty, else one line naming one of its keys. Returns the outcome."""
+    ``refusals(c)`` is empty, else one line that starts with one of its keys. Returns the outcome."""
     want = refusals(c)
     got = outcome(c, run_dir)
     if not want:
@@ -369,7 +369,7 @@ def check(c: dict, run_dir) -> str:
         return VERIFIED
     assert got != VERIFIED, f"{c}: the rules refuse it ({', '.join(want)}), validate() accepted it"
     assert "\n" not in got, got
-    assert any(key in got for key in want), f"{c}: refused for {got!r}, the rules name {want}"
+    assert any(got.startswith(key) for key in want), f"{c}: refused for {got!r}, the rules name {want}"
     return "refused"
 
 
