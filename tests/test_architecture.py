@@ -117,7 +117,7 @@ LAYERS = [
     {"vlmrm_exp", "presets", "tracking", "envs"},  # vlmrm_exp: the package's __init__
     {"metrics", "render"},
     {"rewards"},
-    {"config"},
+    {"config", "testing"},  # testing: test-only models (rm=vlm_scripted), above the interfaces they implement
     {"wrappers"},
     {"learn", "evaluate"},
     {"video", "analysis"},
