@@ -25,14 +25,11 @@ RECORD_KEYS = {
     "error",
     "rows",
 }
-# Minutes of work at any size (training runs, a demo subprocess, a vLLM server): run with the slow tests.
-SLOW = {"training_cost", "precompute", "memory", "scaling"}
-
-
 def _marks(name: str) -> list:
+    """Every smoke run is the slow tier's (seconds to minutes each; the runner's own test is fast)."""
     if name == "vllm_client":
         return [pytest.mark.integration, pytest.mark.slow]
-    return [pytest.mark.slow] if name in SLOW else []
+    return [pytest.mark.slow]
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=_marks(n), id=n) for n in BENCHMARKS])

@@ -53,6 +53,7 @@ def _logged_steps(run_dir: Path) -> list[int]:
         return [int(float(r["time/total_timesteps"])) for r in csv.DictReader(f)]
 
 
+@pytest.mark.slow  # subprocess, multirun or long: the slow tier (make test-slow)
 def test_sigterm_then_resume_trains_exactly_the_target(tmp_path):
     run_dir = tmp_path / "run"
     env = dict(os.environ, MUJOCO_GL="egl")
@@ -153,6 +154,7 @@ def test_a_bug_in_the_reward_model_checkpoints_then_fails_with_its_own_traceback
     assert _meta(tmp_path)["num_timesteps"] == 40 * N_ENVS and not (tmp_path / "metrics.json").exists()
 
 
+@pytest.mark.slow  # subprocess, multirun or long: the slow tier (make test-slow)
 def test_corrupt_checkpoint_is_one_line_and_left_alone(tmp_path):
     run_dir = tmp_path / "run"
     run_dir.mkdir()

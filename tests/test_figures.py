@@ -153,6 +153,7 @@ def test_landscape_figure_draws_every_job_of_an_alpha_sweep(tmp_path):
     assert (tmp_path / "fig" / "landscape_figure.png").is_file()
 
 
+@pytest.mark.slow  # subprocess, multirun or long: the slow tier (make test-slow)
 def test_figure_tasks_name_what_is_missing(env_rm_dir, tmp_path):
     with pytest.raises(ConfigError, match="no job dir there has a landscape.json"):
         run(compose(["task=landscape_figure", f"task.multirun_dir={env_rm_dir}"]), tmp_path)
