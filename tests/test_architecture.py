@@ -147,9 +147,12 @@ OWN_PRIVATE_ATTRIBUTES = {"_vlmrm_goal"}  # envs/adapters.py: MiniGrid's goal ce
 
 
 def private_accesses(mod: str, path: Path) -> list[str]:
-    """``x._name`` where x is not self/cls: another object's private attribute."""
+    """``x._name`` where x is not self/cls (another object's private attribute), and
+    ``from library import _name``."""
     found = []
     for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and not (node.module or "").startswith("vlmrm_exp"):
+            found += [f"{mod}:{node.lineno} import {a.name}" for a in node.names if a.name.startswith("_")]
         if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__"):
             owner = node.value
             if isinstance(owner, ast.Name) and owner.id in ("self", "cls"):

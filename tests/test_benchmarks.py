@@ -25,6 +25,8 @@ RECORD_KEYS = {
     "error",
     "rows",
 }
+
+
 def _marks(name: str) -> list:
     """Every smoke run is the slow tier's (seconds to minutes each; the runner's own test is fast)."""
     if name == "vllm_client":

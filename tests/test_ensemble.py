@@ -204,3 +204,7 @@ def test_a_runs_views_are_resolved_once_for_renderer_composers_examples_and_prob
     assert run_views(compose(["env=cartpole"])) is None  # no free cameras
     with pytest.raises(ConfigError, match=r"^task.views: camera view 'top'"):
         run_views(compose(["task=probe", "task.views=[top]"]))
+    with pytest.raises(
+        ConfigError, match=r"^camera.reference=top: camera=fixed lists no views.*allowed: fixed, front"
+    ):
+        run_views(compose(["camera=fixed", "camera.reference=top"]))

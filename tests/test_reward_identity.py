@@ -21,6 +21,7 @@ from vlmrm_exp.rewards.table import table_key
 from vlmrm_exp.run import find_resume_checkpoint
 
 VLM = ["env=cartpole", "rm=vlm_tiny", "rm.backend=transformers"]
+VLLM = ["env=cartpole", "rm=vlm_tiny", "rm.backend=vllm"]
 CLIP = ["env=cartpole", "rm=clip_tiny"]
 FETCH = ["env=fetch_reach", "rm=depth_blind", "camera=front"]
 
@@ -34,7 +35,9 @@ REFUSED = [
     (VLM, "rm.fallback=0", "rm.fallback"),
     (VLM, "rm.max_tokens=6", "rm.max_tokens"),
     (VLM, "rm.transformers.dtype=bfloat16", "rm.transformers.dtype"),
-    (VLM, "rm.vllm.jpeg_quality=50", "rm.vllm.jpeg_quality"),
+    (VLLM, "rm.vllm.jpeg_quality=50", "rm.vllm.jpeg_quality"),
+    (VLLM, "rm.vllm.server.extra_flags=[--quantization,fp8]", "rm.vllm.server.extra_flags"),
+    (VLLM, "rm.vllm.served_model_name=other", "rm.vllm.served_model_name"),
     (VLM, "rm.every_k=2", "rm.every_k"),
     (VLM, "rm.fill=extrapolate", "rm.fill"),
     (VLM, "env.render_size=[112,112]", "env.render_size"),
@@ -126,8 +129,23 @@ def test_the_table_key_is_the_identity_less_the_keys_applied_around_the_table():
         "rm.every_k=2",
         "rm.gt_mix=0.5",
         "rm.gt_scale=2",
-        "seed=3",
-        "n_envs=3",
+        "env.n_envs=3",  # in the env node, but runtime-only
+        "env.total_timesteps=9",
         "rm.log_answers=true",
     ):
         assert key(change) == base, change
+
+
+def test_an_auto_precision_counts_as_what_it_resolves_to_here(checkpoint_of, monkeypatch):
+    """rm.precision=auto is bf16 on a CPU with bf16 units and fp32 without: a checkpoint written
+    on one kind of machine is not resumed on the other (the stored "auto" alone would agree)."""
+    from vlmrm_exp.rewards import clip
+
+    base = ["env=cartpole", "rm=clip_tiny", "rm.precision=auto", "device=cpu"]
+    monkeypatch.setattr(clip, "cpu_bf16_units", lambda: "amx_bf16")
+    run_dir = checkpoint_of(base)
+    monkeypatch.setattr(clip, "cpu_bf16_units", lambda: "none")
+    with pytest.raises(
+        ConfigError, match=r"^resolved.rm.precision=fp32: .* with resolved.rm.precision=bf16;"
+    ):
+        find_resume_checkpoint(compose(base), run_dir)

@@ -3,8 +3,10 @@
 Each function here reads or sets something its library does not offer publicly (there is no
 public way to do it). They were written against ``WRITTEN_FOR``; the first use under another
 installed version logs one warning naming the function and both versions, so a dependency
-upgrade shows where to look (``tests/test_architecture.py`` checks that no other module touches
-a dependency's private attributes, and that the installed versions are the ones written for).
+upgrade shows where to look (``tests/test_architecture.py`` checks that no other module reads
+another object's private attribute or imports a private name, and that the installed versions
+are the ones written for). Our own VecEnv subclass (vec_env.py) uses the protected members SB3's
+``VecEnv`` base class gives its subclasses, as SB3's own subclasses do.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ WRITTEN_FOR = {
     "gymnasium-robotics": "1.4.2",
     "submitit": "1.5.4",
     "torch": "2.14",
+    "open_clip_torch": "4.3",
 }
 
 # SB3's collection state (OffPolicyAlgorithm/OnPolicyAlgorithm): what changes while the algorithm
@@ -110,6 +113,17 @@ def module_view(module):
     view = copy.copy(module)
     view._modules = dict(module._modules)
     return view
+
+
+# ---- open_clip
+
+
+def open_clip_weight_file_names(filename: str) -> list[str]:
+    """The file names open_clip accepts for a tag's weights, safer formats (safetensors) first."""
+    from open_clip.pretrained import _get_safe_alternatives
+
+    _checked("open_clip_torch", "open_clip_weight_file_names")
+    return [*_get_safe_alternatives(filename), filename]
 
 
 # ---- submitit

@@ -206,7 +206,7 @@ class Pipeline:
 def learn(pipeline: Pipeline) -> float:
     """Train for the steps that remain, checkpointing as configured; the seconds spent training
     (over every segment of a resumed run). Pre-emption and a lost reward model checkpoint, then
-    raise RunInterrupted."""
+    raise RunInterrupted; a bug in the reward model checkpoints, then raises its own exception."""
     from vlmrm_exp.errors import EXIT_RM_UNAVAILABLE, RunInterrupted, signal_exit_code
     from vlmrm_exp.learn.checkpoint import CHECKPOINT_NAME
     from vlmrm_exp.learn.checkpointer import Checkpointer
@@ -245,7 +245,7 @@ def learn(pipeline: Pipeline) -> float:
         except RewardModelFailed as e:  # a bug: keep what was learned, then fail with its traceback
             steps = checkpointer.save(inside_step=True)
             log.error("%s: checkpoint at step %d saved in %s", e, steps, run_dir)
-            raise e.__cause__ from None
+            raise (e.__cause__ or e) from None
         except RewardModelUnavailable as e:
             steps = checkpointer.save(inside_step=True)
             raise RunInterrupted(
@@ -261,7 +261,7 @@ def finish(pipeline: Pipeline, train_time: float, start: float) -> dict:
     """Save the policy, evaluate it, write metrics.json (and hand W&B the result)."""
     from vlmrm_exp.errors import EXIT_RM_UNAVAILABLE, RunInterrupted
     from vlmrm_exp.evaluate import evaluate_run
-    from vlmrm_exp.rewards import RewardModelUnavailable
+    from vlmrm_exp.rewards.base import RewardModelFailed, RewardModelUnavailable
     from vlmrm_exp.video import record_videos
 
     cfg, run_dir, model = pipeline.cfg, pipeline.run_dir, pipeline.model
@@ -279,6 +279,8 @@ def finish(pipeline: Pipeline, train_time: float, start: float) -> dict:
             pipeline.reward_env,
             pipeline.callbacks["metrics"].curve if "metrics" in pipeline.callbacks else [],
         )
+    except RewardModelFailed as e:  # a bug: training is saved; fail with the model's own error
+        raise (e.__cause__ or e) from None
     except RewardModelUnavailable as e:
         raise RunInterrupted(
             EXIT_RM_UNAVAILABLE,

@@ -60,7 +60,7 @@ def record_episode(
             obs, _, terminated, truncated, _ = env.step(action)
             frames.append(frame())
             done = terminated or truncated
-        camera = env.camera.name if env.camera is not None else "fixed"
+        camera = env.camera.name if env.camera is not None else FIXED
     finally:
         env.close()
     return np.stack(frames), camera

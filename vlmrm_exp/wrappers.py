@@ -101,14 +101,12 @@ class RewardModelVecEnv(VecEnvWrapper):
         rewards = env_rewards if idx is None else env_rewards[idx]
         batch = RewardBatch(frames, [info["rm_context"] for info in picked], rewards, extras)
         try:
-            raw = self.reward_model.score(batch)
+            scores = self._checked(self.reward_model.score(batch), len(picked))
         except RewardModelUnavailable:
             raise
-        except Exception as e:
-            raise RewardModelFailed(
-                f"{type(self.reward_model).__name__}.score raised {type(e).__name__}: {e}"
-            ) from e
-        scores = self._checked(raw, len(picked))
+        except Exception as e:  # a bug (expected failures are fallback rewards inside the model)
+            name = type(self.reward_model).__name__
+            raise RewardModelFailed(f"{name}.score raised {type(e).__name__}: {e}") from e
         self.calls += len(picked)
         return scores
 

@@ -136,7 +136,13 @@ def camera_schedule(cfg: DictConfig) -> CameraSchedule | None:
     cam = cfg.camera
     views = _plain(cam.get("views")) or {}
     if not views:
-        views = {cam.reference: named_views(cfg.env)[cam.reference]}
+        known = named_views(cfg.env)
+        if cam.get("reference") not in known:
+            raise ConfigError(
+                f"camera.reference={cam.get('reference')}: camera={cam.name} lists no views, so it renders "
+                f"from its reference view; allowed: {', '.join(sorted(known))}"
+            )
+        views = {cam.reference: known[cam.reference]}
     return CameraSchedule(
         cam.mode,
         views,

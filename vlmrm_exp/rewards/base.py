@@ -189,7 +189,8 @@ class RewardSetup:
 class RewardModelFailed(RuntimeError):
     """The model raised something other than an expected transport or parse failure (those take
     the fallback reward and are counted): a bug. Raised from the original error (``__cause__``)
-    by the reward wrapper; the run checkpoints, then fails with the original traceback."""
+    by the reward wrapper; in training the run checkpoints first, then it fails with the original
+    exception and traceback (in evaluation too, training being saved already)."""
 
 
 class RewardModelUnavailable(RuntimeError):

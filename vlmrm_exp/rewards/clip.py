@@ -39,10 +39,12 @@ RESIZE_MODES = ("shortest", "squash")  # open_clip preprocess modes this batched
 CPU_BF16_FLAGS = ("amx_bf16", "avx512_bf16")  # without either, bf16 matmuls are emulated (slower than fp32)
 
 
-def auto_precision(device_type: str) -> str:
-    """``rm.precision=auto``: bf16 where the hardware computes it, fp32 elsewhere; logged once."""
+def auto_precision(device_type: str, quiet: bool = False) -> str:
+    """``rm.precision=auto``: bf16 where the hardware computes it, fp32 elsewhere; logged unless quiet."""
     units = "CUDA" if device_type == "cuda" else cpu_bf16_units()
     chosen = "fp32" if units in ("none", "unknown") else "bf16"
+    if quiet:
+        return chosen
     log.info(
         "rm.precision=auto: %s (%s)",
         chosen,
@@ -121,7 +123,6 @@ def resolve_weights(model: str, pretrained: str, cache_dir: str | None) -> tuple
     import open_clip
     from huggingface_hub import hf_hub_download
     from huggingface_hub.errors import LocalEntryNotFoundError
-    from open_clip.pretrained import _get_safe_alternatives
 
     path = Path(pretrained).expanduser()
     if path.is_file():
@@ -136,7 +137,7 @@ def resolve_weights(model: str, pretrained: str, cache_dir: str | None) -> tuple
     hub = tag_cfg.get("hf_hub", "")
     repo, filename = os.path.split(hub)
     filename = filename or "open_clip_pytorch_model.bin"
-    for name in (*_get_safe_alternatives(filename), filename):
+    for name in compat.open_clip_weight_file_names(filename):
         try:
             return hf_hub_download(repo, name, cache_dir=cache_dir, local_files_only=True), tag_cfg
         except LocalEntryNotFoundError:

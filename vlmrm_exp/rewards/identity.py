@@ -1,11 +1,14 @@
-"""What a run's reward means: the one definition that resume, reward tables and cache keys use.
+"""What a run's reward means: the one definition that resume and reward tables use.
 
 A reward is fixed by the reward model's config (its constructor arguments, the prompt texts it
 interpolates, mode, fallback, log-probabilities, weights, precision, every_k/fill and the
 composers' keys), the few-shot examples it is shown, the prompt files, the env (its id, render
 size, views and success rule) and the camera it is seen from. All of that is taken as it was
-composed, so a new key counts without anyone listing it here. Only ``RUNTIME_ONLY`` is left
-out: keys that change where, how fast or how robustly a model runs, never what it answers.
+composed, so a new key counts without anyone listing it here, and ``auto`` settings that change
+the numbers count as what they resolve to on this machine (``resolved_auto``). Only
+``RUNTIME_ONLY`` is left out: keys that change where or how robustly a model runs, or how long
+the run is, never what the model answers. The rule errs on the side of refusing: a key a model
+does not read (another model's prompt, the other backend's settings) still counts.
 """
 
 from __future__ import annotations
@@ -16,9 +19,10 @@ from omegaconf import DictConfig, OmegaConf
 # examples, counts as null).
 REWARD_NODES = ("rm", "few_shot", "prompt", "env", "camera")
 
-# Dotted keys that never change a reward: devices, batch sizes, caches of downloads and where
-# logs, tables and tiny models are written; the vLLM client's transport and the server's
-# process settings (its dtype is part of the reward: it changes the numbers); the env's run
+# Dotted keys that never change a reward: devices (what an `auto` precision resolves to on them
+# counts, see resolved_auto), batch sizes, caches of downloads and where logs, tables and tiny
+# models are written; the vLLM client's transport and the server's process settings (its dtype,
+# extra flags and environment may quantise or change the numbers: they count); the env's run
 # length and how its sub-envs are spread over processes.
 RUNTIME_ONLY = (
     "rm.device",
@@ -30,7 +34,6 @@ RUNTIME_ONLY = (
     "rm.transformers.device",
     "rm.transformers.batch_size",
     "rm.vllm.endpoints",
-    "rm.vllm.served_model_name",
     "rm.vllm.concurrency",
     "rm.vllm.timeout_s",
     "rm.vllm.retries",
@@ -49,8 +52,6 @@ RUNTIME_ONLY = (
     "rm.vllm.server.data_parallel_size",
     "rm.vllm.server.prefix_caching",
     "rm.vllm.server.startup_timeout_s",
-    "rm.vllm.server.env",
-    "rm.vllm.server.extra_flags",
     "env.total_timesteps",
     "env.n_envs",
     "env.vec_env",
@@ -69,6 +70,7 @@ def reward_identity(cfg: DictConfig) -> dict:
     for node in REWARD_NODES:
         value = cfg.get(node)
         identity[node] = OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
+    identity["resolved"] = resolved_auto(cfg)
     for key in RUNTIME_ONLY:
         *parents, leaf = key.split(".")
         node = identity
@@ -77,6 +79,26 @@ def reward_identity(cfg: DictConfig) -> dict:
         if isinstance(node, dict):
             node.pop(leaf, None)
     return identity
+
+
+def resolved_auto(cfg: DictConfig) -> dict:
+    """What the reward model's ``auto`` numeric settings resolve to here: CLIP's
+    ``rm.precision=auto`` (bf16 on CUDA and on CPUs with bf16 units) and the transformers
+    backend's ``dtype=auto`` (bf16 on CUDA). A resume on another kind of machine is refused
+    where they would differ."""
+    from vlmrm_exp.device import resolve_device
+
+    rm, out = cfg.rm, {}
+    if rm.get("precision") == "auto":
+        from vlmrm_exp.rewards.clip import auto_precision
+
+        out["rm.precision"] = auto_precision(
+            resolve_device(rm.get("device", "auto")).split(":")[0], quiet=True
+        )
+    if rm.get("backend") == "transformers" and OmegaConf.select(rm, "transformers.dtype") == "auto":
+        device = resolve_device(OmegaConf.select(rm, "transformers.device") or "auto")
+        out["rm.transformers.dtype"] = "bfloat16" if device.startswith("cuda") else "float32"
+    return out
 
 
 def table_identity(identity: dict) -> dict:

@@ -27,9 +27,11 @@ Images are always ``{"type": "image", "image": ...}`` parts holding pixels; a ba
 them to what its model takes (a server: a base64 JPEG ``image_url`` part). The few-shot turns
 come first and are the same objects in every request, so a server's prefix cache reuses them.
 
-Errors. ``generate`` never raises on one bad answer: that answer comes back with ``error`` set
-(and empty ``text``), the rest of the batch is kept. It raises ``RewardModelUnavailable`` only
-when the model cannot answer at all any more (server gone after all retries).
+Errors. ``generate`` never raises on one answer that failed for an expected reason (a server
+error, a timeout after the retries, a reply that is not JSON, GPU out of memory): that answer
+comes back with ``error`` set (and empty ``text``), the rest of the batch is kept. It raises
+``RewardModelUnavailable`` when the model cannot answer at all any more (server gone after all
+retries), and lets any other exception through: that is a bug, which fails the run.
 
 Log-probabilities. With ``VLMRequest.logprobs`` the backend also fills ``VLMAnswer.expected``,
 a smoother reward than the sampled number: the probability-weighted answer. Backends compute

@@ -171,7 +171,7 @@ class _ServerGone(Exception):
 
 # What may cut the exact log-probability expectation short without being a bug: a continuation
 # request that failed, or a reply without the expected entries.
-EXPECTATION_FAILURES = (_ServerGone, _HTTPError, ValueError, KeyError, IndexError)
+EXPECTATION_FAILURES = (_ServerGone, _HTTPError, json.JSONDecodeError, KeyError, IndexError)
 
 
 class _EndpointDown(Exception):
@@ -435,7 +435,7 @@ class VLLMBackend(VLMBackend):
                 answers.append(VLMAnswer(error=str(res)))
             elif isinstance(res, _HTTPError):
                 answers.append(VLMAnswer(error=str(res).splitlines()[0]))
-            elif isinstance(res, ValueError):  # a 200 reply that is not JSON
+            elif isinstance(res, json.JSONDecodeError):  # a 200 reply that is not JSON
                 answers.append(VLMAnswer(error=f"{type(res).__name__}: {res}".splitlines()[0][:300]))
             elif isinstance(res, BaseException):
                 raise res  # not a transport or parse failure: a bug, which fails the run (run.learn)
