@@ -1,0 +1,183 @@
+"""Fast tests written to kill the hand mutations that survived the suite (issue 20, item 10).
+
+Each mutation was applied by hand, the test below failed on it, and it was reverted:
+
+- ``test_extrapolate_slope_restarts_at_each_episode``: the extrapolate slope no longer reset at an
+  episode start (wrappers.py, ``np.where(fresh, 0.0, ...)`` replaced by the slope from the previous
+  episode's last score): the new episode's fill steps would continue the old episode's line.
+- ``test_frame_key_reads_every_byte_and_the_shape`` and ``test_cache_scores_frames_one_pixel_apart``:
+  the frame cache keyed on a quarter of the frame's pixels (cache.py, ``frame_key`` hashing
+  ``frame[: h // 2, : w // 2]``, or the first quarter of its bytes), so different frames collide
+  and a hit returns another frame's reward.
+- ``test_cache_evicts_the_least_recently_used_entry``: the cache evicting the newest entry
+  instead of the oldest (``popitem(last=True)``), and a hit not refreshing its entry (no
+  ``move_to_end``).
+- ``test_cache_state_puts_back_its_entries_in_their_order``: the cache's entries dropped on
+  resume (``load_own_state`` starting an empty dict), or put back in another order (reversed),
+  which tests/test_resume_stateful.py's run did not see.
+- ``test_gt_mix_weight_bounds_are_exactly_zero_to_one``: ``rm.gt_mix``'s bounds moved by one
+  boundary (``0.0 < weight < 1.0``: 1.0, the env's sparse reward, refused; ``0.0 <= weight``:
+  the composer's check accepting 0, which means off and never reaches it from a config;
+  ``weight <= 1.0`` dropped).
+
+Covered in tests/test_resume_stateful.py: the extrapolate slope zeroed in the saved wrapper
+state, the action-space RNG not restored on resume, the cache's entries dropped on resume.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.conftest import compose
+from vlmrm_exp.config import ConfigError, validate
+from vlmrm_exp.rewards.base import Capabilities, RewardBatch, RewardModel
+from vlmrm_exp.rewards.cache import CachedReward, frame_key
+
+
+class StepScore(RewardModel):
+    """The episode step as the reward: a line, which extrapolate reproduces exactly."""
+
+    needs_frames = False
+
+    @classmethod
+    def declare(cls, kwargs):
+        return Capabilities(frames=False, context=True, history=False, pure=True, env_reward=False)
+
+    def score(self, batch):
+        return np.array([c["episode_step"] for c in batch.contexts], dtype=np.float32)
+
+
+def test_extrapolate_slope_restarts_at_each_episode():
+    """FetchReach episodes last 50 steps; every_k=4 queries episode steps 0, 4, ..., 48 and 49.
+    The slope after an episode's first query is 0 (no earlier score of that episode), so steps
+    1-3 hold 0 in every episode; the mutant carries the slope (0 - 49) / 1 into the next one."""
+    from vlmrm_exp.render import make_vec_env
+    from vlmrm_exp.wrappers import RewardModelVecEnv
+
+    cfg = compose(["env=fetch_reach", "n_envs=1", "rm.every_k=4", "rm.fill=extrapolate"])
+    venv = RewardModelVecEnv(make_vec_env(cfg, need_frames=False), StepScore(), every_k=4, fill="extrapolate")
+    venv.reset()
+    got = [float(venv.step(np.zeros((1, 4)))[1][0]) for _ in range(56)]
+    venv.close()
+    episode = [0.0, 0.0, 0.0, 0.0] + [float(s) for s in range(4, 50)]
+    assert got == episode + episode[:6]
+
+
+class BytePositions(RewardModel):
+    """Each byte times its 1-based position, summed: frames one byte apart get rewards of their
+    own. Remembers every frame it was asked to score."""
+
+    @classmethod
+    def declare(cls, kwargs):
+        return Capabilities(frames=True, context=False, history=False, pure=True, env_reward=False)
+
+    def __init__(self):
+        super().__init__()
+        self.scored: list[bytes] = []
+
+    def score(self, batch):
+        self.scored += [f.tobytes() for f in batch.frames]
+        flat = batch.frames.reshape(len(batch), -1).astype(np.int64)
+        return (flat @ np.arange(1, flat.shape[1] + 1)).astype(np.float32)
+
+
+def _batch(frames: np.ndarray) -> RewardBatch:
+    return RewardBatch(
+        frames, [{"env_index": i} for i in range(len(frames))], np.zeros(len(frames), np.float32)
+    )
+
+
+def _one_byte_apart(shape=(4, 4, 3)) -> np.ndarray:
+    """A zero frame and, for every byte of it, the frame with only that byte set to 1."""
+    n = int(np.prod(shape))
+    return np.concatenate([np.zeros((1, n), np.uint8), np.eye(n, dtype=np.uint8)]).reshape(-1, *shape)
+
+
+def test_frame_key_reads_every_byte_and_the_shape():
+    frames = _one_byte_apart()
+    assert len({frame_key(f) for f in frames}) == len(frames) == 49
+    assert frame_key(frames[5]) == frame_key(frames[5].copy())  # equal frames, one key
+    assert frame_key(np.zeros((48, 1, 1), np.uint8)) != frame_key(frames[0])  # same bytes, other shape
+
+
+def test_cache_scores_frames_one_pixel_apart():
+    """Frames that differ in one byte, one step each: every one a miss with its own reward; the
+    same frames again, in one batch: hits that return exactly the reward each got."""
+    frames = _one_byte_apart()
+    inner = BytePositions()
+    cache = CachedReward(inner, max_size=100)
+    expected = [float(i) for i in range(49)]  # the zero frame 0, then byte i - 1 set: reward i
+    assert [float(cache.score(_batch(f[None]))[0]) for f in frames] == expected
+    assert inner.scored == [f.tobytes() for f in frames]
+    assert (cache.stats["cache_hits"], cache.stats["cache_misses"]) == (0, 49)
+    assert cache.score(_batch(frames)).tolist() == expected
+    assert (cache.stats["cache_hits"], cache.stats["cache_misses"]) == (49, 49) and len(inner.scored) == 49
+
+
+def test_cache_evicts_the_least_recently_used_entry():
+    a, b, c = (np.full((1, 2, 2, 3), v, np.uint8) for v in (1, 2, 3))  # rewards 78, 156, 234
+    inner = BytePositions()
+    cache = CachedReward(inner, max_size=2)
+
+    def score(frame) -> float:
+        return float(cache.score(_batch(frame))[0])
+
+    assert [score(a), score(b), score(a)] == [78.0, 156.0, 78.0]  # a: a hit, now the newest
+    assert score(c) == 234.0 and len(inner.scored) == 3  # full: evicts b, the least recently used
+    assert [score(a), score(c)] == [78.0, 234.0] and len(inner.scored) == 3  # a and c kept: hits
+    assert score(b) == 156.0 and len(inner.scored) == 4  # b was evicted: scored again
+    assert (cache.stats["cache_hits"], cache.stats["cache_misses"]) == (3, 4)
+    assert cache.stats["cache_hit_rate"] == 3 / 7
+
+
+def test_cache_state_puts_back_its_entries_in_their_order():
+    """A resumed cache (its ``state()`` through pickle into a fresh one) hits and evicts exactly
+    as the original: same entries, same least-recently-used order."""
+    import pickle
+
+    a, b, c, d = (np.full((1, 2, 2, 3), v, np.uint8) for v in (1, 2, 3, 4))
+    original = CachedReward(BytePositions(), max_size=3)
+    for frame in (b, a, c, b):  # order, oldest first: a, c, b (neither sorted by key nor reversed)
+        original.score(_batch(frame))
+    inner = BytePositions()
+    resumed = CachedReward(inner, max_size=3)
+    resumed.load_state(pickle.loads(pickle.dumps(original.state())))
+    assert resumed.score(_batch(d)).tolist() == [312.0]  # evicts a, the oldest
+    assert [float(resumed.score(_batch(f))[0]) for f in (c, b, d)] == [234.0, 156.0, 312.0]
+    assert len(inner.scored) == 1  # c, b, d were hits
+    assert resumed.score(_batch(a)).tolist() == [78.0] and len(inner.scored) == 2  # a was evicted
+
+
+@pytest.mark.parametrize(
+    ("weight", "refused"),
+    [
+        (0.0, False),  # off
+        (1.0, False),  # the env's sparse reward alone
+        (0.5, False),
+        (float(np.nextafter(0.0, -1.0)), True),
+        (float(np.nextafter(1.0, 2.0)), True),
+    ],
+)
+def test_gt_mix_weight_bounds_are_exactly_zero_to_one(weight, refused):
+    cfg = compose(["env=fetch_reach", "rm=depth_blind"])
+    cfg.rm.gt_mix = weight
+    if refused:
+        with pytest.raises(ConfigError, match=rf"^rm.gt_mix={weight!r}: must lie in \(0, 1\] \(0 = off\)$"):
+            validate(cfg)
+    else:
+        validate(cfg)
+
+
+def test_gt_mix_check_takes_weights_in_zero_exclusive_to_one():
+    """The composer's own check, as COMPOSERS calls it for a set key: 0 is "off", handled before
+    the check; given to the check itself it is out of range like any weight <= 0."""
+    from vlmrm_exp.envs.adapters import adapter_for
+    from vlmrm_exp.rewards.gt_mix import check
+
+    caps, fetch = StepScore.declare({}), adapter_for("fetch_reach")
+    for weight in (1, 1.0, float(np.nextafter(0.0, 1.0))):
+        assert check(caps, weight, {}, fetch) == caps.but(context=True, equals_env_reward=False)
+    for weight in (0, 0.0, -1.0, float(np.nextafter(1.0, 2.0)), 2, True, "0.5"):
+        with pytest.raises(ConfigError, match="must lie in"):
+            check(caps, weight, {}, fetch)
