@@ -20,6 +20,15 @@ Each mutation was applied by hand, the test below failed on it, and it was rever
   the composer's check accepting 0, which means off and never reaches it from a config;
   ``weight <= 1.0`` dropped).
 
+Survivors of ``make mutation`` (mutmut) on gt_mix.py, killed here:
+
+- ``test_gt_mix_is_the_formula_in_float64_returned_as_float32``: the model's reward or the check
+  taken in float32 (``dtype=None``), the result left float64 (``.astype(None)``).
+- ``test_gt_mix_check_rate_counts_every_state_scored``: ``self._passed = ...`` or ``self._seen =
+  ...`` instead of ``+=`` (the rate of the last batch only).
+- ``test_gt_mix_built_model_has_the_capabilities_its_check_declared``: ``GroundTruthMix.caps`` or
+  ``check``'s result without ``context=True`` / ``equals_env_reward=False`` (or with None, True).
+
 Covered in tests/test_resume_stateful.py: the extrapolate slope zeroed in the saved wrapper
 state, the action-space RNG not restored on resume, the cache's entries dropped on resume.
 """
@@ -181,3 +190,71 @@ def test_gt_mix_check_takes_weights_in_zero_exclusive_to_one():
     for weight in (0, 0.0, -1.0, float(np.nextafter(1.0, 2.0)), 2, True, "0.5"):
         with pytest.raises(ConfigError, match="must lie in"):
             check(caps, weight, {}, fetch)
+
+
+class Fixed(RewardModel):
+    """Returns the rewards it was given, whatever the batch; declares what it is told to."""
+
+    def __init__(self, rewards, caps: Capabilities):
+        super().__init__()
+        self.rewards, self.caps = np.asarray(rewards, dtype=np.float32), caps
+        self.needs_frames = caps.frames
+
+    def score(self, batch):
+        return self.rewards[: len(batch)]
+
+
+def test_gt_mix_is_the_formula_in_float64_returned_as_float32():
+    """``(1 - w) * r + w * gt_scale * (s - 1)`` computed in float64 and rounded once to float32:
+    0.7 * -123.456 in float32 arithmetic would round to -86.4192 instead of -86.419205."""
+    from vlmrm_exp.rewards.gt_mix import GroundTruthMix
+
+    model = [-123.456, -0.1, -7.77, -50.3]
+    passed = [True, False, False, True]
+    caps = Capabilities(frames=False, context=True, history=False, pure=True, env_reward=False)
+    mix = GroundTruthMix(Fixed(model, caps), 0.3, lambda ctx: ctx["ok"], gt_scale=7.0)
+    got = mix.score(RewardBatch(None, [{"ok": p} for p in passed], np.zeros(4)))
+    expected = (
+        0.7 * np.array(model, np.float32).astype(np.float64) + 0.3 * 7.0 * (np.array(passed) - 1.0)
+    ).astype(np.float32)
+    assert got.dtype == np.float32 and got.tolist() == expected.tolist()
+    assert got.tolist()[0] == float(np.float32(-86.419205))
+
+
+def test_gt_mix_check_rate_counts_every_state_scored():
+    from vlmrm_exp.rewards.gt_mix import GroundTruthMix
+
+    caps = Capabilities(frames=False, context=True, history=False, pure=True, env_reward=False)
+    mix = GroundTruthMix(Fixed([0.0] * 3, caps), 0.5, lambda ctx: ctx["ok"])
+    mix.score(RewardBatch(None, [{"ok": True}, {"ok": False}], np.zeros(2)))
+    assert mix.stats["gt_check_rate"] == 1 / 2
+    mix.score(RewardBatch(None, [{"ok": True}, {"ok": True}, {"ok": False}], np.zeros(3)))
+    assert mix.stats["gt_check_rate"] == 3 / 5  # over both batches, not the last one
+    assert mix.state() == {"own": {"passed": (3, 5)}, "inner": None}
+
+
+@pytest.mark.parametrize(
+    "inner",
+    [
+        # a frame-only model (CLIP-like): the mix reads the state, so it needs the context
+        Capabilities(frames=True, context=False, history=False, pure=True, env_reward=False),
+        # the env's own reward: mixed, it no longer equals it (HER may not relabel it)
+        Capabilities(
+            frames=False, context=False, history=False, pure=True, env_reward=True, equals_env_reward=True
+        ),
+    ],
+)
+def test_gt_mix_built_model_has_the_capabilities_its_check_declared(inner):
+    from vlmrm_exp.envs.adapters import adapter_for
+    from vlmrm_exp.rewards.base import RewardSetup
+    from vlmrm_exp.rewards.gt_mix import check, wrap
+
+    rm_cfg = {"gt_scale": 2.0}
+    declared = check(inner, 0.5, rm_cfg, adapter_for("fetch_reach"))
+    setup = RewardSetup("fetch_reach", 2, (8, 8), {}, {}, "/nonexistent", state_success=lambda ctx: True)
+    built = wrap(Fixed([0.0], inner), 0.5, rm_cfg, setup)
+    expected = Capabilities(
+        frames=inner.frames, context=True, history=False, pure=True, env_reward=inner.env_reward
+    )
+    assert declared == built.caps == expected and built.caps.equals_env_reward is False
+    assert (built.weight, built.gt_scale) == (0.5, 2.0)
