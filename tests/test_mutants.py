@@ -35,13 +35,16 @@ state, the action-space RNG not restored on resume, the cache's entries dropped 
 
 from __future__ import annotations
 
+import gymnasium as gym
 import numpy as np
 import pytest
+from stable_baselines3.common.vec_env import VecEnv
 
 from tests.conftest import compose
 from vlmrm_exp.config import ConfigError, validate
 from vlmrm_exp.rewards.base import Capabilities, RewardBatch, RewardModel
 from vlmrm_exp.rewards.cache import CachedReward, frame_key
+from vlmrm_exp.wrappers import RewardModelVecEnv
 
 
 class StepScore(RewardModel):
@@ -62,7 +65,6 @@ def test_extrapolate_slope_restarts_at_each_episode():
     The slope after an episode's first query is 0 (no earlier score of that episode), so steps
     1-3 hold 0 in every episode; the mutant carries the slope (0 - 49) / 1 into the next one."""
     from vlmrm_exp.render import make_vec_env
-    from vlmrm_exp.wrappers import RewardModelVecEnv
 
     cfg = compose(["env=fetch_reach", "n_envs=1", "rm.every_k=4", "rm.fill=extrapolate"])
     venv = RewardModelVecEnv(make_vec_env(cfg, need_frames=False), StepScore(), every_k=4, fill="extrapolate")
@@ -71,6 +73,154 @@ def test_extrapolate_slope_restarts_at_each_episode():
     venv.close()
     episode = [0.0, 0.0, 0.0, 0.0] + [float(s) for s in range(4, 50)]
     assert got == episode + episode[:6]
+
+
+class ScriptedVecEnv(VecEnv):
+    """Two envs whose steps are known in advance: at vectorized step t env i is at episode step
+    ``t % (4 + i)`` (episodes of 4 and 5 steps), its env reward is ``100 * i + t``, its frame and
+    its two views' frames are filled with ``10 * t + i`` (+1, +2 for the views)."""
+
+    def __init__(self):
+        space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+        super().__init__(2, space, space)
+        self.t = 0
+
+    def reset(self):
+        return np.zeros((2, 1), np.float32)
+
+    def step_async(self, actions):
+        pass
+
+    def step_wait(self):
+        t, infos, dones = self.t, [], []
+        for i in range(2):
+            step = t % (4 + i)
+            fill = 10 * t + i
+            infos.append(
+                {
+                    "rm_context": {"env_index": i, "episode_step": step, "episode_start": step == 0},
+                    "frame": np.full((2, 2, 3), fill, np.uint8),
+                    "view_frames": np.stack([np.full((2, 2, 3), fill + v, np.uint8) for v in (1, 2)]),
+                }
+            )
+            dones.append(step == 3 + i)
+        self.t += 1
+        rewards = np.array([100.0 * i + t for i in range(2)], np.float32)
+        return self.reset(), rewards, np.array(dones), infos
+
+    def close(self):
+        pass
+
+    def get_attr(self, name, indices=None):
+        return [None, None]
+
+    def set_attr(self, name, value, indices=None):
+        pass
+
+    def env_method(self, name, *args, indices=None, **kwargs):
+        return [None, None]
+
+    def env_is_wrapped(self, wrapper_class, indices=None):
+        return [False, False]
+
+
+class Echo(RewardModel):
+    """``1000 * env reward + frame value + views' values``: what the wrapper handed it, exactly."""
+
+    def __init__(self, needs_frames: bool):
+        super().__init__()
+        self.needs_frames = needs_frames
+        self.caps = Capabilities(frames=needs_frames, context=True, history=False, pure=True, env_reward=True)
+        self.batches: list[RewardBatch] = []
+
+    def score(self, batch):
+        self.batches.append(batch)
+        out = 1000.0 * np.asarray(batch.env_rewards, np.float64)
+        if self.needs_frames:
+            out += batch.frames[:, 0, 0, 0]
+            if "view_frames" in batch.extras:
+                out += batch.extras["view_frames"][:, :, 0, 0, 0].sum(axis=1)
+        return out.astype(np.float32)
+
+
+@pytest.mark.parametrize("needs_frames", [False, True])
+def test_every_step_scored_with_what_the_envs_produced(needs_frames):
+    """every_k=1: one call per step over both envs, with their env rewards (and frames and views'
+    frames); the frames leave the infos, gt_reward / rm_reward stay; the counters count env steps."""
+    venv = RewardModelVecEnv(ScriptedVecEnv(), Echo(needs_frames))
+    for t in range(6):
+        _, rewards, _, infos = venv.step(np.zeros((2, 1)))
+        frames = [3 * (10 * t + i) + 3 for i in range(2)] if needs_frames else [0, 0]
+        assert rewards.dtype == np.float32
+        assert rewards.tolist() == [1000.0 * (100 * i + t) + frames[i] for i in range(2)]
+        assert [info["gt_reward"] for info in infos] == [100.0 * i + t for i in range(2)]
+        assert [info["rm_reward"] for info in infos] == rewards.tolist()
+        if needs_frames:  # frames are large: never into buffers or logs
+            assert not any("frame" in info or "view_frames" in info for info in infos)
+        assert not any("rm_queried" in info for info in infos)
+    assert (venv.calls, venv.steps) == (12, 12)
+    assert [len(b) for b in venv.reward_model.batches] == [2] * 6
+
+
+def test_every_k_scores_only_the_envs_due_with_their_own_inputs():
+    """every_k=3 (hold): env 0 (4-step episodes) is due at episode steps 0, 3 (terminal); env 1
+    (5-step episodes) at 0, 3 and 4 (terminal). Only those envs go to the model, each with its
+    own env reward and frames; the others hold their last score; the frames leave every info."""
+    venv = RewardModelVecEnv(ScriptedVecEnv(), Echo(True), every_k=3)
+    queried, got = [], []
+    for _ in range(8):
+        _, rewards, _, infos = venv.step(np.zeros((2, 1)))
+        queried.append([info["rm_queried"] for info in infos])
+        got.append(rewards.tolist())
+        assert not any("frame" in info or "view_frames" in info for info in infos)
+    # episode steps: env 0: 0 1 2 3 0 1 2 3, env 1: 0 1 2 3 4 0 1 2
+    assert [q[0] for q in queried] == [True, False, False, True, True, False, False, True]
+    assert [q[1] for q in queried] == [True, False, False, True, True, True, False, False]
+
+    def score(t, i):
+        return 1000.0 * (100 * i + t) + 3 * (10 * t + i) + 3
+
+    assert [g[0] for g in got] == [score(0, 0)] * 3 + [
+        score(3, 0),
+        score(4, 0),
+        score(4, 0),
+        score(4, 0),
+        score(7, 0),
+    ]
+    assert [g[1] for g in got] == [score(0, 1)] * 3 + [
+        score(3, 1),
+        score(4, 1),
+        score(5, 1),
+        score(5, 1),
+        score(5, 1),
+    ]
+    sizes = [len(b) for b in venv.reward_model.batches]
+    assert sizes == [2, 2, 2, 1, 1] and venv.calls == 8 and venv.steps == 16
+
+
+class Returns(RewardModel):
+    needs_frames = False
+
+    def __init__(self, scores):
+        super().__init__()
+        self.caps = Capabilities(frames=False, context=True, history=False, pure=True, env_reward=False)
+        self.scores = scores
+
+    def score(self, batch):
+        return self.scores
+
+
+def test_scores_of_any_array_type_become_float32_of_one_per_env():
+    def step(scores):
+        venv = RewardModelVecEnv(ScriptedVecEnv(), Returns(scores))
+        rewards = venv.step(np.zeros((2, 1)))[1]
+        return rewards.dtype, rewards.tolist()
+
+    assert step([1.5, -2.25]) == (np.float32, [1.5, -2.25])  # a list
+    assert step(np.array([[0.1], [0.2]])) == (np.float32, [float(np.float32(0.1)), float(np.float32(0.2))])
+    with pytest.raises(RuntimeError) as wrong:
+        step(np.zeros(3, np.float32))
+    assert str(wrong.value) == "Returns.score returned shape (3,), expected (2,)"
 
 
 class BytePositions(RewardModel):
