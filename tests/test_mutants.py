@@ -20,14 +20,31 @@ Each mutation was applied by hand, the test below failed on it, and it was rever
   the composer's check accepting 0, which means off and never reaches it from a config;
   ``weight <= 1.0`` dropped).
 
-Survivors of ``make mutation`` (mutmut) on gt_mix.py, killed here:
+Survivors of ``make mutation`` (mutmut, scripts/mutation.py), killed here:
 
-- ``test_gt_mix_is_the_formula_in_float64_returned_as_float32``: the model's reward or the check
-  taken in float32 (``dtype=None``), the result left float64 (``.astype(None)``).
-- ``test_gt_mix_check_rate_counts_every_state_scored``: ``self._passed = ...`` or ``self._seen =
-  ...`` instead of ``+=`` (the rate of the last batch only).
-- ``test_gt_mix_built_model_has_the_capabilities_its_check_declared``: ``GroundTruthMix.caps`` or
-  ``check``'s result without ``context=True`` / ``equals_env_reward=False`` (or with None, True).
+- wrappers.py, ``test_every_step_scored_with_what_the_envs_produced`` and
+  ``test_every_k_scores_only_the_envs_due_with_their_own_inputs`` (a scripted VecEnv, so every
+  input is known): the env rewards not handed to the model (``None``, or all envs' for a subset),
+  the views' frames not handed on, the frames left in the infos (or popped without a default,
+  a KeyError on steps every_k does not render), ``rm_queried`` renamed or None, the step counter
+  assigned instead of added to, the rewards of an every_k step not float32.
+- wrappers.py, ``test_scores_of_any_array_type_become_float32_of_one_per_env``: ``_checked``'s
+  conversion of a list, a float64 array, a (n, 1) array, and its error, mutated.
+- wrappers.py, ``test_the_wrapper_refuses_what_validate_refuses_and_takes_history_at_every_step``:
+  its guards' messages, and ``every_k >= 1`` refusing a history model at every_k=1.
+- cache.py, ``test_cache_hands_its_model_the_misses_as_a_whole_batch``,
+  ``test_cache_built_model_is_what_its_check_declared``, ``test_cache_size_*`` and
+  ``test_cache_of_a_state_reward_is_refused_in_one_line``: the misses' contexts or env rewards
+  dropped from the model's batch, the rewards left float64, the stats' initial hit rate, the
+  built model's caps, ``rm.cache_size``'s bounds (1 refused, True or 8.0 accepted) and messages.
+- gt_mix.py, ``test_gt_mix_is_the_formula_in_float64_returned_as_float32``: the model's reward
+  taken in float32 (``dtype=None``), the result left float64 (``.astype(None)``);
+  ``test_gt_mix_check_rate_counts_every_state_scored``: ``self._passed = ...`` or ``self._seen =
+  ...`` instead of ``+=``; ``test_gt_mix_built_model_has_the_capabilities_its_check_declared``:
+  ``GroundTruthMix.caps`` or ``check``'s result without ``context=True`` /
+  ``equals_env_reward=False`` (or with None, True);
+  ``test_gt_mix_wrap_needs_the_state_check_and_defaults_gt_scale_as_check_does``: ``wrap``'s
+  message and its default gt_scale.
 
 Covered in tests/test_resume_stateful.py: the extrapolate slope zeroed in the saved wrapper
 state, the action-space RNG not restored on resume, the cache's entries dropped on resume.
@@ -78,12 +95,14 @@ def test_extrapolate_slope_restarts_at_each_episode():
 class ScriptedVecEnv(VecEnv):
     """Two envs whose steps are known in advance: at vectorized step t env i is at episode step
     ``t % (4 + i)`` (episodes of 4 and 5 steps), its env reward is ``100 * i + t``, its frame and
-    its two views' frames are filled with ``10 * t + i`` (+1, +2 for the views)."""
+    its two views' frames are filled with ``10 * t + i`` (+1, +2 for the views). Like
+    ``RewardInputs`` under ``rm.every_k``, it renders only on the episode steps that are a
+    multiple of ``frame_every`` and on terminal ones."""
 
-    def __init__(self):
+    def __init__(self, frame_every: int = 1):
         space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
         super().__init__(2, space, space)
-        self.t = 0
+        self.t, self.frame_every = 0, frame_every
 
     def reset(self):
         return np.zeros((2, 1), np.float32)
@@ -95,15 +114,13 @@ class ScriptedVecEnv(VecEnv):
         t, infos, dones = self.t, [], []
         for i in range(2):
             step = t % (4 + i)
-            fill = 10 * t + i
-            infos.append(
-                {
-                    "rm_context": {"env_index": i, "episode_step": step, "episode_start": step == 0},
-                    "frame": np.full((2, 2, 3), fill, np.uint8),
-                    "view_frames": np.stack([np.full((2, 2, 3), fill + v, np.uint8) for v in (1, 2)]),
-                }
-            )
-            dones.append(step == 3 + i)
+            fill, done = 10 * t + i, step == 3 + i
+            info = {"rm_context": {"env_index": i, "episode_step": step, "episode_start": step == 0}}
+            if step % self.frame_every == 0 or done:
+                info["frame"] = np.full((2, 2, 3), fill, np.uint8)
+                info["view_frames"] = np.stack([np.full((2, 2, 3), fill + v, np.uint8) for v in (1, 2)])
+            infos.append(info)
+            dones.append(done)
         self.t += 1
         rewards = np.array([100.0 * i + t for i in range(2)], np.float32)
         return self.reset(), rewards, np.array(dones), infos
@@ -166,10 +183,11 @@ def test_every_k_scores_only_the_envs_due_with_their_own_inputs():
     """every_k=3 (hold): env 0 (4-step episodes) is due at episode steps 0, 3 (terminal); env 1
     (5-step episodes) at 0, 3 and 4 (terminal). Only those envs go to the model, each with its
     own env reward and frames; the others hold their last score; the frames leave every info."""
-    venv = RewardModelVecEnv(ScriptedVecEnv(), Echo(True), every_k=3)
+    venv = RewardModelVecEnv(ScriptedVecEnv(frame_every=3), Echo(True), every_k=3)
     queried, got = [], []
     for _ in range(8):
         _, rewards, _, infos = venv.step(np.zeros((2, 1)))
+        assert rewards.dtype == np.float32
         queried.append([info["rm_queried"] for info in infos])
         got.append(rewards.tolist())
         assert not any("frame" in info or "view_frames" in info for info in infos)
@@ -217,10 +235,30 @@ def test_scores_of_any_array_type_become_float32_of_one_per_env():
         return rewards.dtype, rewards.tolist()
 
     assert step([1.5, -2.25]) == (np.float32, [1.5, -2.25])  # a list
+    assert step(np.array([0.1, 0.2])) == (np.float32, [float(np.float32(0.1)), float(np.float32(0.2))])
     assert step(np.array([[0.1], [0.2]])) == (np.float32, [float(np.float32(0.1)), float(np.float32(0.2))])
     with pytest.raises(RuntimeError) as wrong:
         step(np.zeros(3, np.float32))
     assert str(wrong.value) == "Returns.score returned shape (3,), expected (2,)"
+
+
+def test_the_wrapper_refuses_what_validate_refuses_and_takes_history_at_every_step():
+    relative = Capabilities(frames=True, context=True, history=True, pure=False, env_reward=False)
+    with pytest.raises(ValueError) as refused:
+        RewardModelVecEnv(ScriptedVecEnv(), Echo(True), every_k=0)
+    assert str(refused.value) == "rm.every_k=0: must be an integer >= 1"
+    with pytest.raises(ValueError) as refused:
+        RewardModelVecEnv(ScriptedVecEnv(), Echo(True), fill="sideways")
+    assert str(refused.value) == "rm.fill='sideways': allowed values are hold, extrapolate"
+    model = Echo(True)
+    model.caps = relative
+    with pytest.raises(ValueError) as refused:
+        RewardModelVecEnv(ScriptedVecEnv(), model, every_k=2)
+    assert str(refused.value) == (
+        "rm.every_k=2: the reward model compares with earlier frames, which every_k does not "
+        "render; use every_k=1"
+    )
+    assert RewardModelVecEnv(ScriptedVecEnv(), model, every_k=1).every_k == 1  # every frame: no gap
 
 
 class BytePositions(RewardModel):
@@ -308,6 +346,68 @@ def test_cache_state_puts_back_its_entries_in_their_order():
     assert resumed.score(_batch(a)).tolist() == [78.0] and len(inner.scored) == 2  # a was evicted
 
 
+class Misses(BytePositions):
+    """BytePositions that keeps the batches it was given."""
+
+    def __init__(self):
+        super().__init__()
+        self.batches: list[RewardBatch] = []
+
+    def score(self, batch):
+        self.batches.append(batch)
+        return super().score(batch)
+
+
+def test_cache_hands_its_model_the_misses_as_a_whole_batch():
+    """The misses of a step go to the model as one batch: their frames, contexts and env rewards,
+    in order, so the model sees a batch like any other; the rewards come back as float32."""
+    a, b, c = (np.full((2, 2, 3), v, np.uint8) for v in (1, 2, 3))
+    inner = Misses()
+    cache = CachedReward(inner, max_size=8)
+    assert cache.stats == {"cache_hits": 0, "cache_misses": 0, "cache_hit_rate": 0.0}
+    cache.score(_batch(b[None]))
+    batch = RewardBatch(np.stack([a, b, c]), [{"env_index": i} for i in range(3)], np.array([5.0, 6.0, 7.0]))
+    out = cache.score(batch)
+    assert out.dtype == np.float32 and out.tolist() == [78.0, 156.0, 234.0]
+    sub = inner.batches[-1]
+    assert len(sub) == 2 and sub.frames.tobytes() == np.stack([a, c]).tobytes()
+    assert sub.contexts == [{"env_index": 0}, {"env_index": 2}] and sub.env_rewards.tolist() == [5.0, 7.0]
+    assert cache.stats == {"cache_hits": 1, "cache_misses": 3, "cache_hit_rate": 0.25}
+
+
+def test_cache_built_model_is_what_its_check_declared():
+    from vlmrm_exp.rewards.cache import check
+
+    caps = BytePositions.declare({})
+    assert check(caps, 8) == caps == CachedReward(BytePositions(), 8).caps
+
+
+@pytest.mark.parametrize("size", [1, 4096])
+def test_cache_size_takes_integers_from_one(size):
+    from vlmrm_exp.rewards.cache import check
+
+    assert check(BytePositions.declare({}), size) == BytePositions.declare({})
+
+
+@pytest.mark.parametrize("size", [0, -1, 8.0, True, "8"])
+def test_cache_size_refuses_anything_but_a_positive_integer(size):
+    from vlmrm_exp.rewards.cache import check
+
+    with pytest.raises(ConfigError) as refused:
+        check(BytePositions.declare({}), size)
+    assert str(refused.value) == f"rm.cache_size={size!r}: must be an integer >= 1 (0 = no cache)"
+
+
+def test_cache_of_a_state_reward_is_refused_in_one_line():
+    from vlmrm_exp.rewards.cache import check
+
+    with pytest.raises(ConfigError) as refused:
+        check(StepScore.declare({}), 8)
+    assert str(refused.value) == (
+        "rm.cache_size=8: this rm reads state, not frames; nothing to cache (use rm.cache_size=0)"
+    )
+
+
 @pytest.mark.parametrize(
     ("weight", "refused"),
     [
@@ -381,6 +481,21 @@ def test_gt_mix_check_rate_counts_every_state_scored():
     mix.score(RewardBatch(None, [{"ok": True}, {"ok": True}, {"ok": False}], np.zeros(3)))
     assert mix.stats["gt_check_rate"] == 3 / 5  # over both batches, not the last one
     assert mix.state() == {"own": {"passed": (3, 5)}, "inner": None}
+
+
+def test_gt_mix_wrap_needs_the_state_check_and_defaults_gt_scale_as_check_does():
+    from vlmrm_exp.envs.adapters import adapter_for
+    from vlmrm_exp.rewards.base import RewardSetup
+    from vlmrm_exp.rewards.gt_mix import check, wrap
+
+    caps = StepScore.declare({})
+    setup = RewardSetup("cartpole", 2, (8, 8), {}, {}, "/nonexistent", state_success=None)
+    with pytest.raises(ConfigError) as refused:
+        wrap(StepScore(), 0.5, {}, setup)
+    assert str(refused.value) == "rm.gt_mix needs the env's per-state success check in setup.state_success"
+    setup.state_success = bool
+    assert check(caps, 0.5, {}, adapter_for("fetch_reach")) is not None  # no rm.gt_scale: 1.0, accepted
+    assert wrap(StepScore(), 0.5, {}, setup).gt_scale == 1.0
 
 
 @pytest.mark.parametrize(
