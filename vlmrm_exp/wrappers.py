@@ -101,12 +101,13 @@ class RewardModelVecEnv(VecEnvWrapper):
         rewards = env_rewards if idx is None else env_rewards[idx]
         batch = RewardBatch(frames, [info["rm_context"] for info in picked], rewards, extras)
         try:
-            scores = self._checked(self.reward_model.score(batch), len(picked))
+            raw = self.reward_model.score(batch)
         except RewardModelUnavailable:
             raise
         except Exception as e:  # a bug (expected failures are fallback rewards inside the model)
             name = type(self.reward_model).__name__
             raise RewardModelFailed(f"{name}.score raised {type(e).__name__}: {e}") from e
+        scores = self._checked(raw, len(picked))
         self.calls += len(picked)
         return scores
 
@@ -118,7 +119,7 @@ class RewardModelVecEnv(VecEnvWrapper):
         if scores.shape != (n,):
             scores = scores.reshape(-1)
             if scores.shape != (n,):
-                raise RuntimeError(
+                raise RewardModelFailed(
                     f"{type(self.reward_model).__name__}.score returned shape {scores.shape}, expected ({n},)"
                 )
         return scores
