@@ -226,6 +226,7 @@ def test_no_function_longer_than_the_limit():
     assert long == []
 
 
+@pytest.mark.slow  # trains and resumes: the slow tier (make test-slow)
 def test_a_new_env_is_its_adapter_and_one_config_file(tmp_path):
     """MountainCarContinuous was added that way: the package names it in its adapter registry
     alone, conf/ in conf/env/mountain_car.yaml alone, and it trains with a state and a pixel model."""

@@ -407,7 +407,9 @@ def test_sac_fetch_reach_resumed_mid_episode_is_bitwise_the_uninterrupted_run(tm
     assert ent[0].item() != 0.0 and ent[0].equal(ent[1])  # the entropy coefficient trained, identically
 
 
-@pytest.mark.parametrize(("algo", "signum"), [("a2c", signal.SIGUSR1), ("ppo", signal.SIGTERM)])
+@pytest.mark.parametrize(
+    ("algo", "signum"), [("a2c", signal.SIGUSR1), pytest.param("ppo", signal.SIGTERM, marks=pytest.mark.slow)]
+)
 def test_on_policy_cartpole_resumed_mid_rollout_is_bitwise_the_uninterrupted_run(
     tmp_path, monkeypatch, algo, signum
 ):
@@ -434,6 +436,7 @@ def test_on_policy_cartpole_resumed_mid_rollout_is_bitwise_the_uninterrupted_run
     assert meta["num_timesteps"] >= 1200 and meta["envs_saved"]
 
 
+@pytest.mark.slow  # trains and resumes: the slow tier (make test-slow)
 def test_clip_tiny_cartpole_resumes_exactly(tmp_path, monkeypatch):
     """Rendered frames scored by a (random-weight) CLIP: the frames after resume are the same."""
     overrides = [

@@ -9,6 +9,7 @@ import time
 
 import imageio.v3 as iio
 import numpy as np
+import pytest
 
 from tests.conftest import compose
 from vlmrm_exp.tracking import AppendingCSV, metric_name
@@ -21,6 +22,7 @@ FAST = [
 ]
 
 
+@pytest.mark.slow  # trains and resumes: the slow tier (make test-slow)
 def test_wandb_offline_run_lives_in_the_run_dir_and_resumes_as_the_same_run(tmp_path):
     from vlmrm_exp.run import run
 
