@@ -36,7 +36,8 @@ Survivors of ``make mutation`` (mutmut, scripts/mutation.py), killed here:
   ``test_cache_built_model_is_what_its_check_declared``, ``test_cache_size_*`` and
   ``test_cache_of_a_state_reward_is_refused_in_one_line``: the misses' contexts or env rewards
   dropped from the model's batch, the rewards left float64, the stats' initial hit rate, the
-  built model's caps, ``rm.cache_size``'s bounds (1 refused, True or 8.0 accepted) and messages.
+  built model's caps, ``rm.cache_size``'s bounds (mutants refusing 1 or accepting True, 8.0)
+  and messages.
 - gt_mix.py, ``test_gt_mix_is_the_formula_in_float64_returned_as_float32``: the model's reward
   taken in float32 (``dtype=None``), the result left float64 (``.astype(None)``);
   ``test_gt_mix_check_rate_counts_every_state_scored``: ``self._passed = ...`` or ``self._seen =
