@@ -20,6 +20,7 @@ import os
 import re
 import subprocess
 import sys
+import tempfile
 import time
 from datetime import datetime
 from pathlib import Path
@@ -33,7 +34,11 @@ pytestmark = pytest.mark.slurm
 REPO = Path(__file__).resolve().parents[1]
 TOTAL, CHECK_EVERY = 1200, 100
 # A2C on CartPole, 2 envs (a 10-step rollout), the ground truth: seconds of training.
+PACE = Path(tempfile.gettempdir()) / f"vlmrm-slurm-pace-{os.getpid()}"
 RUN = [
+    "rm._target_=tests.paced_reward.PacedGroundTruth",  # paced only while PACE exists
+    f"+rm.pace_file={PACE}",
+    "+rm.step_s=0.1",
     "env=cartpole",
     "n_envs=2",
     f"total_timesteps={TOTAL}",
@@ -106,12 +111,11 @@ def _launch(sweep: Path, *extra: str) -> subprocess.Popen:
 
 
 def _paced(pace_file: Path) -> list[str]:
+    """Slow the job down until the pace file goes; its overrides are in RUN already (every run of
+    this module, the straight one too, names the same model and file, so all share one reward
+    identity and a checkpoint resumes under each)."""
     pace_file.touch()
-    return [
-        "rm._target_=tests.paced_reward.PacedGroundTruth",
-        f"+rm.pace_file={pace_file}",
-        "+rm.step_s=0.1",
-    ]
+    return []
 
 
 def _wait(what: str, condition, timeout: float, proc: subprocess.Popen | None = None):
@@ -164,6 +168,14 @@ def _finished(proc, sweep: Path, job_id: str) -> None:
 
 def _starts(run_dir: Path) -> list[dict]:
     return json.loads((run_dir / "manifest.json").read_text())["starts"]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def no_pace_left():
+    """No test leaves its job paced for the next (the straight run must go at full speed)."""
+    PACE.unlink(missing_ok=True)
+    yield
+    PACE.unlink(missing_ok=True)
 
 
 @pytest.fixture(scope="module")
@@ -228,7 +240,7 @@ def test_two_point_multirun_with_site_settings_on_the_command_line(cluster, tmp_
 
 
 def test_time_limit_signal_checkpoints_requeues_and_resumes_exactly(cluster, tmp_path, straight):
-    sweep, pace = tmp_path / "sweep", tmp_path / "pace"
+    sweep, pace = tmp_path / "sweep", PACE
     proc = _launch(
         sweep,
         *_paced(pace),
@@ -258,7 +270,7 @@ def test_time_limit_signal_checkpoints_requeues_and_resumes_exactly(cluster, tmp
 
 
 def test_scontrol_requeue_of_a_running_job_resumes_exactly(cluster, tmp_path, straight):
-    sweep, pace = tmp_path / "sweep", tmp_path / "pace"
+    sweep, pace = tmp_path / "sweep", PACE
     proc = _launch(sweep, *_paced(pace))
     run_dir = sweep / "job0"
     job_id = _training(run_dir, proc)
@@ -273,7 +285,7 @@ def test_scontrol_requeue_of_a_running_job_resumes_exactly(cluster, tmp_path, st
 
 
 def test_cancelled_job_leaves_a_resumable_checkpoint_and_one_clear_line(cluster, tmp_path, straight):
-    sweep, pace = tmp_path / "sweep", tmp_path / "pace"
+    sweep, pace = tmp_path / "sweep", PACE
     proc = _launch(sweep, *_paced(pace))
     run_dir = sweep / "job0"
     job_id = _training(run_dir, proc)
@@ -295,7 +307,8 @@ def test_cancelled_job_leaves_a_resumable_checkpoint_and_one_clear_line(cluster,
     assert _meta(run_dir)["num_timesteps"] == step and not _meta(run_dir)["final"]
     assert not (run_dir / "metrics.json").exists()
 
-    # What the line says, done by hand: the same overrides (unpaced: pacing changes no result), that run dir.
+    # What the line says, done by hand: the same overrides (the pace file gone: full speed), that run dir.
+    pace.unlink(missing_ok=True)
     done = subprocess.run(
         _cli(*RUN, f"hydra.run.dir={run_dir}"),
         cwd=REPO,
