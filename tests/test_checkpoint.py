@@ -388,7 +388,6 @@ def _mid_episode(state: dict) -> bool:
     return any(env["episode_step"] > 0 for env in state["envs"])
 
 
-@pytest.mark.slow  # trains and resumes or records videos: the slow tier (make test-slow)
 def test_sac_fetch_reach_resumed_mid_episode_is_bitwise_the_uninterrupted_run(tmp_path, monkeypatch):
     _run(SAC_RESUME, tmp_path / "straight")
     # Step 290 of 400: SAC has trained since step 200; every episode is at step 45 of 50.

@@ -56,7 +56,6 @@ def test_wandb_offline_run_lives_in_the_run_dir_and_resumes_as_the_same_run(tmp_
     assert (tmp_path / "wandb_run_id").read_text().strip() == run_id
 
 
-@pytest.mark.slow  # trains and resumes or records videos: the slow tier (make test-slow)
 def test_manifest_and_videos(tmp_path):
     import torch
 

@@ -18,8 +18,6 @@ from __future__ import annotations
 
 import pickle
 
-import pytest
-
 from tests.test_checkpoint import (
     FAST,
     MONITOR,
@@ -49,7 +47,6 @@ OVERRIDES = [
 ]
 
 
-@pytest.mark.slow  # trains and resumes or records videos: the slow tier (make test-slow)
 def test_a_relative_vlm_answering_from_the_frames_resumes_exactly(tmp_path, monkeypatch):
     _run(OVERRIDES, tmp_path / "straight")
     stopped = _interrupted_then_resumed(OVERRIDES, tmp_path / "resumed", monkeypatch, stop_at=STOP_AT)

@@ -48,7 +48,6 @@ def _camera_position(azimuth, elevation, distance, lookat):
     return np.asarray(lookat) - distance * forward
 
 
-@pytest.mark.slow  # trains and resumes or records videos: the slow tier (make test-slow)
 def test_a_study45_run_stores_the_offset_correlations_and_the_studys_corridor(tmp_path):
     cfg = compose(["camera=study45", "eval.n_episodes=12", "eval.n_envs=4", "total_timesteps=400"])
     metrics = run(cfg, tmp_path)
