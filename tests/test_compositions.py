@@ -611,15 +611,7 @@ def test_refused_configuration_is_one_line_naming_the_key(config, message):
 def test_every_k_fill_gives_the_documented_reward_at_each_step(fill, expected):
     """A score that grows by 1 per step: extrapolate must reproduce it between queries exactly
     (the old slope divided by k-1 and gave 4 + 4/3 at step 5)."""
-    from vlmrm_exp.rewards.base import Capabilities, RewardModel
-
-    class StepScore(RewardModel):
-        @classmethod
-        def declare(cls, kwargs):
-            return Capabilities(frames=False, context=True, history=False, pure=True, env_reward=False)
-
-        def score(self, batch):
-            return np.array([c["episode_step"] for c in batch.contexts], dtype=np.float32)
+    from tests.test_mutants import StepScore  # the episode step as the score
 
     cfg = compose(["env=fetch_reach", "n_envs=1", "rm.every_k=4", f"rm.fill={fill}"])
     venv = RewardModelVecEnv(make_vec_env(cfg, need_frames=False), StepScore(), every_k=4, fill=fill)
