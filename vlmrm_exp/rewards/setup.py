@@ -17,6 +17,8 @@ from vlmrm_exp.rewards.identity import reward_identity
 def reward_setup(cfg: DictConfig, run_dir: Path, renderer: StateRenderer | None) -> RewardSetup:
     """What the reward models of this run are built with (``RewardSetup``)."""
     adapter = adapter_for(cfg.env.name)
+    # the renderer resolved the run's views already: one resolution per run
+    views = renderer.views if isinstance(renderer, StateRenderer) else run_views(cfg)
     criterion = OmegaConf.to_container(cfg.env.success, resolve=True)
     state_success = partial(adapter.state_success, criterion=criterion) if adapter.has_state_success else None
     return RewardSetup(
@@ -29,6 +31,6 @@ def reward_setup(cfg: DictConfig, run_dir: Path, renderer: StateRenderer | None)
         render_states=renderer,
         seed=cfg.seed,
         state_success=state_success,
-        cameras=list(views.static) if (views := run_views(cfg)) else None,
+        cameras=list(views.static) if views else None,
         identity=reward_identity(cfg),
     )
