@@ -38,7 +38,7 @@ FIGURES_ARGS ?=
 figures: install ## every CPU-reproducible figure of the study into $(FIGURES_DIR) with index.md (~15-25 min, small step counts)
 	$(PY) -m vlmrm_exp.analysis.make_figures --out $(FIGURES_DIR) $(FIGURES_ARGS)
 
-test: install ## the fast suite (< 5 min on 2 cores): unit tests, the composition draw, one end-to-end run per concept
+test: install ## the fast suite (~5.5 min on 2 cores, the goal is 5): unit tests, the composition draw, one end-to-end run per concept
 	$(PY) -m pytest -q
 
 test-slow: install ## the slow tier CI runs too: subprocess, multirun, pip-install and long-resume tests, a larger draw
