@@ -133,7 +133,7 @@ def test_reward_model_lost_checkpoints_and_resumes(tmp_path, capsys, monkeypatch
         _fail_after(patch, 60, RewardModelUnavailable("server at 127.0.0.1:8000 gone after 3 retries"))
         with pytest.raises(RunInterrupted) as stop:
             run(cfg, tmp_path)
-    assert stop.value.code == 3
+    assert stop.value.code == 75  # EXIT_RM_LOST: a rerun resumes
     assert "reward model unavailable" in capsys.readouterr().err.strip().splitlines()[-1]
     assert _meta(tmp_path)["num_timesteps"] == 60 * N_ENVS  # every scored step kept
     # Off-policy, the lost call cut a step the envs had already taken: they restart fresh episodes.
@@ -519,3 +519,31 @@ def test_checkpoint_of_the_old_format_is_refused_in_one_line(tmp_path, capsys):
         len(lines) == 1
         and f"format version {FORMAT_VERSION - 1}, this code reads version {FORMAT_VERSION}" in lines[0]
     )
+
+
+def test_a_slurm_job_whose_reward_model_is_lost_requeues_itself_a_bounded_number_of_times(tmp_path):
+    """requeue_slurm_job runs `scontrol requeue <job>` while SLURM_RESTART_COUNT < the limit (an
+    `scontrol` on PATH that records its arguments stands in here; tests/test_slurm.py runs the real
+    one), and never outside SLURM."""
+    import os
+    import stat
+
+    from vlmrm_exp.learn.requeue import requeue_slurm_job
+
+    calls = tmp_path / "calls"
+    fake = tmp_path / "scontrol"
+    fake.write_text(f'#!/bin/sh\necho "$@" >> {calls}\n')
+    fake.chmod(fake.stat().st_mode | stat.S_IEXEC)
+    path = {"PATH": f"{tmp_path}:{os.environ['PATH']}"}
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("PATH", path["PATH"])
+        assert requeue_slurm_job(3, {}) == ""  # not a SLURM job
+        first = requeue_slurm_job(3, {"SLURM_JOB_ID": "41"})
+        third = requeue_slurm_job(3, {"SLURM_JOB_ID": "41", "SLURM_RESTART_COUNT": "2"})
+        spent = requeue_slurm_job(3, {"SLURM_JOB_ID": "41", "SLURM_RESTART_COUNT": "3"})
+    assert (
+        first == "; SLURM job 41 requeued (1 of task.checkpoint.requeues=3): it resumes from the checkpoint"
+    )
+    assert third.startswith("; SLURM job 41 requeued (3 of")
+    assert spent == "; SLURM job 41 not requeued: requeued 3 times already (task.checkpoint.requeues=3)"
+    assert calls.read_text().splitlines() == ["requeue 41", "requeue 41"]

@@ -35,9 +35,11 @@ REPO = Path(__file__).resolve().parents[1]
 TOTAL, CHECK_EVERY = 1200, 100
 # A2C on CartPole, 2 envs (a 10-step rollout), the ground truth: seconds of training.
 PACE = Path(tempfile.gettempdir()) / f"vlmrm-slurm-pace-{os.getpid()}"
+LOST = Path(tempfile.gettempdir()) / f"vlmrm-slurm-lost-{os.getpid()}"
 RUN = [
     "rm._target_=tests.paced_reward.PacedGroundTruth",  # paced only while PACE exists
     f"+rm.pace_file={PACE}",
+    f"+rm.lost_file={LOST}",  # lost once when LOST appears
     "+rm.step_s=0.1",
     "env=cartpole",
     "n_envs=2",
@@ -174,8 +176,10 @@ def _starts(run_dir: Path) -> list[dict]:
 def no_pace_left():
     """No test leaves its job paced for the next (the straight run must go at full speed)."""
     PACE.unlink(missing_ok=True)
+    LOST.unlink(missing_ok=True)
     yield
     PACE.unlink(missing_ok=True)
+    LOST.unlink(missing_ok=True)
 
 
 @pytest.fixture(scope="module")
@@ -281,6 +285,27 @@ def test_scontrol_requeue_of_a_running_job_resumes_exactly(cluster, tmp_path, st
     log = _log(sweep, job_id)
     stopped = re.search(r"interrupted by SIGTERM at step (\d+)/1200: checkpoint saved", log)
     assert stopped, log[-3000:]
+    _assert_resumed_exactly(run_dir, straight, int(stopped.group(1)))
+
+
+def test_a_lost_reward_model_requeues_its_job_which_resumes_exactly(cluster, tmp_path, straight):
+    """The reward model is lost mid-run (its server's restarts spent): the run checkpoints, the job
+    requeues itself with `scontrol requeue` (task.checkpoint.requeues) and the requeued job resumes."""
+    sweep, pace = tmp_path / "sweep", PACE
+    proc = _launch(sweep, *_paced(pace))
+    run_dir = sweep / "job0"
+    job_id = _training(run_dir, proc)
+    LOST.touch()
+    _release_when_requeued(job_id, proc, pace)
+    _finished(proc, sweep, job_id)
+
+    log = _log(sweep, job_id)
+    stopped = re.search(
+        r"reward model unavailable \(test: .* appeared, the server is gone\): checkpoint at step (\d+)/1200 "
+        rf"saved; .*; SLURM job {job_id} requeued \(1 of task.checkpoint.requeues=3\)",
+        log,
+    )
+    assert stopped and not LOST.exists(), log[-3000:]
     _assert_resumed_exactly(run_dir, straight, int(stopped.group(1)))
 
 

@@ -6,10 +6,14 @@ The happy paths against a real CPU vLLM server are in test_vllm_integration.py.
 from __future__ import annotations
 
 import math
+import os
+import signal
 import socket
 import stat
 import sys
+import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -201,9 +205,9 @@ class _ScriptedServer:
         model: str = "m",
         continuations: dict | None = None,
         api_key: str | None = None,
+        port: int | None = None,
     ):
         import asyncio
-        import threading
 
         from aiohttp import web
 
@@ -238,16 +242,20 @@ class _ScriptedServer:
                 web.post("/v1/chat/completions", chat),
             ]
         )
-        self.port = free_port()
+        self.port = port or free_port()
         self.loop = asyncio.new_event_loop()
-        runner = web.AppRunner(app)
-        self.loop.run_until_complete(runner.setup())
-        self.loop.run_until_complete(web.TCPSite(runner, "127.0.0.1", self.port).start())
+        self.runner = web.AppRunner(app)
+        self.loop.run_until_complete(self.runner.setup())
+        self.loop.run_until_complete(web.TCPSite(self.runner, "127.0.0.1", self.port).start())
         self.url = f"http://127.0.0.1:{self.port}/v1"
         self.thread = threading.Thread(target=self.loop.run_forever, daemon=True)
         self.thread.start()
 
     def close(self):
+        """Stop serving and free the port (connections are refused from then on)."""
+        import asyncio
+
+        asyncio.run_coroutine_threadsafe(self.runner.cleanup(), self.loop).result(timeout=10)
         self.loop.call_soon_threadsafe(self.loop.stop)
         self.thread.join(timeout=5)
 
@@ -424,3 +432,119 @@ def test_a_bug_in_sending_fails_instead_of_taking_the_fallback(monkeypatch):
     finally:
         backend.close()
         server.close()
+
+
+# ---- servers that come back: a lost autostarted server is restarted, one you started waited for
+
+
+def _fake_vllm(tmp_path) -> str:
+    """``vllm`` as tests/fake_vllm.py (its pids in tmp_path/pids, one line per start)."""
+    fake = Path(__file__).with_name("fake_vllm.py")
+    return _script(tmp_path / "vllm", f'FAKE_VLLM_PIDS={tmp_path}/pids exec {sys.executable} {fake} "$@"\n')
+
+
+def _started(tmp_path) -> list[int]:
+    return [int(p) for p in (tmp_path / "pids").read_text().split()]
+
+
+def _autostarted(tmp_path, restarts: int) -> VLLMBackend:
+    model = tmp_path / "m"  # a model dir, so the weights check passes
+    model.mkdir(exist_ok=True)
+    (model / "config.json").write_text("{}")
+    server = {"autostart": True, "executable": _fake_vllm(tmp_path), "port": None, "restarts": restarts}
+    return VLLMBackend(
+        str(model),
+        run_dir=str(tmp_path),
+        server=server,
+        dead_after_s=1.0,
+        health_interval_s=0.2,
+        retries=1,
+        backoff_s=0.05,
+    )
+
+
+def test_killed_autostarted_server_is_restarted_on_its_port_and_the_step_resent(tmp_path):
+    backend = _autostarted(tmp_path, restarts=1)
+    try:
+        url = backend.server.url
+        assert [a.text for a in backend.generate([_ask()])] == ["5"]
+        os.killpg(_started(tmp_path)[0], signal.SIGKILL)
+        answers = backend.generate([_ask(), _ask()])  # the server is gone when the step goes out
+        pids = _started(tmp_path)
+        assert backend.server.url == url and len(pids) == 2 and _running(pids[1])
+        assert [a.text for a in answers] == ["5", "5"] and all(a.error is None for a in answers)
+        # the lost attempt is not counted: the resent step is
+        assert backend.stats["server_restarts"] == 1 and backend.stats["errors"] == 0
+        assert backend.stats["requests"] == 3
+        os.killpg(pids[1], signal.SIGKILL)  # restarts=1 is spent: the run stops
+        with pytest.raises(RewardModelUnavailable, match=r"; rm.vllm.server.restarts=1 spent$"):
+            backend.generate([_ask()])
+        assert backend.stats["server_restarts"] == 1 and len(_started(tmp_path)) == 2
+    finally:
+        backend.close()
+
+
+def test_hung_autostarted_server_is_killed_and_restarted(tmp_path):
+    """SIGSTOP: the process is there and ignores SIGTERM; the restart must kill it (SIGKILL)."""
+    backend = _autostarted(tmp_path, restarts=3)
+    try:
+        hung = _started(tmp_path)[0]
+        os.killpg(hung, signal.SIGSTOP)
+        assert backend.generate([_ask()])[0].text == "5"
+        assert not _running(hung) and backend.stats["server_restarts"] == 1
+    finally:
+        backend.close()
+
+
+def _serve_on(port: int) -> _ScriptedServer:
+    return _ScriptedServer([], port=port)
+
+
+def test_a_server_you_started_is_waited_for_up_to_wait_s(tmp_path):
+    server = _ScriptedServer([(200, _reply("0")), (200, _reply("7"))])
+    port = server.port
+    backend = VLLMBackend(
+        "m",
+        endpoints=[server.url],
+        wait_s=30,
+        dead_after_s=0.5,
+        health_interval_s=0.2,
+        retries=1,
+        backoff_s=0.05,
+    )
+    back = {}
+    try:
+        server.close()  # gone: connections refused
+        timer = threading.Timer(3.0, lambda: back.setdefault("server", _serve_on(port)))
+        timer.start()
+        started = time.monotonic()
+        answer = backend.generate([_ask()])[0]
+        took = time.monotonic() - started
+        assert answer.error is None and answer.text == "0"  # the new server's default answer
+        assert took >= 3.0 and backend.stats["server_restarts"] == 1
+    finally:
+        backend.close()
+        timer.join()
+        if "server" in back:
+            back["server"].close()
+
+
+def test_a_server_you_started_that_stays_away_stops_the_run_after_wait_s():
+    server = _ScriptedServer([(200, _reply("0"))])
+    backend = VLLMBackend(
+        "m",
+        endpoints=[server.url],
+        wait_s=1.5,
+        dead_after_s=0.5,
+        health_interval_s=0.2,
+        retries=1,
+        backoff_s=0.05,
+    )
+    try:
+        server.close()
+        started = time.monotonic()
+        with pytest.raises(RewardModelUnavailable, match=r"; not back within rm.vllm.wait_s=1.5 s$"):
+            backend.generate([_ask()])
+        assert 1.5 <= time.monotonic() - started < 10 and backend.stats["server_restarts"] == 0
+    finally:
+        backend.close()

@@ -368,6 +368,79 @@ def test_slow_but_alive_server_keeps_its_generation_timeout(vllm_server):
     assert took >= 35 and not down and backend.stats["retries"] == 0
 
 
+def _server_group(port: int) -> int:
+    """The process group of the `vllm serve` listening on ``port`` (its leader's pid)."""
+    flag = f"\0--port\0{port}\0".encode()
+    for proc in Path("/proc").iterdir():
+        try:
+            cmdline = (proc / "cmdline").read_bytes()
+        except OSError:
+            continue
+        if b"serve" in cmdline and flag in cmdline and os.getpgid(int(proc.name)) == int(proc.name):
+            return int(proc.name)
+    raise AssertionError(f"no vllm serve process group on port {port}")
+
+
+def test_a_killed_autostarted_server_is_restarted_and_the_run_equals_an_uninterrupted_one(
+    vllm_server, tmp_path
+):
+    """SIGKILL of the run's own server mid-run: the run restarts it, resends the step and completes
+    with every step scored once, the same answers and the same policy as a run never interrupted."""
+    import stable_baselines3
+    import torch
+
+    common = [f"rm.tiny_dir={vllm_server.root}", "total_timesteps=64", "eval.n_episodes=1"]
+    common += ["rm.log_answers=true", "task.video.n_episodes=0", "rm.vllm.dead_after_s=5"]
+    straight = tmp_path / "straight"
+    run(compose(_overrides(vllm_server, *common[1:])), straight)
+
+    killed = tmp_path / "killed"
+    cfg = compose(
+        BASE
+        + common
+        + [
+            "rm.vllm.server.autostart=true",
+            "rm.vllm.server.port=null",
+            f"rm.vllm.server.executable={LOCAL_VLLM.resolve()}",
+        ]
+    )
+    kills = []
+
+    def kill_mid_run():
+        answers = killed / "vlm_answers.jsonl"
+        deadline = time.monotonic() + 600
+        while time.monotonic() < deadline:
+            if answers.exists() and len(answers.read_text().splitlines()) > 1 + 3 * 8:  # step 3 of 8
+                port = int(re.search(r"'port': (\d+)", (killed / "vllm_server.log").read_text()).group(1))
+                group = _server_group(port)
+                os.killpg(group, signal.SIGKILL)
+                kills.append(group)
+                return
+            time.sleep(0.05)
+
+    killer = threading.Thread(target=kill_mid_run, daemon=True)
+    killer.start()
+    metrics = run(cfg, killed)
+    killer.join(timeout=5)
+    assert kills, "the server was never killed"
+    uninterrupted = json.loads((straight / "metrics.json").read_text())
+    assert metrics["rm/server_restarts"] == 1 and uninterrupted["rm/server_restarts"] == 0
+    for key in ("total_timesteps", "rm/calls", "rm/backend_errors", "rm/parse_failures"):
+        assert metrics[key] == uninterrupted[key], key
+    assert metrics["rm/backend_errors"] == 0
+    assert (killed / "vllm_server.log").read_text().count("Application startup complete") == 2
+
+    def scored(run_dir):
+        return [(a["env_index"], a["episode_step"], a["answer"]) for a in _answers(run_dir)]
+
+    assert scored(killed) == scored(straight) and len(scored(straight)) >= 64
+    policies = [
+        stable_baselines3.A2C.load(d / "model.zip", device="cpu").policy.state_dict()
+        for d in (killed, straight)
+    ]
+    assert all(torch.equal(policies[0][k], policies[1][k]) for k in policies[1])
+
+
 # ---- last of the session server: it is killed (this stops it)
 
 

@@ -2,8 +2,10 @@
 place; nothing here imports the rest of the package.
 
 Exit codes: a config mistake -> 2, found before any heavy work; the reward model unavailable
--> 3 (at start, weights or server missing: nothing was trained; mid-run: a checkpoint was
-saved); a corrupt checkpoint -> 2; a pre-emption signal -> 128 + the signal number (SIGTERM 143,
+at start (weights or server missing: nothing was trained) -> 3; the reward model lost mid-run,
+after its server's restarts or wait (a checkpoint was saved, a rerun resumes; under SLURM the
+job has requeued itself, vlmrm_exp/learn/requeue.py) -> 75, EX_TEMPFAIL of sysexits.h, "try
+again later"; a corrupt checkpoint -> 2; a pre-emption signal -> 128 + the signal number (SIGTERM 143,
 SIGUSR1 138), after the checkpoint was written and submitit's own handler had its chance to
 requeue.
 """
@@ -14,6 +16,7 @@ from collections.abc import Callable
 
 EXIT_CONFIG = 2
 EXIT_RM_UNAVAILABLE = 3
+EXIT_RM_LOST = 75
 EXIT_CORRUPT_CHECKPOINT = 2
 EXIT_SIGNAL_BASE = 128  # + the signal number, as a shell reports a process killed by it
 

@@ -225,9 +225,10 @@ def learn(pipeline: Pipeline) -> float:
     """Train for the steps that remain, checkpointing as configured; the seconds spent training
     (over every segment of a resumed run). Pre-emption and a lost reward model checkpoint, then
     raise RunInterrupted; a bug in the reward model checkpoints, then raises its own exception."""
-    from vlmrm_exp.errors import EXIT_RM_UNAVAILABLE, RunInterrupted, signal_exit_code
+    from vlmrm_exp.errors import EXIT_RM_LOST, RunInterrupted, signal_exit_code
     from vlmrm_exp.learn.checkpoint import CHECKPOINT_NAME
     from vlmrm_exp.learn.checkpointer import Checkpointer
+    from vlmrm_exp.learn.requeue import requeue_slurm_job
     from vlmrm_exp.learn.signals import Preempted, SignalCatcher, stop_message
     from vlmrm_exp.rewards.base import RewardModelFailed, RewardModelUnavailable
     from vlmrm_exp.tracking import dump_final_step
@@ -266,19 +267,21 @@ def learn(pipeline: Pipeline) -> float:
             raise (e.__cause__ or e) from None
         except RewardModelUnavailable as e:
             steps = checkpointer.save(inside_step=True)
+            requeued = requeue_slurm_job(int(OmegaConf.select(cfg, "task.checkpoint.requeues", default=0)))
             raise RunInterrupted(
-                EXIT_RM_UNAVAILABLE,
+                EXIT_RM_LOST,
                 f"reward model unavailable ({e}): checkpoint at step {steps}/"
                 f"{cfg.total_timesteps} saved; rerun with hydra.run.dir={run_dir} "
-                "once it is back",
+                f"once it is back{requeued}",
             ) from None
     return checkpointer.train_time()
 
 
 def finish(pipeline: Pipeline, train_time: float, start: float) -> dict:
     """Save the policy, evaluate it, write metrics.json (and hand W&B the result)."""
-    from vlmrm_exp.errors import EXIT_RM_UNAVAILABLE, RunInterrupted
+    from vlmrm_exp.errors import EXIT_RM_LOST, RunInterrupted
     from vlmrm_exp.evaluate import evaluate_run
+    from vlmrm_exp.learn.requeue import requeue_slurm_job
     from vlmrm_exp.rewards.base import RewardModelFailed, RewardModelUnavailable
     from vlmrm_exp.video import record_videos
 
@@ -300,10 +303,11 @@ def finish(pipeline: Pipeline, train_time: float, start: float) -> dict:
     except RewardModelFailed as e:  # a bug: training is saved; fail with the model's own error
         raise (e.__cause__ or e) from None
     except RewardModelUnavailable as e:
+        requeued = requeue_slurm_job(int(OmegaConf.select(cfg, "task.checkpoint.requeues", default=0)))
         raise RunInterrupted(
-            EXIT_RM_UNAVAILABLE,
+            EXIT_RM_LOST,
             f"reward model unavailable during evaluation ({e}); training is saved: "
-            f"rerun with hydra.run.dir={run_dir} to evaluate",
+            f"rerun with hydra.run.dir={run_dir} to evaluate{requeued}",
         ) from None
     videos = record_videos(
         cfg,

@@ -32,6 +32,9 @@ checkpoint:
   every: 10000
   # auto: resume when the run dir has a checkpoint; never: refuse to touch a run dir that has one.
   resume: auto
+  # Under SLURM, a run whose reward model is lost mid-run (exit 75, checkpoint saved) requeues its
+  # job (scontrol requeue) while the job has been requeued fewer times than this (any cause).
+  requeues: 3
 # Evaluation episodes recorded to <run_dir>/videos/*.mp4 (model camera | overview); 0 disables.
 video:
   n_episodes: 2

@@ -59,11 +59,14 @@ vllm:
   # Start-up check of each endpoint (/health, /v1/models): fail within seconds when unreachable.
   connect_timeout_s: 5.0
   # Liveness, beside the requests: each endpoint's /health every health_interval_s; one silent for
-  # dead_after_s (killed, hung) is taken as down at once and its requests cut (a run with no
-  # endpoint left checkpoints and exits 3 within ~dead_after_s + 7 s). A slow server that still
-  # answers /health keeps timeout_s.
+  # dead_after_s (killed, hung) is taken as down at once and its requests cut, within ~dead_after_s
+  # + 7 s. A slow server that still answers /health keeps timeout_s.
   health_interval_s: 2.0
   dead_after_s: 15.0
+  # With no endpoint left: an autostarted server is restarted (server.restarts); one you started
+  # is waited for up to wait_s; then the step is sent again. After that the run checkpoints and
+  # exits 75 (a SLURM job requeues itself: task.checkpoint.requeues).
+  wait_s: 300.0
   # The key of a server you started (vllm serve --api-key, or its VLLM_API_KEY), sent as
   # "Authorization: Bearer"; null: $VLLM_API_KEY if set, else none. Prefer the environment
   # variable: a key given here is written to the run's config.yaml. An autostarted server gets a
@@ -76,6 +79,8 @@ vllm:
     # Start `vllm serve` for the model at start-up (and stop it at exit); a server already
     # answering at host:port with this model is used as is. false: connect to rm.vllm.endpoints.
     autostart: true
+    # Times a lost (killed, hung) autostarted server is started again on its port in one run.
+    restarts: 3
     # null: `vllm` on PATH, else <repo>/.venv-vllm/bin/vllm (make vllm-cpu)
     executable: null
     host: 127.0.0.1

@@ -189,6 +189,10 @@ class VLMReward(RewardModel):
         )
         return self.reader.read(value, stream)
 
+    def _server_restarts(self) -> int | None:
+        """The backend's count of lost servers brought back (None: a backend without servers)."""
+        return getattr(self.backend, "stats", {}).get("server_restarts")
+
     def score(self, batch: RewardBatch) -> np.ndarray:
         rewards = np.zeros(len(batch), dtype=np.float32)
         asked, requests = [], []
@@ -207,7 +211,12 @@ class VLMReward(RewardModel):
                     choices=self.conversation.choices,
                 )
             )
+        restarts = self._server_restarts()
         answers = self.backend.generate(requests) if requests else []
+        if restarts is not None:  # rm/server_restarts: over the run, across resumes (stats are checkpointed)
+            self.stats["server_restarts"] = (
+                self.stats.get("server_restarts", 0) + self._server_restarts() - restarts
+            )
         if len(answers) != len(requests):
             raise RuntimeError(
                 f"{type(self.backend).__name__}.generate returned {len(answers)} answers "

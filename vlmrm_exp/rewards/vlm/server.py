@@ -98,6 +98,7 @@ class VLLMServer:
         images_per_prompt: int = 1,
         log_dir: str | Path | None = None,
         autostart: bool = True,
+        restarts: int = 3,
         executable: str | None = None,
         host: str = "127.0.0.1",
         port: int | None = None,
@@ -116,7 +117,7 @@ class VLLMServer:
     ):
         from vlmrm_exp.rewards.vlm.plan import server_layout
 
-        del autostart  # the caller's switch; accepted so rm.vllm.server passes through whole
+        del autostart, restarts  # the backend's switches; accepted so rm.vllm.server passes through whole
         self.model, self.host = model, host
         self.port = int(port) if port else free_port(host)
         self.executable = find_vllm(executable)
@@ -148,6 +149,7 @@ class VLLMServer:
         self.args += self.layout.flags + extra_flags
         self.log_path = Path(log_dir) / "vllm_server.log" if log_dir else None
         self.proc: subprocess.Popen | None = None
+        self._atexit = False
 
     @property
     def url(self) -> str:
@@ -172,7 +174,9 @@ class VLLMServer:
                 env=self.process_env(),
                 start_new_session=True,
             )
-        atexit.register(self.close)
+        if not self._atexit:
+            atexit.register(self.close)
+            self._atexit = True
         started, last_note = time.monotonic(), time.monotonic()
         health = f"http://{self.host}:{self.port}/health"
         while True:
@@ -199,6 +203,21 @@ class VLLMServer:
                 last_note = time.monotonic()
                 log.info("waiting for the vLLM server (%.0f s so far, log: %s)", waited, self.log_path)
             time.sleep(1.0)
+
+    def restart(self, port_wait_s: float = 30.0) -> VLLMServer:
+        """Kill what is left of the server and start it again on the same port (its clients keep
+        their URL). SIGKILL, not SIGTERM: a hung (stopped) process would never act on SIGTERM."""
+        proc, self.proc = self.proc, None
+        if proc is not None:
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            proc.wait()
+        deadline = time.monotonic() + port_wait_s
+        while port_in_use(self.host, self.port) and time.monotonic() < deadline:
+            time.sleep(0.5)  # the killed workers' sockets close as the kernel reaps them
+        return self.start()
 
     def process_env(self) -> dict:
         env = {**os.environ, **self.env}

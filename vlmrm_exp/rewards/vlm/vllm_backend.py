@@ -15,6 +15,11 @@ cleanly (RewardModelUnavailable) within about ``dead_after_s`` plus one health c
 timeout and ``health_interval_s``) instead of after the long ``timeout_s`` of every retry. A
 slow server that still answers ``/health`` keeps ``timeout_s``.
 
+Recovery, before the run stops: a server this backend started is killed (whatever is left of it)
+and started again on the same port, at most ``server.restarts`` times in the run's process; one
+you started is waited for up to ``wait_s``. Either way the whole step is sent again (greedy
+answers: the same rewards as if nothing had happened) and ``stats["server_restarts"]`` counts it.
+
 API keys: a server this backend starts gets a random key of its own (``vllm serve`` reads it from
 VLLM_API_KEY, so it appears in no command line or log), sent as ``Authorization: Bearer``; other
 programs on the machine cannot use it. A server you started takes ``api_key`` (else the
@@ -191,6 +196,7 @@ class VLLMBackend(VLMBackend):
       api_key: the key of a server you started (None: $VLLM_API_KEY, else none); an autostarted
           server gets a random one instead.
       health_interval_s / dead_after_s: the liveness check (see the module docstring).
+      wait_s: how long a lost server you started is waited for before the run stops (0: not at all).
       top_logprobs: alternatives per position read for ``VLMAnswer.expected``.
       extra_body: fields added to every chat completions body as they are, e.g. vLLM's
           ``{"ignore_eos": true}`` so that every answer is ``max_tokens`` long (the throughput
@@ -219,6 +225,7 @@ class VLLMBackend(VLMBackend):
         top_logprobs: int = 10,
         health_interval_s: float = 2.0,
         dead_after_s: float = 15.0,
+        wait_s: float = 0.0,
         extra_body: dict | None = None,
         server: dict | None = None,
     ):
@@ -226,13 +233,16 @@ class VLLMBackend(VLMBackend):
         self.model_name = served_model_name or model
         self._api_key = resolve_api_key(api_key)  # never logged
         self.health_interval_s, self.dead_after_s = float(health_interval_s), float(dead_after_s)
+        self.wait_s = float(wait_s)
         self.concurrency, self.timeout_s = int(concurrency), float(timeout_s)
         self.retries, self.backoff_s, self.top_logprobs = int(retries), float(backoff_s), int(top_logprobs)
         self.encode = ImageEncoder(jpeg_quality)
         self.extra_body = dict(extra_body or {})
         # peak_in_flight: most requests in flight at once (all of a step's envs, when concurrency allows)
-        self.stats = {"requests": 0, "retries": 0, "errors": 0, "peak_in_flight": 0}
+        # server_restarts: servers restarted, or waited back, after being lost (then the step is resent)
+        self.stats = {"requests": 0, "retries": 0, "errors": 0, "peak_in_flight": 0, "server_restarts": 0}
         self.server = None
+        self.max_restarts = int((server or {}).get("restarts", 0))
         if server and server.get("autostart"):
             endpoints = [self._autostart(model, max_images, run_dir, server, float(connect_timeout_s))]
         if not endpoints:
@@ -424,6 +434,63 @@ class VLLMBackend(VLMBackend):
 
     # ---- requests -------------------------------------------------------------------------
     def generate(self, requests: list[VLMRequest]) -> list[VLMAnswer]:
+        """One answer per request; a lost server is restarted (or waited for) and the step resent."""
+        while True:
+            try:
+                return self._generate(requests)
+            except RewardModelUnavailable as lost:
+                given_up = self._recover(lost)
+                if given_up is not None:
+                    raise RewardModelUnavailable(f"{lost}{given_up}") from None
+
+    def _recover(self, lost: RewardModelUnavailable) -> str | None:
+        """After ``lost``: None once a server answers again (ours restarted, yours back within
+        ``wait_s``), else why the run stops (the restarts spent, the wait run out)."""
+        if self.server is not None:
+            if self.stats["server_restarts"] >= self.max_restarts:
+                return f"; rm.vllm.server.restarts={self.max_restarts} spent"
+            self.stats["server_restarts"] += 1
+            log.warning(
+                "%s; restarting it (%d of rm.vllm.server.restarts=%d)",
+                lost,
+                self.stats["server_restarts"],
+                self.max_restarts,
+            )
+            try:
+                self.server.restart()
+            except (OSError, RuntimeError, TimeoutError) as e:
+                return f"; restarting it failed: {e}"
+        else:
+            if self.wait_s <= 0:
+                return ""
+            log.warning("%s; waiting up to %.0f s for it to answer again (rm.vllm.wait_s)", lost, self.wait_s)
+            deadline = time.monotonic() + self.wait_s
+            while not self._any_up():
+                if time.monotonic() > deadline:
+                    return f"; not back within rm.vllm.wait_s={self.wait_s:g} s"
+                time.sleep(self.health_interval_s)
+            self.stats["server_restarts"] += 1
+        self._run(self._revive())
+        return None
+
+    async def _revive(self) -> None:
+        """Every endpoint as new after a recovery: alive, not skipped, fresh connections (the
+        pooled ones went to the process that is gone)."""
+        import aiohttp
+
+        for e in self._endpoints:
+            old = e.client
+            e.client = aiohttp.ClientSession(
+                connector=aiohttp.TCPConnector(limit=self.concurrency),
+                headers=self._headers(),
+                timeout=old.timeout,
+            )
+            await old.close()
+            e.last_alive, e.down_until = time.monotonic(), 0.0
+            e.dead.clear()
+        self._all_dead.clear()
+
+    def _generate(self, requests: list[VLMRequest]) -> list[VLMAnswer]:
         if not requests:
             return []
         bodies = [self._body(r) for r in requests]
@@ -452,8 +519,6 @@ class VLLMBackend(VLMBackend):
             for k, value in zip(exact, values):
                 if value is not None:
                     answers[k].expected = value
-        self.stats["requests"] += len(requests)
-        self.stats["errors"] += sum(a.error is not None for a in answers)
         if gone and self._all_dead.is_set():
             where = f" (server log: {self.server.log_path})" if self.server and self.server.log_path else ""
             raise RewardModelUnavailable(f"vLLM server lost: {self._down_message()}{where}")
@@ -463,6 +528,9 @@ class VLLMBackend(VLMBackend):
                 f"no vLLM server answers any more ({', '.join(self.urls)}) after {self.retries} retries: "
                 f"{next(a.error for a in answers if a.error)}{where}"
             )
+        # counted only once the step stands: a step resent after a recovery counts once
+        self.stats["requests"] += len(requests)
+        self.stats["errors"] += sum(a.error is not None for a in answers)
         return answers
 
     def _body(self, req: VLMRequest) -> dict:
