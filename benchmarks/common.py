@@ -71,6 +71,7 @@ class Size:
     render_frames: int  # frames per repetition (item 8)
     demo_steps: int  # the memory run (item 9)
     vllm_prompts: int  # requests per vLLM measurement (item 6)
+    soak_s: float  # seconds of the soak, after its server started (item 12)
 
 
 SIZES = {
@@ -85,6 +86,7 @@ SIZES = {
         render_frames=5,
         demo_steps=200,
         vllm_prompts=32,
+        soak_s=40,
     ),
     "quick": Size(
         "quick",
@@ -97,6 +99,7 @@ SIZES = {
         render_frames=30,
         demo_steps=1500,
         vllm_prompts=128,
+        soak_s=300,
     ),
     "full": Size(
         "full",
@@ -109,6 +112,7 @@ SIZES = {
         render_frames=60,
         demo_steps=3000,
         vllm_prompts=256,
+        soak_s=1200,
     ),
 }
 

@@ -34,6 +34,7 @@ BENCHMARKS = {
     "memory": 9,
     "scaling": 10,
     "embedding_store": 11,
+    "soak": 12,
 }
 
 

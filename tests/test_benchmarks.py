@@ -29,7 +29,7 @@ RECORD_KEYS = {
 
 def _marks(name: str) -> list:
     """Every smoke run is the slow tier's (seconds to minutes each; the runner's own test is fast)."""
-    if name == "vllm_client":
+    if name in ("vllm_client", "soak"):
         return [pytest.mark.integration, pytest.mark.slow]
     return [pytest.mark.slow]
 

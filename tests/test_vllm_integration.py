@@ -32,7 +32,7 @@ from vlmrm_exp.rewards.scorer import Scorer
 from vlmrm_exp.rewards.vlm import tiny
 from vlmrm_exp.rewards.vlm.backend import VLMRequest
 from vlmrm_exp.rewards.vlm.prompting import Conversation
-from vlmrm_exp.rewards.vlm.server import LOCAL_VLLM, VLLMServer
+from vlmrm_exp.rewards.vlm.server import LOCAL_VLLM, VLLMServer, serving_process_group
 from vlmrm_exp.rewards.vlm.vllm_backend import VLLMBackend
 from vlmrm_exp.run import run
 
@@ -368,19 +368,6 @@ def test_slow_but_alive_server_keeps_its_generation_timeout(vllm_server):
     assert took >= 35 and not down and backend.stats["retries"] == 0
 
 
-def _server_group(port: int) -> int:
-    """The process group of the `vllm serve` listening on ``port`` (its leader's pid)."""
-    flag = f"\0--port\0{port}\0".encode()
-    for proc in Path("/proc").iterdir():
-        try:
-            cmdline = (proc / "cmdline").read_bytes()
-        except OSError:
-            continue
-        if b"serve" in cmdline and flag in cmdline and os.getpgid(int(proc.name)) == int(proc.name):
-            return int(proc.name)
-    raise AssertionError(f"no vllm serve process group on port {port}")
-
-
 def test_a_killed_autostarted_server_is_restarted_and_the_run_equals_an_uninterrupted_one(
     vllm_server, tmp_path
 ):
@@ -412,7 +399,7 @@ def test_a_killed_autostarted_server_is_restarted_and_the_run_equals_an_uninterr
         while time.monotonic() < deadline:
             if answers.exists() and len(answers.read_text().splitlines()) > 1 + 3 * 8:  # step 3 of 8
                 port = int(re.search(r"'port': (\d+)", (killed / "vllm_server.log").read_text()).group(1))
-                group = _server_group(port)
+                group = serving_process_group(port)
                 os.killpg(group, signal.SIGKILL)
                 kills.append(group)
                 return

@@ -67,6 +67,22 @@ def port_in_use(host: str, port: int) -> bool:
     return False
 
 
+def serving_process_group(port: int) -> int | None:
+    """The process group (its leader's pid) of the ``vllm serve`` listening on ``port``, if any:
+    what a soak samples and a test kills."""
+    flag = f"\0--port\0{port}\0".encode()
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            cmdline = (proc / "cmdline").read_bytes()
+            if b"serve" in cmdline and flag in cmdline and os.getpgid(int(proc.name)) == int(proc.name):
+                return int(proc.name)
+        except (OSError, ProcessLookupError):
+            continue
+    return None
+
+
 def _own_flags_refused(extra_flags: list[str]) -> list[str]:
     """``extra_flags`` without the flags that have keys of their own (ConfigError naming the key)."""
     for flag in ("--tensor-parallel-size", "--data-parallel-size", "--quantization"):
