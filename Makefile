@@ -8,7 +8,7 @@ export HF_HUB_OFFLINE ?= 1
 export WANDB_MODE ?= offline
 
 .DEFAULT_GOAL := help
-.PHONY: help install system-deps demo ablation figures phase-diagram test test-slow test-full mutation test-integration test-slurm slurm-up slurm-down vllm-cpu vllm-serve vllm-serve-tiny bench bench-gpu bench-gpu-dry docs lint format clean
+.PHONY: help install system-deps demo ablation baselines figures phase-diagram test test-slow test-full mutation test-integration test-slurm slurm-up slurm-down vllm-cpu vllm-serve vllm-serve-tiny bench bench-gpu bench-gpu-dry docs lint format clean
 
 help: ## show this help
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  \033[36m%-18s\033[0m %s\n", $$1, $$2}'
@@ -32,6 +32,11 @@ ABLATION_DIR ?= outputs/multirun/camera_ablation_cpu
 ablation: install ## the camera ablation at CPU scale: the study's 45-degree camera, front, and split, 3 seeds (~30-45 min), then its table
 	$(PY) -m vlmrm_exp --multirun camera=study45,front,split seed=0,1,2 hydra.sweep.dir=$(ABLATION_DIR)
 	$(PY) -m vlmrm_exp task=report task.multirun_dir=$(ABLATION_DIR) hydra.run.dir=$(ABLATION_DIR)/report
+
+BASELINES_DIR ?= outputs/multirun/baselines
+baselines: install ## every env solved with its own reward at the default CPU settings, 3 seeds (~1 h on 2 cores), then its success table with steps to success
+	$(PY) -m vlmrm_exp --multirun experiment=baselines task.progress_bar=false hydra.sweep.dir=$(BASELINES_DIR)
+	$(PY) -m vlmrm_exp task=success_table task.multirun_dir=$(BASELINES_DIR) hydra.run.dir=$(BASELINES_DIR)/table
 
 FIGURES_DIR ?= outputs/figures
 FIGURES_ARGS ?=

@@ -102,6 +102,39 @@ def test_success_table_calls_few_shot_only_runs_whose_model_was_shown_examples(t
     }
 
 
+def test_steps_to_success_is_the_first_curve_point_at_the_level_per_seed(tmp_path):
+    """Two seeds reach 0.8 (at 3000 and 5000 steps: mean 4000), one never does; the level is read."""
+    from omegaconf import OmegaConf
+
+    sweep = tmp_path / "sweep"
+    curves = {
+        0: [0.1, 0.5, 0.8, 0.9],  # 0.8 itself counts
+        1: [0.0, 0.2, 0.4, 0.79, 0.95],
+        2: [0.3, 0.6, 0.7],
+    }
+    for seed, rates in curves.items():
+        job = sweep / str(seed)
+        job.mkdir(parents=True)
+        OmegaConf.save(
+            compose(["env=cartpole", "rm=ground_truth", f"seed={seed}"]), job / "config.yaml", resolve=True
+        )
+        (job / "metrics.json").write_text(json.dumps({"success_rate": 1.0}))
+        curve = [{"timesteps": 1000 * (i + 1), "gt_success_rate": r} for i, r in enumerate(rates)]
+        (job / "training_curve.json").write_text(json.dumps(curve))
+    (row,) = run(
+        compose(["task=success_table", f"task.multirun_dir={sweep}", "verbose=false"]), tmp_path / "t"
+    )["rows"]
+    assert sorted(row["steps_to_success"]) == [3000, 5000] and row["steps to success"] == "4000 (2/3 seeds)"
+    (low,) = run(
+        compose(
+            ["task=success_table", f"task.multirun_dir={sweep}", "verbose=false", "task.success_level=0.5"]
+        ),
+        tmp_path / "t2",
+    )["rows"]
+    assert sorted(low["steps_to_success"]) == [2000, 2000, 4000]
+    assert "| 4000 (2/3 seeds) |" in (tmp_path / "t" / "success_table.md").read_text()
+
+
 @pytest.mark.slow  # reads the multirun of env_rm_dir
 def test_training_curves_are_the_mean_and_spread_over_seeds(env_rm_dir, tmp_path):
     result = run(compose(["task=training_curves", f"task.multirun_dir={env_rm_dir}"]), tmp_path)

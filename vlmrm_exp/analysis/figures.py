@@ -274,6 +274,14 @@ def _shots(job: Path, conf: dict) -> str:
     return "few-shot" if caps.examples else "zero-shot"
 
 
+def steps_to_success(job: Path, level: float) -> int | None:
+    """The first training step at which the job's rolling training success reached ``level``
+    (None: never, or no curve)."""
+    path = job / "training_curve.json"
+    curve = json.loads(path.read_text()) if path.is_file() else []
+    return next((int(p["timesteps"]) for p in curve if p.get("gt_success_rate", 0.0) >= level), None)
+
+
 def success_table(cfg: DictConfig, run_dir: Path) -> dict:
     from vlmrm_exp.analysis.multirun import write_tables
 
@@ -290,10 +298,12 @@ def success_table(cfg: DictConfig, run_dir: Path) -> dict:
             _shots(job, conf),
         )
         success = json.loads((job / "metrics.json").read_text()).get("success_rate")
-        cells.setdefault(key, {}).setdefault(conf.get("seed"), success)
+        reached = steps_to_success(job, float(cfg.task.get("success_level", 0.8)))
+        cells.setdefault(key, {}).setdefault(conf.get("seed"), (success, reached))
     rows = []
     for (env, rm, shots), by_seed in cells.items():
-        vals = np.array([v for v in by_seed.values() if v is not None], float)
+        vals = np.array([s for s, _ in by_seed.values() if s is not None], float)
+        steps = [r for _, r in by_seed.values() if r is not None]
         rows.append(
             {
                 "env": env,
@@ -303,11 +313,21 @@ def success_table(cfg: DictConfig, run_dir: Path) -> dict:
                 "success_rate": float(vals.mean()) if len(vals) else None,
                 "success_rate_std": float(vals.std()) if len(vals) else None,
                 "success": "n/a" if not len(vals) else f"{vals.mean():.2f} ± {vals.std():.2f}",
+                "steps_to_success": steps,
+                "steps to success": (
+                    f"{np.mean(steps):.0f} ({len(steps)}/{len(by_seed)} seeds)"
+                    if steps
+                    else f"never (0/{len(by_seed)})"
+                ),
                 "study": STUDY_SUCCESS.get((env, rm, shots), ""),
             }
         )
     rows.sort(key=lambda r: (r["env"], r["rm"], r["few_shot"] != "zero-shot"))
-    md = write_tables(rows, run_dir / "success_table", ["env", "rm", "few_shot", "n", "success", "study"])
+    md = write_tables(
+        rows,
+        run_dir / "success_table",
+        ["env", "rm", "few_shot", "n", "success", "steps to success", "study"],
+    )
     (run_dir / "success_table.json").write_text(json.dumps({"rows": rows}, indent=1))
     if cfg.verbose:
         print(md + f"  run dir: {run_dir}")
