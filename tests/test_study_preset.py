@@ -164,3 +164,30 @@ def test_study_scale_cfg_job_from_the_command_line():
     )
     assert job["algo"]["kwargs"]["learning_rate"] == 5e-4 and "her" not in job["algo"]
     assert job["prompt"]["style"] == "verbatim" and job["eval"]["n_episodes"] == 100
+
+
+def test_camera_sweep_and_split45_differ_from_study45_in_direction_only():
+    """camera=split45's two views and every arm of experiment=camera_sweep keep study45's distance
+    and lookat; split45's azimuths are study45's +-45 degrees at its elevation."""
+    from omegaconf import OmegaConf
+
+    study = compose(["env=fetch_reach", "camera=study45"]).camera.views.study45
+    split = compose(["env=fetch_reach", "camera=split45"]).camera
+    assert split.mode == "split" and list(split.views) == ["study45_left", "study45_right"]
+    left, right = split.views.study45_left, split.views.study45_right
+    assert (left.azimuth, right.azimuth) == (study.azimuth - 45, study.azimuth + 45)
+    for view in (left, right):
+        assert (view.elevation, view.distance, list(view.lookat)) == (
+            study.elevation,
+            study.distance,
+            list(study.lookat),
+        )
+    sweep = OmegaConf.load(Path(__file__).parents[1] / "sweeps" / "camera_sweep.yaml").hydra.sweeper.params
+    azimuths = [float(a) for a in sweep["env.views.study45.azimuth"].split(",")]
+    elevations = [float(e) for e in sweep["env.views.study45.elevation"].split(",")]
+    assert len(azimuths) >= 4 and len(elevations) >= 2 and study.azimuth in azimuths
+    arm = compose(
+        ["experiment=camera_sweep", "env.views.study45.azimuth=225", "env.views.study45.elevation=-40"]
+    )
+    view = arm.camera.views.study45
+    assert (view.azimuth, view.elevation, view.distance) == (225.0, -40.0, study.distance)

@@ -30,6 +30,9 @@ env:
     front: {azimuth: 180.0, elevation: -20.0, distance: 1.6, lookat: "${env.default_camera.lookat}"}
     side: {azimuth: 90.0, elevation: -20.0, distance: 1.6, lookat: "${env.default_camera.lookat}"}
     study45: {azimuth: 132.0, elevation: -14.0, distance: 2.5, lookat: "${env.default_camera.lookat}"}
+    # camera=split45: study45's distance and elevation, 45 degrees either side of its azimuth
+    study45_left: {azimuth: 87.0, elevation: -14.0, distance: 2.5, lookat: "${env.default_camera.lookat}"}
+    study45_right: {azimuth: 177.0, elevation: -14.0, distance: 2.5, lookat: "${env.default_camera.lookat}"}
   # FetchReach observations need normalising for SAC to train reliably (rl-baselines3-zoo does it too).
   normalize_obs: true
   # Ground truth: the final gripper-target distance is under the threshold (the study's "success

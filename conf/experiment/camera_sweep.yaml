@@ -1,0 +1,1 @@
+../../sweeps/camera_sweep.yaml
