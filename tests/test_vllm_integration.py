@@ -428,6 +428,79 @@ def test_a_killed_autostarted_server_is_restarted_and_the_run_equals_an_uninterr
     assert all(torch.equal(policies[0][k], policies[1][k]) for k in policies[1])
 
 
+@pytest.mark.parametrize("mode", ["absolute", "relative"])
+def test_a_full_few_shot_prompt_at_the_real_geometry_is_served_with_the_prefix_cache(mode, tmp_path):
+    """Qwen2.5-VL's released image processor (rm.tiny_processor=real; a 280x336 CartPole frame is
+    10 x 12 = 120 tokens) and the whole CartPole example set, both modes, on a server started
+    with the flags the run derives (max_model_len, images per prompt): every request carries
+    (images per request) x 120 image tokens, the run's start-up check agrees, and the second
+    step's few-shot prefix comes from the prefix cache."""
+    from vlmrm_exp.rewards.vlm import plan as sizing
+
+    overrides = [
+        "env=cartpole",
+        "env.render_size=[280,336]",
+        "few_shot=cartpole",
+        "rm=vlm_tiny",
+        "rm.backend=vllm",
+        "rm.tiny=qwen25_vl",
+        "rm.tiny_processor=real",
+        f"rm.tiny_dir={tmp_path / 'models'}",
+        f"rm.mode={mode}",
+        "rm.vllm.server.autostart=false",
+    ]
+    cfg = compose(overrides)
+    rm = OmegaConf.to_container(cfg.rm, resolve=True)
+    few_shot = OmegaConf.to_container(cfg.few_shot, resolve=True)
+    geometry = sizing.request_geometry(rm, few_shot, OmegaConf.to_container(cfg.env, resolve=True))
+    sizing.check_prompt_fits(rm, few_shot, OmegaConf.to_container(cfg.env, resolve=True))  # fits: no error
+    images = Conversation(rm["prompt"] or cfg.prompt.vlm, mode, few_shot, "cartpole").images_per_request
+    model = tiny.build("qwen25_vl", tmp_path / "models", processor="real")
+    settings = dict(rm["vllm"]["server"], port=None, executable=str(LOCAL_VLLM.resolve()))
+    server = VLLMServer(model, images_per_prompt=images, log_dir=tmp_path, **settings).start()
+    try:
+        assert f'"image": {images}' in " ".join(server.args)
+        assert server.args[server.args.index("--max-model-len") + 1] == str(settings["max_model_len"])
+        scorer = Scorer(compose([*overrides, f"rm.vllm.endpoints=[{server.url}]"]), tmp_path / "run")
+        states = [{"pole_angle": a} for a in (0.0, 0.05, -0.1, 0.15)]
+        frames = scorer.renderer(states)
+        n = len(frames)
+        per_step = []
+        for step in (1, 2):  # relative mode: the second step compares with the first
+            batch = RewardBatch(
+                frames,
+                [{"env_index": i, "episode_step": step, "episode_start": step == 1} for i in range(n)],
+                np.zeros(n),
+            )
+            before = [
+                _metric(server.url, k) for k in ("vllm:prompt_tokens_total", "vllm:prefix_cache_hits_total")
+            ]
+            before.append(_metric(server.url, "vllm:request_success_total"))
+            rewards = scorer.model.score(batch)
+            after = [
+                _metric(server.url, k) for k in ("vllm:prompt_tokens_total", "vllm:prefix_cache_hits_total")
+            ]
+            requests = _metric(server.url, "vllm:request_success_total") - before[2]
+            per_step.append((requests, (after[0] - before[0]) / max(requests, 1), after[1] - before[1]))
+            assert np.isfinite(rewards).all()
+        stats = dict(scorer.model.stats)
+        scorer.close()
+    finally:
+        server.close()
+    assert stats["backend_errors"] == 0
+    requests, tokens, hits = per_step[-1]
+    assert requests == n
+    assert geometry.image_tokens == images * 120  # every image of a request at 120 tokens
+    # the server saw at least the image tokens the geometry counts, and the text around them
+    assert tokens >= geometry.image_tokens and tokens <= settings["max_model_len"]
+    # the few-shot prefix of the second step's requests came from the cache
+    prefix = (images - (2 if mode == "relative" else 1)) * 120
+    assert hits >= n * 0.8 * prefix, (hits, n, prefix)
+    print(
+        f"\n{mode}: {tokens:.0f} prompt tokens a request ({geometry.image_tokens} image), {hits:.0f} cached"
+    )
+
+
 # ---- last of the session server: it is killed (this stops it)
 
 
