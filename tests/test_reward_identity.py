@@ -38,6 +38,8 @@ REFUSED = [
     (VLLM, "rm.vllm.jpeg_quality=50", "rm.vllm.jpeg_quality"),
     (VLLM, "rm.vllm.server.extra_flags=[--kv-cache-dtype,fp8]", "rm.vllm.server.extra_flags"),
     (VLLM, "rm.vllm.server.quantization=fp8", "rm.vllm.server.quantization"),
+    # tensor parallelism splits the matmuls: a greedy answer may change
+    (VLLM, "rm.vllm.server.parallel={tensor:2,data:1}", "resolved.rm.vllm.server.tensor_parallel"),
     (VLM, "rm.tiny_processor=real", "rm.tiny_processor"),
     (VLLM, "rm.vllm.served_model_name=other", "rm.vllm.served_model_name"),
     (VLM, "scoring.every_k=2", "scoring.every_k"),
@@ -72,7 +74,7 @@ ACCEPTED = [
     (VLM, "rm.vllm.timeout_s=5"),
     (VLM, "rm.vllm.server.port=8123"),
     (VLM, "rm.vllm.endpoints=[http://127.0.0.1:9000/v1]"),
-    (VLLM, "rm.vllm.server.parallel={tensor:2,data:1}"),
+    (VLLM, "rm.vllm.server.parallel={tensor:1,data:2}"),  # replicas compute alike
     (VLM, "+rm.card={params_b:1.0,dtype:float32}"),
     (CLIP, "device=cpu"),
     (CLIP, "rm.batch_size=8"),
@@ -167,3 +169,22 @@ def test_random_weights_make_the_seed_part_of_the_reward():
     assert table("clip_tiny", 0) != table("clip_tiny", 1)
     assert table("clip_tiny", 0)["resolved"]["seed"] == 0
     assert table("clip", 0) == table("clip", 1)
+
+
+def test_parallel_auto_counts_the_tensor_parallel_size_it_plans_for_the_visible_gpus(
+    checkpoint_of, monkeypatch
+):
+    """Gemma-3-27B bf16 plans tensor 2 on 4 x 48 GiB and tensor 1 (data 4) on 4 x 80 GiB: a run
+    checkpointed on the one is not resumed on the other, and on the same cards it is."""
+    from vlmrm_exp import device
+
+    base = ["env=fetch_reach", "camera=front", "rm=gemma3"]
+    monkeypatch.setattr(device, "gpu_inventory", lambda: (4, 48.0, "A6000"))
+    run_dir = checkpoint_of(base)
+    assert find_resume_checkpoint(compose(base), run_dir) is not None
+    monkeypatch.setattr(device, "gpu_inventory", lambda: (4, 80.0, "H100"))
+    with pytest.raises(
+        ConfigError,
+        match=r"^resolved.rm.vllm.server.tensor_parallel=1: .* with resolved.rm.vllm.server.tensor_parallel=2;",
+    ):
+        find_resume_checkpoint(compose(base), run_dir)

@@ -97,8 +97,9 @@ def _drop(tree: dict, key: str) -> None:
 def resolved_auto(cfg: DictConfig) -> dict:
     """What the reward model's ``auto`` numeric settings resolve to here: CLIP's
     ``rm.precision=auto`` (bf16 on CUDA and on CPUs with bf16 units) and the transformers
-    backend's ``dtype=auto`` (bf16 on CUDA). A resume on another kind of machine is refused
-    where they would differ. Declared random weights add the seed they are drawn from, so a
+    backend's ``dtype=auto`` (bf16 on CUDA), and an autostarted vLLM server's tensor-parallel
+    size (``parallel=auto`` plans it for the visible GPUs). A resume on another kind of machine is
+    refused where they would differ. Declared random weights add the seed they are drawn from, so a
     reward table of one seed's random CLIP is not reused by another seed. rm=ensemble's members
     count each as its own (``rm.members.<i>.precision``)."""
     out = _resolved(cfg.rm, "rm", cfg.seed)
@@ -119,6 +120,15 @@ def _resolved(rm: DictConfig, key: str, seed) -> dict:
         out[f"{key}.transformers.dtype"] = "bfloat16" if device.startswith("cuda") else "float32"
     if rm.get("random_weights"):  # CLIP draws declared random weights from the run's seed
         out["seed"] = seed
+    server = OmegaConf.select(rm, "vllm.server")
+    if rm.get("backend") == "vllm" and server is not None and server.get("autostart"):
+        # Tensor parallelism splits the matmuls, so its size can change a greedy answer; data
+        # parallel replicas compute alike. parallel=auto resolves on this machine's GPUs.
+        from vlmrm_exp.rewards.vlm.plan import server_layout
+
+        container = OmegaConf.to_container(server, resolve=True)
+        card = OmegaConf.to_container(rm.card, resolve=True) if rm.get("card") is not None else None
+        out[f"{key}.vllm.server.tensor_parallel"] = server_layout(container, card).tensor
     return out
 
 
