@@ -12,4 +12,6 @@ env:
   action_space: discrete
   default_algo: a2c
   n_envs: 8
-  total_timesteps: 100000
+  # Ours: rl-baselines3-zoo's budget for A2C on CartPole-v1. At 100k the ground truth left A2C
+  # (lr 5e-4) at 0% success (seed 0: returns peaked near 270 and fell back; experiment=baselines).
+  total_timesteps: 500000

@@ -12,7 +12,9 @@ env:
   action_space: discrete
   default_algo: ppo
   n_envs: 8
-  total_timesteps: 200000
+  # Ours. At 200k the ground truth's rolling training success reached 1.0 but the deterministic
+  # evaluation policy delivered in 61% of episodes (seed 0; experiment=baselines).
+  total_timesteps: 400000
   # Taxi draws fixed-size tiles and keeps this size.
   render_size: [456, 536]
   algo_kwargs:
