@@ -6,7 +6,7 @@
 # calibrated surrogate; an ensemble of depth_blind from two cameras), 3 seeds each: 24 runs of
 # about 3-8 minutes here.
 #   python -m vlmrm_exp -m experiment=mitigations hydra.sweep.dir=outputs/multirun/mitigations_cpu
-#   python -m vlmrm_exp task=report task.multirun_dir=outputs/multirun/mitigations_cpu 'task.metrics=[success_rate,within_0_12,corridor_share_all,corridor_spread,rm/view_std_mean,rm/view_penalty_share,rm/member_std_mean]'
+#   python -m vlmrm_exp task=report task.multirun_dir=outputs/multirun/mitigations_cpu 'task.metrics=[success_rate,within_0_12,corridor_fraction_failures,corridor_share_0_05,corridor_spread_std,rm/view_std_mean,rm/view_penalty_share,rm/member_std_mean]'
 # One row at one seed:
 #   python -m vlmrm_exp experiment=mitigations mitigation=penalty_2 seed=0
 # conf/experiment/mitigations.yaml links here, so Hydra finds it as experiment=mitigations.
