@@ -34,9 +34,10 @@ ablation: install ## the camera ablation at CPU scale: the study's 45-degree cam
 	$(PY) -m vlmrm_exp task=report task.multirun_dir=$(ABLATION_DIR) hydra.run.dir=$(ABLATION_DIR)/report
 
 BASELINES_DIR ?= outputs/multirun/baselines
-baselines: install ## every env solved with its own reward at the default CPU settings, 3 seeds (~1 h on 2 cores), then its success table with steps to success
-	$(PY) -m vlmrm_exp --multirun experiment=baselines task.progress_bar=false hydra.sweep.dir=$(BASELINES_DIR)
-	$(PY) -m vlmrm_exp task=success_table task.multirun_dir=$(BASELINES_DIR) hydra.run.dir=$(BASELINES_DIR)/table
+baselines: install ## every env solved with its own reward (FetchReach: the study's DDPG+HER), 3 seeds (~1.5 h on 2 cores), then its success table with steps to success
+	$(PY) -m vlmrm_exp --multirun experiment=baselines task.progress_bar=false hydra.sweep.dir=$(BASELINES_DIR)/envs
+	$(PY) -m vlmrm_exp --multirun experiment=study env=fetch_reach rm=ground_truth seed=0,1,2 task.progress_bar=false task.video.n_episodes=0 hydra.sweep.dir=$(BASELINES_DIR)/fetch_reach
+	$(PY) -m vlmrm_exp task=success_table 'task.multirun_dir=[$(BASELINES_DIR)/envs,$(BASELINES_DIR)/fetch_reach]' hydra.run.dir=$(BASELINES_DIR)/table
 
 FIGURES_DIR ?= outputs/figures
 FIGURES_ARGS ?=

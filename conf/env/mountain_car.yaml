@@ -14,9 +14,23 @@ env:
   action_space: continuous
   default_algo: sac
   n_envs: 4
-  total_timesteps: 20000
+  # Ours, from rl-baselines3-zoo's tuned SAC for MountainCarContinuous-v0 (gSDE exploration, 50k
+  # steps): with SB3's defaults at 20k the ground truth's agent learned to stand still (return
+  # -0.03, 0% success; experiment=baselines, seed 0).
+  total_timesteps: 50000
   algo_kwargs:
-    sac: {learning_rate: 3.0e-4}
+    sac:
+      learning_rate: 3.0e-4
+      use_sde: true
+      ent_coef: 0.1
+      train_freq: 32
+      gradient_steps: 32
+      gamma: 0.9999
+      tau: 0.01
+      learning_starts: 0
+      batch_size: 512
+      buffer_size: 50000
+      policy_kwargs: {log_std_init: -3.67, net_arch: [64, 64]}
 
 prompt:
   name: mountain_car
