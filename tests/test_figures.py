@@ -102,15 +102,16 @@ def test_success_table_calls_few_shot_only_runs_whose_model_was_shown_examples(t
     }
 
 
-def test_steps_to_success_is_the_first_curve_point_at_the_level_per_seed(tmp_path):
-    """Two seeds reach 0.8 (at 3000 and 5000 steps: mean 4000), one never does; the level is read."""
+def test_steps_to_success_is_where_the_level_is_reached_and_held_per_seed(tmp_path):
+    """Seed 0 holds 0.8 from 3000 steps, seed 1 from 5000 (a lucky 1.0 at 1000 that fell back does
+    not count), seed 2 never: mean 4000 over 2 of 3; at level 0.5 the holds start earlier."""
     from omegaconf import OmegaConf
 
     sweep = tmp_path / "sweep"
     curves = {
         0: [0.1, 0.5, 0.8, 0.9],  # 0.8 itself counts
-        1: [0.0, 0.2, 0.4, 0.79, 0.95],
-        2: [0.3, 0.6, 0.7],
+        1: [1.0, 0.2, 0.4, 0.79, 0.95],
+        2: [0.3, 0.9, 0.7],
     }
     for seed, rates in curves.items():
         job = sweep / str(seed)

@@ -5,7 +5,7 @@
 name: success_table
 _target_: vlmrm_exp.analysis.figures.success_table
 multirun_dir: null
-# steps to success: the first training step at which the rolling training success (the last
-# task.window=100 episodes of the run) reaches this level; our choice (the paper gives none).
+# steps to success: the first training step from which the rolling training success (over the
+# last 100 episodes) stays at this level or above to the end; our choice (the paper gives none).
 success_level: 0.8
 progress_bar: false

@@ -275,11 +275,18 @@ def _shots(job: Path, conf: dict) -> str:
 
 
 def steps_to_success(job: Path, level: float) -> int | None:
-    """The first training step at which the job's rolling training success reached ``level``
-    (None: never, or no curve)."""
+    """The first training step from which the job's rolling training success stays at ``level`` or
+    above to the end (None: never, or no curve). Held, not first reached: the first points average
+    a handful of episodes, and a lucky early one says nothing."""
     path = job / "training_curve.json"
     curve = json.loads(path.read_text()) if path.is_file() else []
-    return next((int(p["timesteps"]) for p in curve if p.get("gt_success_rate", 0.0) >= level), None)
+    held = None
+    for point in curve:
+        if point.get("gt_success_rate", 0.0) >= level:
+            held = int(point["timesteps"]) if held is None else held
+        else:
+            held = None
+    return held
 
 
 def success_table(cfg: DictConfig, run_dir: Path) -> dict:
