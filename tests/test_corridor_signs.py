@@ -44,6 +44,9 @@ def test_the_figure_reads_runs_and_marks_the_study(tmp_path):
     job.joinpath("metrics.json").write_text(json.dumps(m))
     (row,) = run_products([tmp_path / "sweep"])
     assert row["product"] == pytest.approx(-0.99 * 0.95 * -0.95) and row["camera"] == "study45"
+    views = {"camera": {"views": {"study45": {"azimuth": 225.0, "elevation": -40.0, "distance": 2.5}}}}
+    job.joinpath("config.yaml").write_text(json.dumps(views))  # JSON is YAML
+    assert run_products([tmp_path / "sweep"])[0]["camera"] == "study45 az 225 el -40"
     assert main(["--out", str(tmp_path / "fig.png"), "--runs", str(tmp_path / "sweep")]) == 0
     summary = json.loads((tmp_path / "fig.json").read_text())
     assert (tmp_path / "fig.png").stat().st_size > 10_000 and summary["study_product"] < 0

@@ -40,6 +40,21 @@ def product(corr: dict) -> float:
     return float(np.prod([corr[name] for name, _, _ in PAIRS]))
 
 
+def camera_label(job: Path, reference: str | None) -> str:
+    """The reference view as "<name> az <azimuth> el <elevation>" from the job's config.yaml (a
+    camera sweep keeps the view's name and changes its angles); the name alone without one."""
+    import yaml
+
+    path = job / "config.yaml"
+    view = None
+    if path.is_file() and reference:
+        views = ((yaml.safe_load(path.read_text()) or {}).get("camera") or {}).get("views") or {}
+        view = views.get(reference)
+    if not isinstance(view, dict) or "azimuth" not in view:
+        return str(reference)
+    return f"{reference} az {view['azimuth']:g} el {view['elevation']:g}"
+
+
 def run_products(dirs: list[Path]) -> list[dict]:
     """Each job's measured correlations (metrics.json's offset_corr_*) and camera, under ``dirs``."""
     rows = []
@@ -52,7 +67,7 @@ def run_products(dirs: list[Path]) -> list[dict]:
             rows.append(
                 {
                     "job": metrics.parent.name,
-                    "camera": m.get("reference_camera"),
+                    "camera": camera_label(metrics.parent, m.get("reference_camera")),
                     **corr,
                     "product": product(corr),
                 }
