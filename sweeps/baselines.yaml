@@ -22,5 +22,5 @@ task:
 hydra:
   sweeper:
     params:
-      env: cartpole,pendulum,mountain_car,minigrid,taxi
+      env: glob(*,exclude=fetch_reach)  # every env config but FetchReach (its own line above)
       seed: 0,1,2

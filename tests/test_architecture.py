@@ -242,13 +242,14 @@ def test_a_new_env_is_its_adapter_and_one_config_file(tmp_path):
     assert [p.relative_to(conf) for p in conf.rglob("*.yaml") if "mountain_car" in p.read_text()] == [
         Path("env/mountain_car.yaml")
     ]
-    truth = run(compose(["env=mountain_car", "total_timesteps=200", "eval.n_episodes=2"]), tmp_path / "gt")
-    assert truth["rm_return_mean"] == truth["gt_return_mean"] and truth["rm_calls"] == 200
+    # 256: a whole number of the tuned SAC's rollouts (train_freq 32 steps per env)
+    truth = run(compose(["env=mountain_car", "total_timesteps=256", "eval.n_episodes=2"]), tmp_path / "gt")
+    assert truth["rm_return_mean"] == truth["gt_return_mean"] and truth["rm_calls"] == 256
     pixels = run(
-        compose(["env=mountain_car", "rm=clip_tiny", "total_timesteps=200", "eval.n_episodes=0"]),
+        compose(["env=mountain_car", "rm=clip_tiny", "total_timesteps=256", "eval.n_episodes=0"]),
         tmp_path / "clip",
     )
-    assert pixels["rm_calls"] == 200 and pixels["rm/image_forwards"] == 100  # 2 envs: one forward per step
+    assert pixels["rm_calls"] == 256 and pixels["rm/image_forwards"] == 128  # 2 envs: one forward per step
 
 
 @pytest.mark.slow  # subprocess, multirun or long: the slow tier (make test-slow)
