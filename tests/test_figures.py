@@ -70,7 +70,7 @@ def test_env_rm_preset_sweeps_few_shot_and_the_success_table_reads_it(env_rm_dir
     assert row["success_rate"] == pytest.approx(np.mean(values))
     assert row["success_rate_std"] == pytest.approx(np.std(values))
     md = (tmp_path / "success_table.md").read_text()
-    assert md.splitlines()[0] == "| env | rm | few_shot | n | success | study |"
+    assert md.splitlines()[0] == "| env | rm | few_shot | n | success | steps to success | study |"
 
 
 def test_success_table_calls_few_shot_only_runs_whose_model_was_shown_examples(tmp_path):
