@@ -249,7 +249,12 @@ def test_every_command_in_readme_and_docs_composes(monkeypatch):
 def swept_options_exist(cfg) -> None:
     """An experiment's own sweep (hydra.sweeper.params) names options that exist."""
     for key, values in (OmegaConf.select(cfg, "hydra.sweeper.params") or {}).items():
-        if (CONF / key).is_dir():
+        glob = re.fullmatch(r"glob\(\*,exclude=(\w+)\)", str(values).split("#")[0].strip())
+        if (CONF / key).is_dir() and glob:  # every option but one: that one exists
+            assert (CONF / key / f"{glob.group(1)}.yaml").exists(), (
+                f"sweep param {key}={values}: no such option"
+            )
+        elif (CONF / key).is_dir():
             for value in str(values).split(","):
                 if "${" not in value and "$\\{" not in value:
                     assert (CONF / key / f"{value}.yaml").exists(), (
