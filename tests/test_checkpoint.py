@@ -547,3 +547,39 @@ def test_a_slurm_job_whose_reward_model_is_lost_requeues_itself_a_bounded_number
     assert third.startswith("; SLURM job 41 requeued (3 of")
     assert spent == "; SLURM job 41 not requeued: requeued 3 times already (task.checkpoint.requeues=3)"
     assert calls.read_text().splitlines() == ["requeue 41", "requeue 41"]
+
+
+def test_a_signal_that_arrives_while_the_reward_model_is_lost_stops_the_run_as_the_signal(
+    tmp_path, capsys, monkeypatch
+):
+    """The backend gives up waiting for its server when a pre-emption signal is pending; the run
+    then checkpoints and exits as for the signal (143, handed on to submitit's handler), not 75."""
+    import signal
+
+    from vlmrm_exp.errors import RunInterrupted
+    from vlmrm_exp.learn import signals
+    from vlmrm_exp.run import run
+
+    calls = {"n": 0}
+    score = DepthBlindReward.score
+
+    def lost_under_sigterm(self, batch):
+        calls["n"] += 1
+        if calls["n"] > 40:
+            signals._ACTIVE[-1].received = signal.SIGTERM  # arrived while the server was waited for
+            raise RewardModelUnavailable("vLLM server lost; a stop signal arrived while waiting for it")
+        return score(self, batch)
+
+    cfg = compose(FAST + ["task.checkpoint.every=0"])
+    with monkeypatch.context() as patch:
+        patch.setattr(DepthBlindReward, "score", lost_under_sigterm)
+        with pytest.raises(RunInterrupted) as stop:
+            run(cfg, tmp_path)
+    assert stop.value.code == 143
+    assert (
+        capsys.readouterr()
+        .err.strip()
+        .splitlines()[-1]
+        .startswith("interrupted by SIGTERM at step 80/300: checkpoint saved")
+    )
+    assert _meta(tmp_path)["num_timesteps"] == 40 * N_ENVS and not signals._ACTIVE

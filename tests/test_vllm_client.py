@@ -548,3 +548,42 @@ def test_a_server_you_started_that_stays_away_stops_the_run_after_wait_s():
         assert 1.5 <= time.monotonic() - started < 10 and backend.stats["server_restarts"] == 0
     finally:
         backend.close()
+
+
+def test_a_pending_stop_signal_cuts_the_wait_for_a_lost_server_short():
+    """SLURM follows its pre-emption signal with a kill: a run waiting rm.vllm.wait_s for its server
+    must give up at once and checkpoint (run.learn then stops as for the signal)."""
+    from vlmrm_exp.learn.signals import SignalCatcher
+
+    server = _ScriptedServer([(200, _reply("0"))])
+    backend = VLLMBackend(
+        "m",
+        endpoints=[server.url],
+        wait_s=120,
+        dead_after_s=0.5,
+        health_interval_s=0.2,
+        retries=1,
+        backoff_s=0.05,
+    )
+    catcher = SignalCatcher()
+    try:
+        server.close()
+        with catcher:
+            threading.Timer(2.0, lambda: setattr(catcher, "received", signal.SIGTERM)).start()
+            started = time.monotonic()
+            with pytest.raises(RewardModelUnavailable, match="; a stop signal arrived while waiting for it$"):
+                backend.generate([_ask()])
+            assert time.monotonic() - started < 10  # not the 120 s wait
+    finally:
+        backend.close()
+
+
+def test_a_pending_stop_signal_stops_a_restart_that_is_still_starting(tmp_path):
+    """A restarted server that takes long to come up is given up (and stopped) once a signal is pending."""
+    exe = _script(tmp_path / "vllm", f"sleep 300 &\necho $! > {tmp_path}/worker.pid\nwait\n")  # never healthy
+    server = VLLMServer("m", executable=exe, port=None, log_dir=tmp_path, startup_timeout_s=600)
+    calls = []
+    started = time.monotonic()
+    with pytest.raises(TimeoutError, match="given up after"):
+        server.start(give_up=lambda: calls.append(1) or len(calls) >= 3)
+    assert time.monotonic() - started < 30 and server.proc is None

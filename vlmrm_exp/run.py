@@ -267,6 +267,9 @@ def learn(pipeline: Pipeline) -> float:
             raise (e.__cause__ or e) from None
         except RewardModelUnavailable as e:
             steps = checkpointer.save(inside_step=True)
+            if signals.received is not None:  # pre-empted while the server was waited for: a signal's stop
+                message = stop_message(signals.received, steps, cfg.total_timesteps, run_dir)
+                raise RunInterrupted(signal_exit_code(signals.received), message, signals.forward) from None
             requeued = requeue_slurm_job(int(OmegaConf.select(cfg, "task.checkpoint.requeues", default=0)))
             raise RunInterrupted(
                 EXIT_RM_LOST,

@@ -24,6 +24,7 @@ import socket
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from urllib.parse import urlsplit
 
@@ -172,8 +173,9 @@ class VLLMServer:
         """The OpenAI-compatible base URL clients use."""
         return f"http://{self.host}:{self.port}/v1"
 
-    def start(self) -> VLLMServer:
-        """Start the process and wait until /health answers (or fail with the log's last lines)."""
+    def start(self, give_up: Callable[[], bool] | None = None) -> VLLMServer:
+        """Start the process and wait until /health answers (or fail with the log's last lines);
+        ``give_up``: asked every second, True stops the wait (and the server)."""
         import httpx
 
         if port_in_use(self.host, self.port):
@@ -209,6 +211,9 @@ class VLLMServer:
             except httpx.HTTPError:
                 pass
             waited = time.monotonic() - started
+            if give_up is not None and give_up():
+                self.close()
+                raise TimeoutError(f"vllm serve {self.model}: given up after {waited:.0f} s of start-up")
             if waited > self.startup_timeout_s:
                 self.close()
                 raise TimeoutError(
@@ -220,7 +225,7 @@ class VLLMServer:
                 log.info("waiting for the vLLM server (%.0f s so far, log: %s)", waited, self.log_path)
             time.sleep(1.0)
 
-    def restart(self, port_wait_s: float = 30.0) -> VLLMServer:
+    def restart(self, port_wait_s: float = 30.0, give_up: Callable[[], bool] | None = None) -> VLLMServer:
         """Kill what is left of the server and start it again on the same port (its clients keep
         their URL). SIGKILL, not SIGTERM: a hung (stopped) process would never act on SIGTERM."""
         proc, self.proc = self.proc, None
@@ -233,7 +238,7 @@ class VLLMServer:
         deadline = time.monotonic() + port_wait_s
         while port_in_use(self.host, self.port) and time.monotonic() < deadline:
             time.sleep(0.5)  # the killed workers' sockets close as the kernel reaps them
-        return self.start()
+        return self.start(give_up)
 
     def process_env(self) -> dict:
         env = {**os.environ, **self.env}

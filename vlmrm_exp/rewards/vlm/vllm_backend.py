@@ -445,7 +445,12 @@ class VLLMBackend(VLMBackend):
 
     def _recover(self, lost: RewardModelUnavailable) -> str | None:
         """After ``lost``: None once a server answers again (ours restarted, yours back within
-        ``wait_s``), else why the run stops (the restarts spent, the wait run out)."""
+        ``wait_s``), else why the run stops (the restarts spent, the wait run out, a pre-emption
+        signal: the run must checkpoint now, not after a long wait)."""
+        from vlmrm_exp.learn.signals import stop_pending
+
+        if stop_pending():
+            return "; a stop signal is pending: not waiting for it"
         if self.server is not None:
             if self.stats["server_restarts"] >= self.max_restarts:
                 return f"; rm.vllm.server.restarts={self.max_restarts} spent"
@@ -457,7 +462,7 @@ class VLLMBackend(VLMBackend):
                 self.max_restarts,
             )
             try:
-                self.server.restart()
+                self.server.restart(give_up=stop_pending)
             except (OSError, RuntimeError, TimeoutError) as e:
                 return f"; restarting it failed: {e}"
         else:
@@ -468,6 +473,8 @@ class VLLMBackend(VLMBackend):
             while not self._any_up():
                 if time.monotonic() > deadline:
                     return f"; not back within rm.vllm.wait_s={self.wait_s:g} s"
+                if stop_pending():
+                    return "; a stop signal arrived while waiting for it"
                 time.sleep(self.health_interval_s)
             self.stats["server_restarts"] += 1
         self._run(self._revive())
