@@ -556,8 +556,8 @@ def test_a_signal_that_arrives_while_the_reward_model_is_lost_stops_the_run_as_t
     then checkpoints and exits as for the signal (143, handed on to submitit's handler), not 75."""
     import signal
 
+    from vlmrm_exp import errors
     from vlmrm_exp.errors import RunInterrupted
-    from vlmrm_exp.learn import signals
     from vlmrm_exp.run import run
 
     calls = {"n": 0}
@@ -566,7 +566,7 @@ def test_a_signal_that_arrives_while_the_reward_model_is_lost_stops_the_run_as_t
     def lost_under_sigterm(self, batch):
         calls["n"] += 1
         if calls["n"] > 40:
-            signals._ACTIVE[-1].received = signal.SIGTERM  # arrived while the server was waited for
+            errors.SIGNAL_CATCHERS[-1].received = signal.SIGTERM  # arrived while the server was waited for
             raise RewardModelUnavailable("vLLM server lost; a stop signal arrived while waiting for it")
         return score(self, batch)
 
@@ -582,4 +582,4 @@ def test_a_signal_that_arrives_while_the_reward_model_is_lost_stops_the_run_as_t
         .splitlines()[-1]
         .startswith("interrupted by SIGTERM at step 80/300: checkpoint saved")
     )
-    assert _meta(tmp_path)["num_timesteps"] == 40 * N_ENVS and not signals._ACTIVE
+    assert _meta(tmp_path)["num_timesteps"] == 40 * N_ENVS and not errors.SIGNAL_CATCHERS

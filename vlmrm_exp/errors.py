@@ -42,3 +42,15 @@ class RunInterrupted(SystemExit):
         """Hand the signal to the handler installed before ours (submitit requeues and exits there)."""
         if self._forward is not None:
             self._forward()
+
+
+# The pre-emption signal catchers in effect (learn/signals.py's SignalCatcher, one per training
+# run), here so that code below the learner can ask whether a stop is pending.
+SIGNAL_CATCHERS: list = []
+
+
+def stop_pending() -> bool:
+    """A pre-emption signal arrived and the run has not acted on it yet. Long waits inside a step
+    (a lost vLLM server waited for or restarted) give up on it, so that the checkpoint is written
+    before SLURM's kill follows its signal."""
+    return any(c.received is not None for c in SIGNAL_CATCHERS)

@@ -14,6 +14,8 @@ import threading
 from pathlib import Path
 from typing import Self
 
+from vlmrm_exp.errors import SIGNAL_CATCHERS
+
 log = logging.getLogger("vlmrm_exp")
 
 
@@ -35,16 +37,6 @@ def preemption_signals() -> list[int]:
     return sigs
 
 
-_ACTIVE: list[SignalCatcher] = []  # the catchers in effect (one per training run in this process)
-
-
-def stop_pending() -> bool:
-    """A pre-emption signal arrived and the run has not acted on it yet. Long waits inside a step
-    (a lost vLLM server waited for or restarted) give up on it, so that the checkpoint is written
-    before SLURM's kill follows its signal."""
-    return any(c.received is not None for c in _ACTIVE)
-
-
 class SignalCatcher:
     """Turns preemption signals into a flag checked between steps; restores the old handlers on exit.
 
@@ -59,7 +51,7 @@ class SignalCatcher:
     def __enter__(self) -> Self:
         if threading.current_thread() is not threading.main_thread():
             return self  # only the main thread may set handlers; the run then stops only by being killed
-        _ACTIVE.append(self)
+        SIGNAL_CATCHERS.append(self)
         for sig in preemption_signals():
             self._previous[sig] = signal.signal(sig, self._handle)
         return self
@@ -72,8 +64,8 @@ class SignalCatcher:
     def __exit__(self, *exc) -> None:
         for sig, handler in self._previous.items():
             signal.signal(sig, handler)
-        if self in _ACTIVE:
-            _ACTIVE.remove(self)
+        if self in SIGNAL_CATCHERS:
+            SIGNAL_CATCHERS.remove(self)
 
     def forward(self) -> None:
         """Call the handler that was installed before ours (submitit requeues and exits there)."""

@@ -447,7 +447,7 @@ class VLLMBackend(VLMBackend):
         """After ``lost``: None once a server answers again (ours restarted, yours back within
         ``wait_s``), else why the run stops (the restarts spent, the wait run out, a pre-emption
         signal: the run must checkpoint now, not after a long wait)."""
-        from vlmrm_exp.learn.signals import stop_pending
+        from vlmrm_exp.errors import stop_pending
 
         if stop_pending():
             return "; a stop signal is pending: not waiting for it"
