@@ -500,18 +500,23 @@ def _serve_on(port: int) -> _ScriptedServer:
     return _ScriptedServer([], port=port)
 
 
-def test_a_server_you_started_is_waited_for_up_to_wait_s(tmp_path):
-    server = _ScriptedServer([(200, _reply("0")), (200, _reply("7"))])
-    port = server.port
-    backend = VLLMBackend(
+def _waiting_backend(url: str, wait_s: float) -> VLLMBackend:
+    """A backend on a server the user started: down after 0.5 s of silence, then waited for."""
+    return VLLMBackend(
         "m",
-        endpoints=[server.url],
-        wait_s=30,
+        endpoints=[url],
+        wait_s=wait_s,
         dead_after_s=0.5,
         health_interval_s=0.2,
         retries=1,
         backoff_s=0.05,
     )
+
+
+def test_a_server_you_started_is_waited_for_up_to_wait_s(tmp_path):
+    server = _ScriptedServer([(200, _reply("0")), (200, _reply("7"))])
+    port = server.port
+    backend = _waiting_backend(server.url, wait_s=30)
     back = {}
     try:
         server.close()  # gone: connections refused
@@ -531,15 +536,7 @@ def test_a_server_you_started_is_waited_for_up_to_wait_s(tmp_path):
 
 def test_a_server_you_started_that_stays_away_stops_the_run_after_wait_s():
     server = _ScriptedServer([(200, _reply("0"))])
-    backend = VLLMBackend(
-        "m",
-        endpoints=[server.url],
-        wait_s=1.5,
-        dead_after_s=0.5,
-        health_interval_s=0.2,
-        retries=1,
-        backoff_s=0.05,
-    )
+    backend = _waiting_backend(server.url, wait_s=1.5)
     try:
         server.close()
         started = time.monotonic()
@@ -556,15 +553,7 @@ def test_a_pending_stop_signal_cuts_the_wait_for_a_lost_server_short():
     from vlmrm_exp.learn.signals import SignalCatcher
 
     server = _ScriptedServer([(200, _reply("0"))])
-    backend = VLLMBackend(
-        "m",
-        endpoints=[server.url],
-        wait_s=120,
-        dead_after_s=0.5,
-        health_interval_s=0.2,
-        retries=1,
-        backoff_s=0.05,
-    )
+    backend = _waiting_backend(server.url, wait_s=120)
     catcher = SignalCatcher()
     try:
         server.close()

@@ -228,7 +228,7 @@ def learn(pipeline: Pipeline) -> float:
     from vlmrm_exp.errors import EXIT_RM_LOST, RunInterrupted, signal_exit_code
     from vlmrm_exp.learn.checkpoint import CHECKPOINT_NAME
     from vlmrm_exp.learn.checkpointer import Checkpointer
-    from vlmrm_exp.learn.requeue import requeue_slurm_job
+    from vlmrm_exp.learn.requeue import requeue_after_loss
     from vlmrm_exp.learn.signals import Preempted, SignalCatcher, stop_message
     from vlmrm_exp.rewards.base import RewardModelFailed, RewardModelUnavailable
     from vlmrm_exp.tracking import dump_final_step
@@ -270,7 +270,7 @@ def learn(pipeline: Pipeline) -> float:
             if signals.received is not None:  # pre-empted while the server was waited for: a signal's stop
                 message = stop_message(signals.received, steps, cfg.total_timesteps, run_dir)
                 raise RunInterrupted(signal_exit_code(signals.received), message, signals.forward) from None
-            requeued = requeue_slurm_job(int(OmegaConf.select(cfg, "task.checkpoint.requeues", default=0)))
+            requeued = requeue_after_loss(cfg)
             raise RunInterrupted(
                 EXIT_RM_LOST,
                 f"reward model unavailable ({e}): checkpoint at step {steps}/"
@@ -284,7 +284,7 @@ def finish(pipeline: Pipeline, train_time: float, start: float) -> dict:
     """Save the policy, evaluate it, write metrics.json (and hand W&B the result)."""
     from vlmrm_exp.errors import EXIT_RM_LOST, RunInterrupted
     from vlmrm_exp.evaluate import evaluate_run
-    from vlmrm_exp.learn.requeue import requeue_slurm_job
+    from vlmrm_exp.learn.requeue import requeue_after_loss
     from vlmrm_exp.rewards.base import RewardModelFailed, RewardModelUnavailable
     from vlmrm_exp.video import record_videos
 
@@ -306,7 +306,7 @@ def finish(pipeline: Pipeline, train_time: float, start: float) -> dict:
     except RewardModelFailed as e:  # a bug: training is saved; fail with the model's own error
         raise (e.__cause__ or e) from None
     except RewardModelUnavailable as e:
-        requeued = requeue_slurm_job(int(OmegaConf.select(cfg, "task.checkpoint.requeues", default=0)))
+        requeued = requeue_after_loss(cfg)
         raise RunInterrupted(
             EXIT_RM_LOST,
             f"reward model unavailable during evaluation ({e}); training is saved: "

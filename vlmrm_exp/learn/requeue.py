@@ -17,6 +17,13 @@ from collections.abc import Mapping
 log = logging.getLogger("vlmrm_exp")
 
 
+def requeue_after_loss(cfg) -> str:
+    """``requeue_slurm_job`` with the run's ``task.checkpoint.requeues`` (0 where the task has none)."""
+    from omegaconf import OmegaConf
+
+    return requeue_slurm_job(int(OmegaConf.select(cfg, "task.checkpoint.requeues", default=0)))
+
+
 def requeue_slurm_job(limit: int, environ: Mapping[str, str] = os.environ) -> str:
     """Requeue this SLURM job if ``limit`` allows; what happened, as the end of the run's last
     line ("" outside SLURM)."""
