@@ -428,25 +428,33 @@ def test_a_killed_autostarted_server_is_restarted_and_the_run_equals_an_uninterr
     assert all(torch.equal(policies[0][k], policies[1][k]) for k in policies[1])
 
 
+# family -> (image tokens a frame, max_model_len): Qwen2.5-VL's 28-px tokens over a 280x336 CartPole
+# frame are 10 x 12 = 120; Gemma-3 resizes any frame to 896 px and encodes it as 256 tokens, so its
+# whole example set needs a longer context than the tiny config's 4096 (relative: ~6,840 tokens)
+REAL_GEOMETRY = {"qwen25_vl": (120, 4096), "gemma3": (256, 8192)}
+
+
+@pytest.mark.parametrize("family", sorted(REAL_GEOMETRY))
 @pytest.mark.parametrize("mode", ["absolute", "relative"])
-def test_a_full_few_shot_prompt_at_the_real_geometry_is_served_with_the_prefix_cache(mode, tmp_path):
-    """Qwen2.5-VL's released image processor (rm.tiny_processor=real; a 280x336 CartPole frame is
-    10 x 12 = 120 tokens) and the whole CartPole example set, both modes, on a server started
-    with the flags the run derives (max_model_len, images per prompt): every request carries
-    (images per request) x 120 image tokens, the run's start-up check agrees, and the second
-    step's few-shot prefix comes from the prefix cache."""
+def test_a_full_few_shot_prompt_at_the_real_geometry_is_served_with_the_prefix_cache(mode, family, tmp_path):
+    """Each family's released image processor (rm.tiny_processor=real) and the whole CartPole example
+    set, both modes, on a server started with the flags the run derives (max_model_len, images per
+    prompt): every request carries (images per request) x the family's image tokens, the run's
+    start-up check agrees, and the second step's few-shot prefix comes from the prefix cache."""
     from vlmrm_exp.rewards.vlm import plan as sizing
 
+    per_image, max_model_len = REAL_GEOMETRY[family]
     overrides = [
         "env=cartpole",
         "env.render_size=[280,336]",
         "few_shot=cartpole",
         "rm=vlm_tiny",
         "rm.backend=vllm",
-        "rm.tiny=qwen25_vl",
+        f"rm.tiny={family}",
         "rm.tiny_processor=real",
         f"rm.tiny_dir={tmp_path / 'models'}",
         f"rm.mode={mode}",
+        f"rm.vllm.server.max_model_len={max_model_len}",
         "rm.vllm.server.autostart=false",
     ]
     cfg = compose(overrides)
@@ -455,7 +463,7 @@ def test_a_full_few_shot_prompt_at_the_real_geometry_is_served_with_the_prefix_c
     geometry = sizing.request_geometry(rm, few_shot, OmegaConf.to_container(cfg.env, resolve=True))
     sizing.check_prompt_fits(rm, few_shot, OmegaConf.to_container(cfg.env, resolve=True))  # fits: no error
     images = Conversation(rm["prompt"] or cfg.prompt.vlm, mode, few_shot, "cartpole").images_per_request
-    model = tiny.build("qwen25_vl", tmp_path / "models", processor="real")
+    model = tiny.build(family, tmp_path / "models", processor="real")
     settings = dict(rm["vllm"]["server"], port=None, executable=str(LOCAL_VLLM.resolve()))
     server = VLLMServer(model, images_per_prompt=images, log_dir=tmp_path, **settings).start()
     try:
@@ -490,14 +498,18 @@ def test_a_full_few_shot_prompt_at_the_real_geometry_is_served_with_the_prefix_c
     assert stats["backend_errors"] == 0
     requests, tokens, hits = per_step[-1]
     assert requests == n
-    assert geometry.image_tokens == images * 120  # every image of a request at 120 tokens
+    assert geometry.image_tokens == images * per_image  # every image of a request at the family's count
     # the server saw at least the image tokens the geometry counts, and the text around them
     assert tokens >= geometry.image_tokens and tokens <= settings["max_model_len"]
-    # the few-shot prefix of the second step's requests came from the cache
-    prefix = (images - (2 if mode == "relative" else 1)) * 120
-    assert hits >= n * 0.8 * prefix, (hits, n, prefix)
+    # the few-shot prefix of the second step's requests came from the cache. Gemma-3 relative reuses
+    # less, measured: 3,328 of its 5,632 prefix image tokens (0.59), and 0.89 once the tiny config's
+    # sliding window (512 or the released 1,024) covered the whole prompt, so vLLM 0.32's cache over
+    # sliding-window layers is what holds it back (absolute reuses all of its prefix)
+    prefix = (images - (2 if mode == "relative" else 1)) * per_image
+    floor = 0.5 if (family, mode) == ("gemma3", "relative") else 0.8
+    assert hits >= n * floor * prefix, (hits, n, prefix)
     print(
-        f"\n{mode}: {tokens:.0f} prompt tokens a request ({geometry.image_tokens} image), {hits:.0f} cached"
+        f"\n{family} {mode}: {tokens:.0f} prompt tokens a request ({geometry.image_tokens} image), {hits:.0f} cached"
     )
 
 

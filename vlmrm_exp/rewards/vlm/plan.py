@@ -41,7 +41,8 @@ ASSUMPTIONS = (
     "each request's KV cache once a token at bandwidth_efficiency of peak memory bandwidth; prefill and "
     "decode do not overlap, tensor-parallel communication is free; every answer takes the full "
     "rm.max_tokens; prefix cache on: the few-shot prefix is computed once and only the query is "
-    "prefilled; off: every request prefills and encodes its whole prompt; text tokens are estimated "
+    "prefilled (for Gemma-3 in relative mode a bound: vLLM 0.32 reused 59% of that prefix on the CPU "
+    "server, tests/test_vllm_integration.py); off: every request prefills and encodes its whole prompt; text tokens are estimated "
     "(geometry.py); JPEG, HTTP and the env's own time are left out"
 )
 CLIP_ASSUMPTIONS = (

@@ -325,6 +325,7 @@ def _gemma3_parts(images, real: bool, text: dict | None = None, vision: dict | N
         "num_attention_heads": 2,
         "image_size": images.size,
         "patch_size": patch,
+        "vision_use_head": False,  # the released config's: Gemma-3 pools SigLIP's patches itself
     }
     config = Gemma3Config(
         text_config={**(text or tiny_text), **special},
@@ -356,6 +357,22 @@ def _build_gemma3(out: Path, family: str, images, real: bool) -> None:
         proj = model.model.multi_modal_projector.mm_input_projection_weight
         proj.normal_(0.0, 0.02)
     _save(f"tiny-random-{family}", family, out, model, processor, ids["<end_of_turn>"], ids["<pad>"], started)
+    _released_layout(out / "model.safetensors")
+
+
+def _released_layout(path: Path) -> None:
+    """Rename the weights to the released Gemma-3 checkpoints' layout. transformers 5 saves SigLIP
+    without their ``vision_tower.vision_model.`` level; vLLM's loader knows only the released names
+    (found serving the tiny model on the CPU vLLM server), transformers reads both."""
+    from safetensors.torch import load_file, save_file
+
+    weights = load_file(path)
+    prefix = "vision_tower."
+    renamed = {
+        (prefix + "vision_model." + k[len(prefix) :] if k.startswith(prefix) else k): v
+        for k, v in weights.items()
+    }
+    save_file(renamed, path, metadata={"format": "pt"})
 
 
 def write_sized_gemma3(out: str | Path, text: dict | None = None, vision: dict | None = None) -> str:
