@@ -6,8 +6,9 @@ a frame), side by side in one process. ViT-B-32 with random weights, fp32 on the
 The jobs run as Hydra's basic launcher runs a multirun: one after another in one process, each
 through ``vlmrm_exp.run.run`` (build the model, render the states, score, plot). The encoder
 time is the seconds inside the image and text encoders (``CLIPReward._encode_images`` and
-``embed_texts``); the wall time is the whole sweep, model builds, rendering and plots included,
-which the store does not change. Image forwards are the jobs' own counters (landscape.json).
+``embed_texts``); the wall time is the whole sweep, model builds, rendering and plots included.
+With a store the model is built only for an embedding the store lacks, so the warm sweep builds
+none. Image forwards and model builds are the jobs' own counters (landscape.json).
 """
 
 from __future__ import annotations
@@ -29,14 +30,15 @@ def _sweep(jobs: list[tuple[int, int]], overrides: list[str], run_dir: Path, sto
     """Wall seconds and summed counters of one sweep (a job per (goal, baseline) index)."""
     from vlmrm_exp.run import run
 
-    start, forwards = time.perf_counter(), 0
+    start, counts = time.perf_counter(), {"image_forwards": 0, "model_builds": 0}
     for n, (goal, baseline) in enumerate(jobs):
         job = [*JOB, *overrides, f"search.goal={goal}", f"search.baseline={baseline}"]
         if store is not None:
             job.append(f"rm.embedding_store={store}")
         result = run(compose(job, quiet=["verbose=false"]), run_dir / str(n))
-        forwards += result["rm_stats"]["image_forwards"]
-    return {"wall_s": time.perf_counter() - start, "image_forwards": forwards}
+        for key in counts:
+            counts[key] += result["rm_stats"][key]
+    return {"wall_s": time.perf_counter() - start, **counts}
 
 
 def _timed(names: tuple[str, ...]) -> tuple[Stopwatch, dict]:
@@ -78,7 +80,7 @@ def measure(size: Size, work_dir: Path) -> list[Row]:
     def ratio(key: str, num: str, den: str) -> float:
         return median([a[key] / b[key] for a, b in zip(runs[num], runs[den])])
 
-    counts = {f"image_forwards_{c}": runs[c][0]["image_forwards"] for c in runs}
+    counts = {f"{k}_{c}": runs[c][0][k] for k in ("image_forwards", "model_builds") for c in runs}
     case = f"{len(jobs)}-job prompt search, {label}, CartPole"
     return [
         Row(
@@ -103,8 +105,8 @@ def measure(size: Size, work_dir: Path) -> list[Row]:
                 "off_over_cold": ratio("wall_s", "off", "cold"),
                 "model_build_s_warm": med("warm", "build_s"),
                 "encoder_s_warm": med("warm", "encoder_s"),
-                "why": "what the store cannot remove stays per job: building the model (random weights "
-                "drawn here, loaded from disk with pretrained ones), rendering, the plot",
+                "why": "what the store cannot remove stays per job: composing the config, rendering "
+                "the frames (their bytes are the store's keys), the plot; a warm job builds no model",
             },
         ),
     ]

@@ -189,7 +189,7 @@ def test_normalisation_folded_into_the_patch_conv_gives_the_same_embeddings(tmp_
         folded = model._folded_visual(model._pixels(frames))
     torch.testing.assert_close(folded, unfolded, rtol=1e-4, atol=1e-5)
     assert model.model.visual.conv1.bias is None  # the model itself is unchanged
-    assert model._fold_matches()
+    assert model._fold_matches(model.model)
 
 
 def test_fold_is_not_used_where_encode_image_is_more_than_the_tower(tmp_path, tiny, monkeypatch):

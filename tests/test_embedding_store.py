@@ -265,15 +265,27 @@ def test_the_store_needs_the_runs_identity(tmp_path):
 
 
 def test_a_warm_landscape_job_runs_no_image_forward(tmp_path):
-    """Two jobs of a prompt search (task=landscape): the first encodes the frames once, the
-    second only its prompts, and its rewards are the store-off job's exactly."""
+    """Jobs of a prompt and an alpha search (task=landscape): the first encodes the frames once; a
+    job with a new prompt builds the model for that prompt only; a job that changes only alpha
+    builds no model at all. Their rewards are the store-off jobs' exactly."""
     job = ["task=landscape", "task.points=6", f"rm.embedding_store={tmp_path / 'store'}"]
+    stored = {"image_forwards": 0, "embedding_store_hits": 7, "embedding_store_misses": 0}
     cold = run(compose(BASE + job), tmp_path / "cold")
-    assert cold["rm_stats"] == {"image_forwards": 1, "embedding_store_hits": 0, "embedding_store_misses": 7}
-    warm = run(compose(BASE + job + ["rm.goal=a pole upright", "rm.alpha=0.25"]), tmp_path / "warm")
-    assert warm["rm_stats"] == {"image_forwards": 0, "embedding_store_hits": 7, "embedding_store_misses": 0}
-    off = run(compose(BASE + job[:2] + ["rm.goal=a pole upright", "rm.alpha=0.25"]), tmp_path / "off")
-    assert warm["rewards"] == off["rewards"] and off["rm_stats"] == {"image_forwards": 1}
+    assert cold["rm_stats"] == {
+        "image_forwards": 1,
+        "model_builds": 1,
+        "embedding_store_hits": 0,
+        "embedding_store_misses": 7,
+    }
+    new_prompt = ["rm.goal=a pole upright", "rm.alpha=0.25"]
+    warm = run(compose(BASE + job + new_prompt), tmp_path / "warm")
+    assert warm["rm_stats"] == {**stored, "model_builds": 1}  # for its goal's text embedding
+    alpha_only = run(compose(BASE + job + ["rm.alpha=0.25"]), tmp_path / "alpha")
+    assert alpha_only["rm_stats"] == {**stored, "model_builds": 0}
+    for stored_job, overrides in ((warm, new_prompt), (alpha_only, ["rm.alpha=0.25"])):
+        off = run(compose(BASE + job[:2] + overrides), tmp_path / f"off{len(overrides)}")
+        assert stored_job["rewards"] == off["rewards"]
+        assert off["rm_stats"] == {"image_forwards": 1, "model_builds": 1}
     assert json.loads((tmp_path / "warm" / "landscape.json").read_text())["rm_stats"] == warm["rm_stats"]
 
 
@@ -301,9 +313,18 @@ def test_the_12_job_prompt_search_encodes_each_frame_once(tmp_path):
         check=True,
         capture_output=True,
     )
-    stats = [json.loads(p.read_text())["rm_stats"] for p in sorted(sweep.glob("*/landscape.json"))]
+    jobs = sorted((p.parent for p in sweep.glob("*/landscape.json")), key=lambda d: int(d.name.split("_")[0]))
+    stats = [json.loads((d / "landscape.json").read_text())["rm_stats"] for d in jobs]
     assert len(stats) == 12 and sum(s["image_forwards"] for s in stats) == 1
     assert sum(s["embedding_store_hits"] for s in stats) == 11 * 5
+    # a job builds the model only when it brings a prompt no earlier job embedded
+    seen, builds = set(), []
+    for d in jobs:
+        rm = OmegaConf.load(d / ".hydra" / "config.yaml").rm
+        texts = {rm.goal, rm.baseline}
+        builds.append(int(bool(texts - seen)))
+        seen |= texts
+    assert [s["model_builds"] for s in stats] == builds and 0 < sum(builds) < 12
 
 
 def test_two_encoders_under_one_run_identity_keep_their_own_stores(tmp_path, second_architecture):

@@ -25,8 +25,9 @@ cache_dir: null
 # or relative to where the run starts, e.g. outputs/embedding_store), keyed by the frame's bytes and
 # by everything the embedding depends on (model, weights, precision as resolved, preprocessing,
 # render size), so the jobs of a prompt or alpha search (task=landscape) encode each frame once
-# and later jobs encode only their prompts. Safe for concurrent jobs; null = off. It changes no
-# reward; in training it stores every frame seen (~4 KB each for ViT-H-14).
+# and later jobs only prompts not yet stored; a job that finds everything stored builds no model.
+# Safe for concurrent jobs; null = off. It changes no reward; in training it stores every frame
+# seen (~4 KB each for ViT-H-14).
 embedding_store: null
 # The model's facts (rm.card; task=plan reads them): open_clip's ViT-H-14 config (model_configs/
 # ViT-H-14.json) built on the meta device: 986,109,441 parameters, 632,076,800 of them the image

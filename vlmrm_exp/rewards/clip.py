@@ -13,9 +13,10 @@ downloaded when the machine has network), or a local file given as ``pretrained`
 weights stop the run at start-up with one ConfigError line; random weights only when the
 config declares ``random_weights: true`` (rm=clip_tiny, for plumbing and tests).
 
-``rm.embedding_store=<dir>`` keeps each frame's image embedding on disk
-(rewards/embedding_store.py), so the jobs of a prompt or alpha search encode each frame once:
-the later jobs encode only their prompts.
+``rm.embedding_store=<dir>`` keeps each frame's image embedding, and each prompt's text
+embedding, on disk (rewards/embedding_store.py), so the jobs of a prompt or alpha search encode
+each frame once and the later jobs only their new prompts. With a store the model is built on the
+first embedding it lacks: a job that finds everything stored reads no weights.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from vlmrm_exp import compat
 from vlmrm_exp import device as hardware
 from vlmrm_exp.errors import ConfigError
 from vlmrm_exp.rewards.base import Capabilities, MissingWeights, RewardBatch, RewardModel, RewardSetup
-from vlmrm_exp.rewards.embedding_store import EmbeddingStore, store_key
+from vlmrm_exp.rewards.embedding_store import EmbeddingStore, store_key, text_key
 from vlmrm_exp.rewards.identity import image_identity
 from vlmrm_exp.rewards.weights import hub_offline_reason
 
@@ -43,6 +44,8 @@ MODEL_CONFIG_DIR = Path(__file__).parent / "model_configs"
 PRECISIONS = ("auto", "fp32", "bf16")
 DEVICES = ("auto", "cpu", "cuda")  # cuda:N is accepted too
 RESIZE_MODES = ("shortest", "squash")  # open_clip preprocess modes this batched resize implements
+# open_clip's preprocessing fields a pretrained tag may set (its PreprocessCfg, less the tower's size)
+PREPROCESS_KEYS = ("mode", "mean", "std", "interpolation", "resize_mode", "fill_color")
 
 
 def goal_baseline_matrix(goal, baseline, alpha: float):
@@ -187,15 +190,27 @@ class CLIPReward(RewardModel):
         self._register_architectures(model)
         self._set_device_and_precision(device, precision)
         self.alpha, self.batch_size = float(alpha), batch_size
-        self.stats["image_forwards"] = 0  # encoder calls: one per step while batch_size >= n_envs
-        self.model = self._build_model(setup, model, pretrained, random_weights, cache_dir)
+        # encoder calls (one per step while batch_size >= n_envs); the model's builds (0 or 1)
+        self.stats.update(image_forwards=0, model_builds=0)
+        self._model = None
+        self._resolve_weights(setup, model, pretrained, random_weights, cache_dir)  # missing: fails now
         self._prepare_pixels(model)
         self.store = (
             self._open_store(setup, embedding_store, model, pretrained)
             if embedding_store is not None
             else None
         )
+        if self.store is None:
+            self._model = self._build_model()  # loaded at start; with a store, on the first miss
         self._embed_prompts(model, goal, baseline)
+
+    @property
+    def model(self):
+        """The open_clip model, built on first use. With rm.embedding_store a job whose frames and
+        prompts are all stored never builds it: no weights read, no tower run."""
+        if self._model is None:
+            self._model = self._build_model()
+        return self._model
 
     @staticmethod
     def _register_architectures(model: str) -> None:
@@ -225,19 +240,17 @@ class CLIPReward(RewardModel):
                 "and several times slower than fp32 here (make bench measures it); rm.precision=fp32 is faster"
             )
 
-    def _build_model(
+    def _resolve_weights(
         self,
         setup: RewardSetup | None,
         model: str,
         pretrained: str | None,
         random_weights: bool,
         cache_dir: str | None,
-    ):
-        """The open_clip model in eval mode, on ``self.device``: pretrained weights, or declared
-        random ones drawn from the run's seed (so two runs with one seed score alike)."""
-        import open_clip
-        import torch
-
+    ) -> None:
+        """Where the weights come from (pretrained: found now, loaded at the build; declared random
+        ones: drawn from the run's seed, so two runs with one seed score alike) and how open_clip
+        builds the model around them."""
         seed = setup.seed if setup is not None else 0
         if random_weights:
             log.warning(
@@ -245,7 +258,7 @@ class CLIPReward(RewardModel):
                 model,
             )
             weights, tag_cfg = None, {}
-            self.weights_source = {"random_seed": seed}  # drawn from the run's seed, below
+            self.weights_source = {"random_seed": seed}  # drawn from the run's seed, in _build_model
         else:
             weights, tag_cfg = resolve_weights(model, pretrained, cache_dir)
             # a tag names its weights; a file given by path may be replaced under the same name
@@ -253,20 +266,47 @@ class CLIPReward(RewardModel):
             self.weights_source = (
                 {"file_bytes": stat.st_size, "file_mtime_ns": stat.st_mtime_ns} if stat else {}
             )
-        preprocess = {k: tag_cfg[k] for k in ("mean", "std", "interpolation", "resize_mode") if k in tag_cfg}
+        # every preprocessing key the tag sets, so that the weightless skeleton (_prepare_pixels)
+        # preprocesses as the loaded model does
+        preprocess = {k: v for k, v in tag_cfg.items() if k in PREPROCESS_KEYS}
+        self._build_spec = {
+            "model": model,
+            "weights": weights,
+            "seed": seed,
+            "random_weights": random_weights,
+            "options": {
+                "force_quick_gelu": bool(tag_cfg.get("quick_gelu", False)),
+                "force_preprocess_cfg": preprocess or None,
+            },
+        }
+
+    def _build_model(self):
+        """The open_clip model in eval mode, on ``self.device``, with its weights; the
+        normalisation folded into its patch convolution where that is exact."""
+        import open_clip
+        import torch
+
+        spec = self._build_spec
         with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(seed)
+            torch.manual_seed(spec["seed"])
             # Declared random weights: our warning above says so; open_clip's "No pretrained weights
             # loaded" would say it again.
-            logging.getLogger("open_clip").setLevel(logging.ERROR if random_weights else logging.WARNING)
+            logging.getLogger("open_clip").setLevel(
+                logging.ERROR if spec["random_weights"] else logging.WARNING
+            )
             built = open_clip.create_model(
-                model,
-                pretrained=weights,
-                device=self.device,
-                force_quick_gelu=bool(tag_cfg.get("quick_gelu", False)),
-                force_preprocess_cfg=preprocess or None,
+                spec["model"], pretrained=spec["weights"], device=self.device, **spec["options"]
             ).eval()
             logging.getLogger("open_clip").setLevel(logging.WARNING)
+        self.stats["model_builds"] += 1
+        if open_clip.get_model_preprocess_cfg(built) != self.preprocess_cfg:  # the store's key holds it
+            raise RuntimeError(
+                f"rm.model={spec['model']}: the loaded model preprocesses as "
+                f"{open_clip.get_model_preprocess_cfg(built)}, its skeleton as {self.preprocess_cfg}"
+            )
+        self._folded_visual = fold_normalisation(built.visual, self._scale, self._shift)
+        if self._folded_visual is not None and not self._fold_matches(built):
+            self._folded_visual = None  # a tower whose encode_image is more than visual(x): keep it as is
         return built
 
     def _prepare_pixels(self, model: str) -> None:
@@ -274,7 +314,14 @@ class CLIPReward(RewardModel):
         import open_clip
         import torch
 
-        self.preprocess_cfg = open_clip.get_model_preprocess_cfg(self.model)
+        spec = self._build_spec
+        with torch.device("meta"):  # the architecture without weights or memory: ~0.2 s for a ViT-H
+            logging.getLogger("open_clip").setLevel(logging.ERROR)
+            skeleton = open_clip.create_model(
+                spec["model"], pretrained=None, device="meta", **spec["options"]
+            )
+            logging.getLogger("open_clip").setLevel(logging.WARNING)
+        self.preprocess_cfg = open_clip.get_model_preprocess_cfg(skeleton)
         if self.preprocess_cfg.get("resize_mode", "shortest") not in RESIZE_MODES:
             raise ConfigError(
                 f"rm.model={model}: resize_mode {self.preprocess_cfg['resize_mode']!r} is not "
@@ -293,9 +340,7 @@ class CLIPReward(RewardModel):
             t.view(3, 1, 1).expand(3, h, w).permute(1, 2, 0).contiguous().permute(2, 0, 1)
             for t in (self._scale, self._shift)
         )
-        self._folded_visual = fold_normalisation(self.model.visual, self._scale, self._shift)
-        if self._folded_visual is not None and not self._fold_matches():
-            self._folded_visual = None  # a tower whose encode_image is more than visual(x): keep it as is
+        self._folded_visual = None  # set when the model is built
 
     def _open_store(self, setup: RewardSetup | None, root: str, model: str, pretrained) -> EmbeddingStore:
         """The embedding store of this image encoder under ``root``: keyed by the image side of the
@@ -387,22 +432,33 @@ class CLIPReward(RewardModel):
         return torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.precision == "bf16")
 
     def embed_texts(self, texts: list[str]):
-        """Unit text embeddings (len(texts), D), float32."""
+        """Unit text embeddings (len(texts), D), float32: from the embedding store where it holds
+        them (the same model's text tower: the store's identity names the checkpoint)."""
+        if self.store is None:
+            return self._encode_texts(texts)
+        return self._through_store([text_key(t) for t in texts], texts, self._encode_texts)[0]
+
+    def _encode_texts(self, texts: list[str]):
+        """One text at a time: a text's embedding is then the same whatever is encoded beside it
+        (a batch can change the last bits), so a stored one equals a fresh one bit for bit."""
         import torch
 
+        model = self.model
         with torch.inference_mode(), self._autocast():
-            e = self.model.encode_text(self.tokenizer(texts).to(self.device)).float()
+            e = torch.cat([model.encode_text(self.tokenizer([t]).to(self.device)).float() for t in texts])
         return e / e.norm(dim=-1, keepdim=True)
 
-    def _fold_matches(self) -> bool:
-        """Whether the folded tower gives encode_image's embedding of a random image."""
+    def _fold_matches(self, model) -> bool:
+        """Whether the folded tower gives ``model.encode_image``'s embedding of a random image."""
         import torch
 
-        probe = torch.rand(1, 3, *self.input_size, device=self.device) * 255
+        # its own generator: building the model late (rm.embedding_store) leaves the run's RNG alone
+        generator = torch.Generator(device=self.device).manual_seed(0)
+        probe = torch.rand(1, 3, *self.input_size, device=self.device, generator=generator) * 255
         with torch.inference_mode():
             try:
                 folded = self._folded_visual(probe.clone())
-                plain = self.model.encode_image(self._normalise(probe.clone()))
+                plain = model.encode_image(self._normalise(probe.clone()))
             except Exception:  # noqa: BLE001 - any failure means: do not use the fold
                 return False
         return (
@@ -461,35 +517,43 @@ class CLIPReward(RewardModel):
         holds them (rm.embedding_store), the rest encoded in ``batch_size`` chunks (and stored)."""
         if self.store is None:
             return self._encode_images(frames)
+        keys = [store_key(f) for f in frames]
+        out, missed = self._through_store(
+            keys, list(range(len(frames))), lambda i: self._encode_images(frames[i])
+        )
+        self.stats["embedding_store_hits"] += len(keys) - missed
+        self.stats["embedding_store_misses"] += missed
+        return out
+
+    def _through_store(self, keys: list[str], items: list, encode):
+        """(the embedding of each key: stored, else ``encode``d with the others missing, in one call,
+        and stored; how many were missing)."""
         import torch
 
-        keys = [store_key(f) for f in frames]
         rows = self.store.get(keys)
         miss = [i for i, row in enumerate(rows) if row is None]
-        self.stats["embedding_store_hits"] += len(keys) - len(miss)
-        self.stats["embedding_store_misses"] += len(miss)
         if miss:
-            fresh = self._encode_images(frames[miss])
+            fresh = encode([items[i] for i in miss])
             computed = fresh.cpu().numpy().copy()  # the store's copy: the caller may change its tensor
             self.store.put([keys[i] for i in miss], computed)
             if len(miss) == len(keys):
-                return fresh
+                return fresh, len(miss)
             for i, row in zip(miss, computed):
                 rows[i] = row
-        return torch.from_numpy(np.stack(rows)).to(self.device)
+        return torch.from_numpy(np.stack(rows)).to(self.device), len(miss)
 
     def _encode_images(self, frames: np.ndarray):
         """Unit image embeddings (N, D), float32, in ``batch_size`` chunks, order kept."""
         import torch
 
-        out = []
+        out, model = [], self.model  # built first: the build decides the fold
         with torch.inference_mode(), self._autocast():
             for start in range(0, len(frames), self.batch_size):
                 x = self._pixels(frames[start : start + self.batch_size])
                 if self._folded_visual is not None:  # normalisation happens inside its patch convolution
                     e = self._folded_visual(x).float()
                 else:
-                    e = self.model.encode_image(self._normalise(x)).float()
+                    e = model.encode_image(self._normalise(x)).float()
                 self.stats["image_forwards"] += 1
                 out.append(e / e.norm(dim=-1, keepdim=True))
         return out[0] if len(out) == 1 else torch.cat(out)
@@ -503,7 +567,7 @@ class CLIPReward(RewardModel):
     def close(self) -> None:
         if self.store is not None:
             self.store.close()  # the embeddings of this run, for the next job
-        self.model = self._folded_visual = None
+        self._model = self._folded_visual = None
         if self.device.type == "cuda":
             import torch
 

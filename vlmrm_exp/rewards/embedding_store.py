@@ -2,7 +2,7 @@
 
 A prompt or alpha search scores the same frames in every job; only the text side (goal,
 baseline) or alpha changes. The store keeps each frame's image embedding under a key of the
-frame's bytes (``cache.frame_key``), in a directory named by a hash of everything the embedding
+frame's bytes (``cache.frame_key``), and each prompt's text embedding under a key of its text, in a directory named by a hash of everything the embedding
 depends on (the image side of the reward identity, ``identity.image_identity``, plus what the
 model resolved when it was built), so jobs with another model, weights, precision or
 preprocessing never read it: they get a directory of their own.
@@ -42,6 +42,11 @@ def store_key(frame: np.ndarray) -> str:
     """A frame's key in the store: its shape and a hash of its bytes (``cache.frame_key``)."""
     shape, digest = frame_key(frame)
     return "x".join(map(str, shape)) + ":" + digest.hex()
+
+
+def text_key(text: str) -> str:
+    """A prompt's key in the store (its text tower's embedding): never a frame's (no shape, a prefix)."""
+    return "text:" + hashlib.sha256(text.encode()).hexdigest()
 
 
 def identity_digest(identity: dict) -> str:
