@@ -128,6 +128,7 @@ class Arm:
     history: bool = False  # compares with earlier frames of the episode (relative mode)
     env_reward: bool = False  # is the env's own reward
     reads_state: bool = False  # reads the env's state or camera beyond the frame
+    unreadable: bool = False  # some answers are unreadable (not a VLM's frames): they take rm.fallback
     envs: tuple[str, ...] | None = None  # the envs it works on (None: any)
     signal_envs: tuple[str, ...] | None = None  # where its reward varies under random actions
     # rm=ensemble: each member's overrides as a lone run of it (the arm's capabilities are theirs combined)
@@ -138,7 +139,7 @@ class Arm:
         standardised members, by their running statistics)."""
         return (
             not self.history
-            and not (self.frames and c["fallback"] == "previous")
+            and not ((self.frames or self.unreadable) and c["fallback"] == "previous")
             and not (self.members and c["standardize"])
         )
 
@@ -165,6 +166,23 @@ ARMS = {
         frames=True,
         members=(("rm=clip_tiny",), (*VLM, "rm.fallback=0")),
     ),
+    # a VLM's error sources as knobs, each on: per-state lateral error, saturation, perspective, and
+    # a quarter of the answers unreadable (through rm.fallback); unrounded, so 64-px frames vary
+    "surrogate": Arm(
+        (
+            "rm=surrogate",
+            "rm.depth_sensitivity=0.5",
+            "rm.lateral_noise_px=2",
+            "rm.saturation_px=30",
+            "rm.perspective_error=0.5",
+            "rm.parse_failure_rate=0.25",
+            "rm.integer=false",
+        ),
+        frames=False,
+        reads_state=True,
+        unreadable=True,
+        envs=("fetch_reach",),
+    ),
 }
 
 
@@ -173,7 +191,7 @@ def composition(env: str, rm: str, **changes) -> dict:
     return {
         "env": env,
         "rm": rm,
-        "fallback": "previous" if rm.startswith("vlm") else None,  # the VLMs' default
+        "fallback": "previous" if rm.startswith("vlm") or ARMS[rm].unreadable else None,  # their default
         "every_k": 1,
         "fill": "hold",
         "views": None,
@@ -549,7 +567,7 @@ def draw_accepted(rng: random.Random, rm: str, subproc: bool) -> dict:
     arm = ARMS[rm]
     env = rng.choice([e for e in ENVS if e in (arm.signal_envs or arm.envs or ENVS)])
     c = composition(env, rm)
-    if rm == "vlm_absolute":
+    if rm == "vlm_absolute" or arm.unreadable:
         c["fallback"] = rng.choice(["previous", 0])
     n_envs = rng.randint(1, 3)
     vec_env = rng.choice(["dummy"] * 5 + ["subproc"]) if subproc else "dummy"
