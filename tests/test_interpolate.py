@@ -1,5 +1,6 @@
 """scoring.fill=interpolate: the held steps between two queries get the line between the two scores,
-in an on-policy rollout before it trains (learn/callbacks.py: InterpolatedRewards)."""
+in an on-policy rollout before it trains (learn/callbacks.py: InterpolatedRewards), in an off-policy
+learner's transitions before they enter its replay buffer (learn/held_back.py)."""
 
 from __future__ import annotations
 
@@ -152,31 +153,91 @@ def test_an_a2c_rollout_trains_on_interpolated_rewards_and_advantages_computed_f
     assert changed > 50  # interpolation moved many rewards off their held value
 
 
-def test_interpolate_is_refused_for_off_policy_learners_in_one_line():
-    with pytest.raises(ConfigError) as refused:
+@pytest.mark.parametrize(
+    ("env", "buffer"), [("pendulum", "HeldBackReplayBuffer"), ("fetch_reach", "HeldBackDictReplayBuffer")]
+)
+def test_sac_stores_every_transition_with_its_interpolated_reward(tmp_path, monkeypatch, env, buffer):
+    """A real SAC run: every transition in its replay buffer carries the line between the queries
+    around it (the next query always known by then), in the order the steps were taken, and the
+    last every_k - 1 steps still wait in the queue. FetchReach (dict observations) ends episodes at
+    step 49, a query, one step after the query at 48."""
+    from vlmrm_exp.learn.callbacks import InterpolatedTransitions
+    from vlmrm_exp.run import run
+
+    steps, queried, models = [], [], []
+    step_wait = RewardModelVecEnv.step_wait
+
+    def recording_step(self):
+        out = step_wait(self)
+        steps.append([i["rm_context"]["episode_step"] for i in out[3]])
+        queried.append([i["rm_queried"] for i in out[3]])
+        return out
+
+    on_step = InterpolatedTransitions._on_step
+
+    def recording_on_step(self):
+        models[:] = [self.model]
+        return on_step(self)
+
+    monkeypatch.setattr(RewardModelVecEnv, "step_wait", recording_step)
+    monkeypatch.setattr(InterpolatedTransitions, "_on_step", recording_on_step)
+    n = 120  # vector steps of 2 envs
+    cfg = compose(
+        [
+            f"env={env}",
+            "algo=sac",
+            "rm=ground_truth",
+            "rm._target_=tests.test_interpolate.StepSquare",
+            f"scoring.every_k={K}",
+            "scoring.fill=interpolate",
+            f"total_timesteps={2 * n}",
+            f"++env.algo_kwargs.sac.learning_starts={n}",
+            "eval.n_episodes=0",
+        ]
+    )
+    validate(cfg)
+    run(cfg, tmp_path)
+    replay = models[0].replay_buffer
+    assert type(replay).__name__ == buffer
+    steps, queried = np.array(steps), np.array(queried)
+    assert len(steps) == n and queried.sum() < queried.size * 0.5
+    stored = n - (K - 1)
+    assert replay.pos == stored and len(replay.queue) == K - 1 and replay.added == n
+    changed = 0
+    for i in range(2):
+        expected = interpolated(steps[:, i].tolist(), queried[:, i].tolist(), 0, n)[:stored]
+        assert replay.rewards[:stored, i].tolist() == expected
+        held = [float(steps[max(u for u in range(t + 1) if queried[u, i]), i] ** 2) for t in range(stored)]
+        changed += sum(e != h for e, h in zip(expected, held))
+    assert changed > 50 and replay.corrected >= changed
+
+
+def test_interpolate_with_her_is_refused_in_one_line():
+    """HER relabels goals through the env's own reward, which every_k > 1 is not."""
+    with pytest.raises(ConfigError, match="^algo=ddpg_her with rm=depth_blind: HER relabels"):
         validate(
             compose(
                 [
                     "env=fetch_reach",
                     "rm=depth_blind",
-                    "algo=sac",
+                    "algo=ddpg_her",
                     "scoring.every_k=4",
                     "scoring.fill=interpolate",
                 ]
             )
         )
-    assert str(refused.value) == (
-        "scoring.fill=interpolate with algo=sac: interpolation needs the next score, and only an "
-        "on-policy learner holds its rewards until then; use algo=ppo or algo=a2c, or scoring.fill=hold|extrapolate"
-    )
-    validate(
-        compose(
-            ["env=fetch_reach", "rm=depth_blind", "algo=ppo", "scoring.every_k=4", "scoring.fill=interpolate"]
+    for algo in ("sac", "ddpg", "ppo"):
+        validate(
+            compose(
+                [
+                    "env=fetch_reach",
+                    "rm=depth_blind",
+                    f"algo={algo}",
+                    "scoring.every_k=4",
+                    "scoring.fill=interpolate",
+                ]
+            )
         )
-    )
-    validate(
-        compose(["env=fetch_reach", "rm=depth_blind", "algo=sac", "scoring.fill=interpolate"])
-    )  # k=1: no gaps
 
 
 @pytest.mark.parametrize("algo", ["a2c", "ppo", "sac", "ddpg", "ddpg_her"])

@@ -150,6 +150,18 @@ def test_interpolated_rollouts_resume_exactly(tmp_path, monkeypatch, straight):
     _assert_same(_outcome(tmp_path, "A2C"), straight(INTERPOLATED, "A2C"))
 
 
+INTERPOLATED_SAC = [*SAC_SMALL, "scoring.every_k=4", "scoring.fill=interpolate"]
+
+
+def test_held_back_transitions_resume_exactly(tmp_path, monkeypatch, straight):
+    """SAC under scoring.fill=interpolate, stopped at vector step 34 (queried at 32): steps 31-33
+    wait outside the replay buffer, 31 corrected, 33 not yet. The queue is part of the buffer the
+    checkpoint pickles, so the resumed run stores and trains on the same rewards."""
+    stopped = _stopped_and_resumed(INTERPOLATED_SAC, tmp_path, monkeypatch, stop_at=68)
+    assert stopped["reward_env"]["steps"] == 68 and stopped["reward_env"]["corrections"] == []
+    _assert_same(_outcome(tmp_path, "SAC"), straight(INTERPOLATED_SAC, "SAC"))
+
+
 # rm=ensemble: two members of the same model on different scales (the front view's pixels and ten
 # times the side view's), standardised by their running statistics before they combine.
 MEMBERS = [

@@ -83,12 +83,6 @@ def _check_capabilities(cfg: DictConfig) -> None:
             f"scoring.every_k={every_k} with rm={cfg.rm.name}: its reward depends on {caps.depends_on()}, "
             "which every_k does not render; use scoring.every_k=1 (or rm.mode=absolute)"
         )
-    if scoring.fill == "interpolate" and scoring.every_k > 1 and not cfg.algo.get("on_policy", False):
-        raise ConfigError(
-            f"scoring.fill=interpolate with algo={cfg.algo.name}: interpolation needs the next score, "
-            "and only an on-policy learner holds its rewards until then; use algo=ppo or algo=a2c, "
-            "or scoring.fill=hold|extrapolate"
-        )
     if cfg.algo.get("her") and not (caps.equals_env_reward and every_k == 1):
         raise ConfigError(
             f"algo={cfg.algo.name} with rm={cfg.rm.name}: HER relabels goals through the env's "

@@ -47,10 +47,13 @@ def build_callbacks(cfg: DictConfig) -> dict:
 
     callbacks = {}
     scoring = Scoring.of(cfg)
-    if scoring.fill == "interpolate" and scoring.every_k > 1:  # validate(): on-policy learners only
-        from vlmrm_exp.learn.callbacks import InterpolatedRewards
+    if scoring.fill == "interpolate" and scoring.every_k > 1:
+        from vlmrm_exp.learn.callbacks import InterpolatedRewards, InterpolatedTransitions
 
-        callbacks["interpolate"] = InterpolatedRewards()
+        # on-policy: the rollout is corrected before it trains; off-policy: transitions are held
+        # back from the replay buffer until their next score (learn/held_back.py)
+        on_policy = cfg.algo.get("on_policy", False)
+        callbacks["interpolate"] = InterpolatedRewards() if on_policy else InterpolatedTransitions()
     for name, node in (cfg.task.get("callbacks") or {}).items():
         if name == "interpolate":
             raise ConfigError(

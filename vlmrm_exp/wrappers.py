@@ -23,8 +23,9 @@ class RewardModelVecEnv(VecEnvWrapper):
     q + j before the next query gets ``hold``: s_q; ``extrapolate``: s_q + j * (s_q - s_p) / (q - p),
     with slope 0 after an episode's first query (there is no earlier score to extrapolate from).
     ``interpolate`` returns s_p at p + j (as hold) and, once s_q is known, lists the correction to
-    s_p + j * (s_q - s_p) / (q - p) in ``corrections`` as (vector step, env, delta): only a learner
-    that holds its rewards until then can apply it (on-policy rollouts: InterpolatedRewards).
+    s_p + j * (s_q - s_p) / (q - p) in ``corrections`` as (vector step, env, delta), for a learner
+    that holds its rewards until then (on-policy rollouts: InterpolatedRewards; off-policy, the
+    held-back replay buffer: InterpolatedTransitions).
     """
 
     def __init__(self, venv: VecEnv, reward_model: RewardModel, every_k: int = 1, fill: str = "hold"):

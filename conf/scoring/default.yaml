@@ -6,8 +6,9 @@
 every_k: 1
 # Reward between queries: hold (repeat the last score), extrapolate (linear, from the env's
 # last two scores; an off-policy learner needs the reward before the next score is known), or
-# interpolate (linear between the two scores around the step, the study's proposal, Section 5.2;
-# on-policy learners only, algo=ppo/a2c: the rollout's rewards are corrected before it trains).
+# interpolate (linear between the two scores around the step, the study's proposal, Section 5.2:
+# an on-policy rollout's rewards are corrected before it trains; an off-policy learner's transitions
+# wait every_k - 1 steps before they enter the replay buffer, corrected; HER is refused, every_k > 1).
 fill: hold
 # Multi-view ensemble (vlmrm_exp/rewards/ensemble.py): score each state from these cameras (names
 # of the env's views, env.views, e.g. [front,side], where fixed is env.default_camera; or explicit

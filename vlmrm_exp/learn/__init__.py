@@ -7,6 +7,8 @@ from gymnasium import spaces
 from hydra.utils import get_class
 from omegaconf import DictConfig, OmegaConf
 
+from vlmrm_exp.rewards.scoring import Scoring
+
 
 def algo_kwargs(cfg: DictConfig) -> dict:
     """The algo's kwargs with the env's per-algo tuning (``env.algo_kwargs.<algo>``) on top."""
@@ -45,6 +47,13 @@ def build_model(cfg: DictConfig, venv, device: str, tensorboard_log: str | None 
 
         kwargs["replay_buffer_class"] = HerReplayBuffer
         kwargs["replay_buffer_kwargs"] = OmegaConf.to_container(algo.her, resolve=True)
+    scoring = Scoring.of(cfg)
+    if scoring.fill == "interpolate" and scoring.every_k > 1 and not algo.get("on_policy", False):
+        from vlmrm_exp.learn.held_back import HeldBackDictReplayBuffer, HeldBackReplayBuffer
+
+        dict_obs = isinstance(venv.observation_space, spaces.Dict)
+        kwargs["replay_buffer_class"] = HeldBackDictReplayBuffer if dict_obs else HeldBackReplayBuffer
+        kwargs["replay_buffer_kwargs"] = {"hold": scoring.every_k - 1}
     return cls(
         policy, venv, seed=cfg.seed, device=device, verbose=0, tensorboard_log=tensorboard_log, **kwargs
     )

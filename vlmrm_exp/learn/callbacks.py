@@ -143,3 +143,24 @@ class InterpolatedRewards(BaseCallback):
         buffer.compute_returns_and_advantage(last_values=self.locals["values"], dones=self.locals["dones"])
         self.logger.record("rm/interpolated_steps", self.applied)
         self.logger.record("rm/interpolate_held", self.held)
+
+
+class InterpolatedTransitions(BaseCallback):
+    """``scoring.fill=interpolate`` for off-policy learners: after every env step the reward
+    wrapper's corrections go to the transitions the replay buffer still holds back
+    (vlmrm_exp/learn/held_back.py), before any of them is stored or sampled."""
+
+    def _init_callback(self) -> None:
+        self.reward_env = unwrap_vec_wrapper(self.training_env, RewardModelVecEnv)
+        if self.reward_env is None:
+            raise TypeError(
+                f"InterpolatedTransitions needs a RewardModelVecEnv under {type(self.training_env).__name__}"
+            )
+        if not hasattr(self.model.replay_buffer, "correct"):
+            raise TypeError("InterpolatedTransitions needs a held-back replay buffer (learn/held_back.py)")
+
+    def _on_step(self) -> bool:
+        corrections, self.reward_env.corrections = self.reward_env.corrections, []
+        self.model.replay_buffer.correct(corrections)
+        self.logger.record("rm/interpolated_steps", self.model.replay_buffer.corrected)
+        return True

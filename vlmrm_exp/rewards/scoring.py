@@ -18,7 +18,8 @@ from vlmrm_exp.errors import ConfigError
 from vlmrm_exp.rewards.combine import check_combine
 
 # scoring.fill: the reward between every_k queries (vlmrm_exp/wrappers.py applies it); interpolate
-# needs the next score, so only on-policy learners get it (learn/callbacks.py: InterpolatedRewards)
+# needs the next score: an on-policy rollout waits for it (learn/callbacks.py: InterpolatedRewards),
+# off-policy transitions are held back until it comes (learn/held_back.py)
 FILLS = ("hold", "extrapolate", "interpolate")
 
 # The keys that lived in the rm node before the scoring node existed: refused there in one line.
