@@ -1,0 +1,1 @@
+../../sweeps/every_k.yaml
