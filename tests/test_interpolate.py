@@ -47,6 +47,21 @@ def interpolated(steps: list[int], queried: list[bool], first: int, end: int) ->
     return out
 
 
+def recorded_steps(monkeypatch) -> tuple[list, list]:
+    """Per vector step of the run that follows: each env's episode step and whether it was queried."""
+    steps, queried = [], []
+    step_wait = RewardModelVecEnv.step_wait
+
+    def recording_step(self):
+        out = step_wait(self)
+        steps.append([i["rm_context"]["episode_step"] for i in out[3]])
+        queried.append([i["rm_queried"] for i in out[3]])
+        return out
+
+    monkeypatch.setattr(RewardModelVecEnv, "step_wait", recording_step)
+    return steps, queried
+
+
 def test_the_wrapper_lists_the_corrections_onto_the_line_between_queries():
     """FetchReach, one env, 56 steps: episode steps 0..49 then 0..5; queries at 0, 4, ..., 48, the
     terminal 49, then 0 and 4. Held rewards plus the corrections give the interpolation, exactly."""
@@ -83,15 +98,8 @@ def test_an_a2c_rollout_trains_on_interpolated_rewards_and_advantages_computed_f
     from vlmrm_exp.learn.callbacks import InterpolatedRewards
     from vlmrm_exp.run import run
 
-    steps, queried, rollouts = [], [], []
-    step_wait = RewardModelVecEnv.step_wait
-
-    def recording_step(self):
-        out = step_wait(self)
-        steps.append([i["rm_context"]["episode_step"] for i in out[3]])
-        queried.append([i["rm_queried"] for i in out[3]])
-        return out
-
+    steps, queried = recorded_steps(monkeypatch)
+    rollouts = []
     rollout_end = InterpolatedRewards._on_rollout_end
 
     def recording_end(self):
@@ -111,7 +119,6 @@ def test_an_a2c_rollout_trains_on_interpolated_rewards_and_advantages_computed_f
             }
         )
 
-    monkeypatch.setattr(RewardModelVecEnv, "step_wait", recording_step)
     monkeypatch.setattr(InterpolatedRewards, "_on_rollout_end", recording_end)
     cfg = compose(
         [
@@ -164,22 +171,14 @@ def test_sac_stores_every_transition_with_its_interpolated_reward(tmp_path, monk
     from vlmrm_exp.learn.callbacks import InterpolatedTransitions
     from vlmrm_exp.run import run
 
-    steps, queried, models = [], [], []
-    step_wait = RewardModelVecEnv.step_wait
-
-    def recording_step(self):
-        out = step_wait(self)
-        steps.append([i["rm_context"]["episode_step"] for i in out[3]])
-        queried.append([i["rm_queried"] for i in out[3]])
-        return out
-
+    steps, queried = recorded_steps(monkeypatch)
+    models = []
     on_step = InterpolatedTransitions._on_step
 
     def recording_on_step(self):
         models[:] = [self.model]
         return on_step(self)
 
-    monkeypatch.setattr(RewardModelVecEnv, "step_wait", recording_step)
     monkeypatch.setattr(InterpolatedTransitions, "_on_step", recording_on_step)
     n = 120  # vector steps of 2 envs
     cfg = compose(
