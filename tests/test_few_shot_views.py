@@ -89,6 +89,38 @@ def test_a_side_query_gets_examples_rendered_and_labelled_from_the_side(tiny_roo
         renderer.close()
 
 
+def test_one_shared_example_set_as_the_study_describes_it(tiny_root, tmp_path):
+    """few_shot.labels=null under camera=split: one example set, rendered from the few-shot
+    config's own camera (front) with its own labels, in front of every query, side ones too."""
+    cfg = compose(
+        ["env=fetch_reach", "camera=split", "rm=vlm_tiny", f"rm.tiny_dir={tiny_root}", "few_shot.labels=null"]
+    )
+    renderer = StateRenderer(cfg)
+    model = build_reward_model(cfg.rm, reward_setup(cfg, tmp_path, renderer))
+    try:
+        assert model.conversation.prefixes == {}
+        sent = []
+        model.backend.generate = lambda reqs: (sent.extend(reqs), [VLMAnswer("-3") for _ in reqs])[1]
+        frame = renderer([{"gripper": [1.3, 0.7, 0.5]}])
+        ctx = {"env_index": 0, "episode_step": 0, "episode_start": True}
+        for cam in (SIDE, FRONT):
+            model.score(RewardBatch(frame, [{**ctx, "camera": cam}], np.zeros(1)))
+        examples = list(cfg.few_shot.examples)
+        side, front = (r.messages[:-1] for r in sent)
+        assert [m["content"][0]["text"] for m in side[2::2]] == [str(ex.reward) for ex in examples]
+        for k, ex in enumerate(examples):
+            image = side[1 + 2 * k]["content"][0]["image"]
+            assert np.array_equal(image, front[1 + 2 * k]["content"][0]["image"]), k
+            drawn = image.astype(float)
+            state = dict(ex.state)
+            from_front = np.abs(drawn - renderer([{**state, "camera": FRONT}])[0]).mean()
+            from_side = np.abs(drawn - renderer([{**state, "camera": SIDE}])[0]).mean()
+            assert from_front < from_side / 2, k
+    finally:
+        model.close()
+        renderer.close()
+
+
 def test_few_shot_preview_needs_no_model_and_writes_the_message_structure(tmp_path):
     result = run(compose(["task=few_shot_preview", "env=cartpole"]), tmp_path)
     cfg = compose(["env=cartpole"])

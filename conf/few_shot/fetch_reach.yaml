@@ -16,7 +16,8 @@
 # The examples and their labels are OURS: the study's (Section 3.1.2: "10-16 example state images
 # with corresponding hand-chosen reward values") are not published. Relabelling them per view is
 # OUR CHOICE too: the study describes one example set, so under camera=split our examples may make
-# the mitigation look stronger than the study's.
+# the mitigation look stronger than the study's; few_shot.labels=null is the study's way (one set,
+# rendered from `camera` below with these labels, for every view).
 name: fetch_reach
 labels: pixel_distance
 label_tie: 3  # pairs: a change of at most 3 pixels is "no change" (label 0)
