@@ -66,7 +66,9 @@ def measure(size: Size, work_dir: Path) -> list[Row]:
             for case in runs:  # off, then cold (empty store), then warm (the cold sweep's store)
                 encoders.reset(), builds.reset()
                 result = _sweep(jobs, overrides, work_dir / f"{case}{rep}", None if case == "off" else store)
-                runs[case].append({**result, "encoder_s": encoders.seconds, "build_s": builds.seconds})
+                # with a store the model is built inside the first encoder call that misses
+                encoder_s = encoders.seconds - (builds.seconds if case != "off" else 0.0)
+                runs[case].append({**result, "encoder_s": encoder_s, "build_s": builds.seconds})
                 shutil.rmtree(work_dir / f"{case}{rep}", ignore_errors=True)
     finally:
         from vlmrm_exp.rewards.clip import CLIPReward

@@ -30,6 +30,16 @@ class StepSquare(RewardModel):
         return np.array([c["episode_step"] ** 2 for c in batch.contexts], dtype=np.float32)
 
 
+class ScaledStepSquare(StepSquare):
+    """(env index + 1) x the episode step squared: each env's slopes differ, so a correction
+    applied to the wrong env shows."""
+
+    def score(self, batch):
+        return np.array(
+            [(c["env_index"] + 1) * c["episode_step"] ** 2 for c in batch.contexts], dtype=np.float32
+        )
+
+
 def interpolated(steps: list[int], queried: list[bool], first: int, end: int) -> list[float]:
     """What one env's rewards over vector steps [first, end) must be, from its episode steps and
     which were queried: a queried step its score; another the line between the queries around it
@@ -161,13 +171,19 @@ def test_an_a2c_rollout_trains_on_interpolated_rewards_and_advantages_computed_f
 
 
 @pytest.mark.parametrize(
-    ("env", "buffer"), [("pendulum", "HeldBackReplayBuffer"), ("fetch_reach", "HeldBackDictReplayBuffer")]
+    ("env", "buffer"),
+    [
+        (["env=pendulum", "+env.make_kwargs.max_episode_steps=30"], "HeldBackReplayBuffer"),
+        (["env=fetch_reach"], "HeldBackDictReplayBuffer"),
+    ],
+    ids=["pendulum", "fetch_reach"],
 )
 def test_sac_stores_every_transition_with_its_interpolated_reward(tmp_path, monkeypatch, env, buffer):
     """A real SAC run: every transition in its replay buffer carries the line between the queries
-    around it (the next query always known by then), in the order the steps were taken, and the
-    last every_k - 1 steps still wait in the queue. FetchReach (dict observations) ends episodes at
-    step 49, a query, one step after the query at 48."""
+    around it (the next query always known by then), in the order the steps were taken, each env
+    its own (the envs' slopes differ), and the last every_k - 1 steps still wait in the queue.
+    Episodes end on a query one step after the one before it: Pendulum (Box observations) at step
+    29 after 28, FetchReach (dict observations) at 49 after 48."""
     from vlmrm_exp.learn.callbacks import InterpolatedTransitions
     from vlmrm_exp.run import run
 
@@ -183,10 +199,10 @@ def test_sac_stores_every_transition_with_its_interpolated_reward(tmp_path, monk
     n = 120  # vector steps of 2 envs
     cfg = compose(
         [
-            f"env={env}",
+            *env,
             "algo=sac",
             "rm=ground_truth",
-            "rm._target_=tests.test_interpolate.StepSquare",
+            "rm._target_=tests.test_interpolate.ScaledStepSquare",
             f"scoring.every_k={K}",
             "scoring.fill=interpolate",
             f"total_timesteps={2 * n}",
@@ -200,19 +216,46 @@ def test_sac_stores_every_transition_with_its_interpolated_reward(tmp_path, monk
     assert type(replay).__name__ == buffer
     steps, queried = np.array(steps), np.array(queried)
     assert len(steps) == n and queried.sum() < queried.size * 0.5
+    assert (steps[:, 0] == 29).any() or (steps[:, 0] == 49).any()  # an episode ended in the run
     stored = n - (K - 1)
     assert replay.pos == stored and len(replay.queue) == K - 1 and replay.added == n
     changed = 0
     for i in range(2):
-        expected = interpolated(steps[:, i].tolist(), queried[:, i].tolist(), 0, n)[:stored]
+        line = interpolated(steps[:, i].tolist(), queried[:, i].tolist(), 0, n)[:stored]
+        expected = [(i + 1) * r for r in line]
         assert replay.rewards[:stored, i].tolist() == expected
-        held = [float(steps[max(u for u in range(t + 1) if queried[u, i]), i] ** 2) for t in range(stored)]
+        first = [max(u for u in range(t + 1) if queried[u, i]) for t in range(stored)]
+        held = [(i + 1) * float(steps[u, i] ** 2) for u in first]
         changed += sum(e != h for e, h in zip(expected, held))
     assert changed > 50 and replay.corrected >= changed
 
 
-def test_interpolate_with_her_is_refused_in_one_line():
-    """HER relabels goals through the env's own reward, which every_k > 1 is not."""
+def test_interpolate_off_policy_is_refused_where_it_cannot_work_in_one_line():
+    """HER relabels goals through the env's own reward, which every_k > 1 is not; a learner that
+    starts training before the first held-back transition is stored would sample an empty buffer."""
+    with pytest.raises(ConfigError) as refused:
+        validate(
+            compose(
+                ["env=pendulum", "algo=sac", "n_envs=64", "scoring.every_k=4", "scoring.fill=interpolate"]
+            )
+        )
+    assert str(refused.value) == (
+        "scoring.fill=interpolate with scoring.every_k=4: 192 transitions (every_k - 1 steps of n_envs=64) "
+        "wait outside the replay buffer, so algo=sac's learning_starts=100 would train on an empty one; "
+        "set env.algo_kwargs.sac.learning_starts >= 192"
+    )
+    validate(
+        compose(
+            [
+                "env=pendulum",
+                "algo=sac",
+                "n_envs=64",
+                "scoring.every_k=4",
+                "scoring.fill=interpolate",
+                "++env.algo_kwargs.sac.learning_starts=192",
+            ]
+        )
+    )
     with pytest.raises(ConfigError, match="^algo=ddpg_her with rm=depth_blind: HER relabels"):
         validate(
             compose(

@@ -73,6 +73,24 @@ def _check_choices(cfg: DictConfig) -> None:
         run_views(cfg)  # every view the run scores from (scoring.views too), each name one view
 
 
+def algo_kwargs(cfg: DictConfig) -> dict:
+    """The algo's kwargs with the env's per-algo tuning (``env.algo_kwargs.<algo>``) on top."""
+    kwargs = OmegaConf.to_container(cfg.algo.kwargs, resolve=True) or {}
+    tuned = OmegaConf.select(cfg, f"env.algo_kwargs.{cfg.algo.name}")
+    if tuned:
+        kwargs.update(OmegaConf.to_container(tuned, resolve=True))
+    return kwargs
+
+
+def algo_setting(cfg: DictConfig, key: str):
+    """What the learner gets for ``key``: its kwargs (the env's tuning included), else the SB3
+    class's own default."""
+    kwargs = algo_kwargs(cfg)
+    if key in kwargs:
+        return kwargs[key]
+    return inspect.signature(get_class(cfg.algo._target_)).parameters[key].default
+
+
 def _check_capabilities(cfg: DictConfig) -> None:
     """The rules every key that changes what the reward means derives from the model's declaration."""
     caps = declared_capabilities(cfg)  # the composers' own checks run here
@@ -83,6 +101,15 @@ def _check_capabilities(cfg: DictConfig) -> None:
             f"scoring.every_k={every_k} with rm={cfg.rm.name}: its reward depends on {caps.depends_on()}, "
             "which every_k does not render; use scoring.every_k=1 (or rm.mode=absolute)"
         )
+    if scoring.fill == "interpolate" and every_k > 1 and not cfg.algo.get("on_policy", False):
+        held, starts = (every_k - 1) * cfg.n_envs, algo_setting(cfg, "learning_starts")
+        if starts < held:  # SB3 would sample an empty replay buffer
+            raise ConfigError(
+                f"scoring.fill=interpolate with scoring.every_k={every_k}: {held} transitions (every_k - 1 "
+                f"steps of n_envs={cfg.n_envs}) wait outside the replay buffer, so algo={cfg.algo.name}'s "
+                f"learning_starts={starts} would train on an empty one; set "
+                f"env.algo_kwargs.{cfg.algo.name}.learning_starts >= {held}"
+            )
     if cfg.algo.get("her") and not (caps.equals_env_reward and every_k == 1):
         raise ConfigError(
             f"algo={cfg.algo.name} with rm={cfg.rm.name}: HER relabels goals through the env's "

@@ -5,7 +5,7 @@
 # terminal step of each episode are always scored.
 every_k: 1
 # Reward between queries: hold (repeat the last score), extrapolate (linear, from the env's
-# last two scores; an off-policy learner needs the reward before the next score is known), or
+# last two scores: known at once, nothing waits), or
 # interpolate (linear between the two scores around the step, the study's proposal, Section 5.2:
 # an on-policy rollout's rewards are corrected before it trains; an off-policy learner's transitions
 # wait every_k - 1 steps before they enter the replay buffer, corrected; HER is refused, every_k > 1).

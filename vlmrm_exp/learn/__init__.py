@@ -7,27 +7,16 @@ from gymnasium import spaces
 from hydra.utils import get_class
 from omegaconf import DictConfig, OmegaConf
 
+from vlmrm_exp.config import algo_kwargs, algo_setting
 from vlmrm_exp.rewards.scoring import Scoring
 
-
-def algo_kwargs(cfg: DictConfig) -> dict:
-    """The algo's kwargs with the env's per-algo tuning (``env.algo_kwargs.<algo>``) on top."""
-    kwargs = OmegaConf.to_container(cfg.algo.kwargs, resolve=True) or {}
-    tuned = OmegaConf.select(cfg, f"env.algo_kwargs.{cfg.algo.name}")
-    if tuned:
-        kwargs.update(OmegaConf.to_container(tuned, resolve=True))
-    return kwargs
+__all__ = ["algo_gamma", "algo_kwargs", "build_model"]
 
 
 def algo_gamma(cfg: DictConfig) -> float:
     """The discount the learner trains with: its kwargs' gamma (the env's tuning included), else
     the SB3 class's own default."""
-    import inspect
-
-    kwargs = algo_kwargs(cfg)
-    if "gamma" in kwargs:
-        return float(kwargs["gamma"])
-    return float(inspect.signature(get_class(cfg.algo._target_)).parameters["gamma"].default)
+    return float(algo_setting(cfg, "gamma"))
 
 
 def build_model(cfg: DictConfig, venv, device: str, tensorboard_log: str | None = None):

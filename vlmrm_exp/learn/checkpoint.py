@@ -188,7 +188,8 @@ def _write_zip(tmp: Path, model_zip: bytes, model, snapshot: run_state.Snapshot,
             zf.writestr("model.zip", model_zip)
             if isinstance(model, OffPolicyAlgorithm) and model.replay_buffer is not None:
                 buf = model.replay_buffer
-                meta["replay_buffer_transitions"] = int(buf.size() * buf.n_envs)
+                queued = len(getattr(buf, "queue", ()))  # held back (scoring.fill=interpolate)
+                meta["replay_buffer_transitions"] = int((buf.size() + queued) * buf.n_envs)
                 with zf.open("replay_buffer.pkl", "w", force_zip64=True) as member:
                     pickle.dump(buf, member, protocol=pickle.HIGHEST_PROTOCOL)
             if snapshot.vecnormalize is not None:

@@ -3,7 +3,8 @@
 When it writes one: every ``task.checkpoint.every`` timesteps, at the end of training, on a
 pre-emption signal (vlmrm_exp/learn/signals.py), and when the reward model becomes unavailable
 (``save()`` from outside ``learn``). It describes a point where the run is consistent:
-off-policy, between two env steps (every transition counted is in the buffer); on-policy, a
+off-policy, between two env steps (every transition counted is in the buffer, or in its
+held-back queue under scoring.fill=interpolate: learn/held_back.py); on-policy, a
 rollout's start: a snapshot taken there is kept in memory and written if a signal arrives
 mid-rollout (the cut rollout's steps are not counted, the policy never trained on them, and the
 envs go back to where that rollout started). One exception: off-policy, a reward model lost

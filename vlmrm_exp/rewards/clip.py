@@ -190,7 +190,8 @@ class CLIPReward(RewardModel):
         self._register_architectures(model)
         self._set_device_and_precision(device, precision)
         self.alpha, self.batch_size = float(alpha), batch_size
-        # encoder calls (one per step while batch_size >= n_envs); the model's builds (0 or 1)
+        # encoder calls (one per step while batch_size >= n_envs); model builds (with a store, a
+        # job whose embeddings are all stored makes none; a resumed run counts its builds again)
         self.stats.update(image_forwards=0, model_builds=0)
         self._model = None
         self._resolve_weights(setup, model, pretrained, random_weights, cache_dir)  # missing: fails now
@@ -287,7 +288,10 @@ class CLIPReward(RewardModel):
         import torch
 
         spec = self._build_spec
-        with torch.random.fork_rng(devices=[]):
+        # every generator manual_seed touches is put back: a model built late (rm.embedding_store,
+        # mid-training or after a resume) leaves the run's CPU and CUDA random streams alone
+        cuda = list(range(torch.cuda.device_count())) if torch.cuda.is_available() else []
+        with torch.random.fork_rng(devices=cuda):
             torch.manual_seed(spec["seed"])
             # Declared random weights: our warning above says so; open_clip's "No pretrained weights
             # loaded" would say it again.
@@ -358,6 +362,7 @@ class CLIPReward(RewardModel):
             "precision": self.precision,
             "preprocess": self.preprocess_cfg,
             "input_size": self.input_size,
+            "architecture": open_clip.get_model_config(model),  # a project config edited under its name
             "open_clip": open_clip.__version__,
             "torch": torch.__version__,
         }

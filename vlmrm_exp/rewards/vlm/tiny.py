@@ -30,6 +30,9 @@ from vlmrm_exp.errors import ConfigError
 from vlmrm_exp.rewards.vlm.geometry import tiny_rule
 
 MARKER = "random_weights.json"  # written last: its presence means the build finished
+# Raised when what a build writes changes (2: Gemma-3 in the released weight layout): a model dir
+# of another format is built again instead of reused.
+BUILD_FORMAT = 2
 VOCAB_SIZE = 2048
 TEXT = {
     "hidden_size": 128,
@@ -183,6 +186,7 @@ def _save(
         json.dumps(
             {
                 "random_weights": True,
+                "format": BUILD_FORMAT,
                 "family": family,
                 "bytes": size,
                 "build_s": round(time.time() - started, 2),
@@ -367,9 +371,9 @@ def _released_layout(path: Path) -> None:
     from safetensors.torch import load_file, save_file
 
     weights = load_file(path)
-    prefix = "vision_tower."
+    prefix, released = "vision_tower.", "vision_tower.vision_model."
     renamed = {
-        (prefix + "vision_model." + k[len(prefix) :] if k.startswith(prefix) else k): v
+        (released + k[len(prefix) :] if k.startswith(prefix) and not k.startswith(released) else k): v
         for k, v in weights.items()
     }
     save_file(renamed, path, metadata={"format": "pt"})
@@ -402,7 +406,12 @@ BUILDERS = {"qwen2_vl": _build_qwen, "qwen25_vl": _build_qwen, "gemma3": _build_
 
 
 def is_built(path: str | Path) -> bool:
-    return (Path(path) / MARKER).is_file()
+    """A finished build of this code's format."""
+    marker = Path(path) / MARKER
+    try:
+        return json.loads(marker.read_text()).get("format") == BUILD_FORMAT
+    except (OSError, ValueError):
+        return False
 
 
 PROCESSOR_KINDS = ("small", "real")
