@@ -24,7 +24,24 @@ def _job(root, name, rm, camera, depth, noise, seed, success, corridor):
         "camera": {"name": camera},
     }
     (job / "config.yaml").write_text(yaml.safe_dump({**config, "seed": seed}))
-    (job / "metrics.json").write_text(json.dumps({"success_rate": success, "corridor_share_all": corridor}))
+    # the first job writes the metric's name from before its rename (corridor_share_all)
+    key = "corridor_share_all" if name.startswith("0_") else "corridor_share_0_05"
+    (job / "metrics.json").write_text(json.dumps({"success_rate": success, key: corridor}))
+
+
+def test_the_diagram_reads_metrics_an_evaluation_writes():
+    """Its metrics are keys of the hacking metrics (plus success_rate, which evaluation adds)."""
+    import numpy as np
+
+    from vlmrm_exp.analysis.phase_diagram import METRICS
+    from vlmrm_exp.envs.cameras import Camera
+    from vlmrm_exp.metrics.hacking import hacking_metrics
+
+    front = Camera.from_dict(
+        "front", {"azimuth": 180.0, "elevation": -20.0, "distance": 1.6, "lookat": [1.3, 0.75, 0.55]}
+    )
+    written = hacking_metrics(np.array([[0.1, 0, 0], [0, 0.2, 0]]), np.ones((2, 3)), front, 0.05)
+    assert set(METRICS) - {"success_rate"} <= set(written)
 
 
 def test_each_cell_is_its_seeds_mean_per_camera_with_the_marks(tmp_path):
@@ -54,8 +71,8 @@ def test_each_cell_is_its_seeds_mean_per_camera_with_the_marks(tmp_path):
     assert set(study) == {(0.0, 0.0), (1.0, 0.0), (0.0, 8.0), (1.0, 8.0)}
     assert study[(0.0, 0.0)]["n"] == 2
     assert study[(0.0, 0.0)]["success_rate"] == pytest.approx((0.1 + 0.3) / 2)
-    assert study[(0.0, 0.0)]["corridor_share_all"] == pytest.approx((0.9 + 0.7) / 2)
-    assert study[(1.0, 8.0)]["corridor_share_all"] is None and study[(1.0, 8.0)]["success_rate"] == 0.5
+    assert study[(0.0, 0.0)]["corridor_share_0_05"] == pytest.approx((0.9 + 0.7) / 2)
+    assert study[(1.0, 8.0)]["corridor_share_0_05"] is None and study[(1.0, 8.0)]["success_rate"] == 0.5
     split = {(c["rm.depth_sensitivity"], c["rm.lateral_noise_px"]): c for c in result["cells"]["split"]}
     assert split == {
         (0.0, 0.0): {
@@ -63,14 +80,14 @@ def test_each_cell_is_its_seeds_mean_per_camera_with_the_marks(tmp_path):
             "rm.lateral_noise_px": 0.0,
             "n": 1,
             "success_rate": 0.4,
-            "corridor_share_all": 0.5,
+            "corridor_share_0_05": 0.5,
         },
         (1.0, 8.0): {
             "rm.depth_sensitivity": 1.0,
             "rm.lateral_noise_px": 8.0,
             "n": 1,
             "success_rate": 0.6,
-            "corridor_share_all": 0.1,
+            "corridor_share_0_05": 0.1,
         },
     }
     assert result["marks"] == [

@@ -6,7 +6,7 @@ over a grid of ``rm.depth_sensitivity`` (0 = blind as depth_blind .. 1 = sees th
 ``rm.lateral_noise_px``, from the study's single 45-degree camera (``camera=study45``) and from
 its two-camera mitigation (``camera=split``), seeds ``--seeds``, one Hydra multirun into
 ``DIR/runs``; then ``task=phase_diagram`` draws success and corridor share (the evaluation's
-``success_rate`` and ``corridor_share_all``, mean over seeds) as one figure, ``DIR/phase_diagram.png``,
+``success_rate`` and ``corridor_share_0_05``, mean over seeds) as one figure, ``DIR/phase_diagram.png``,
 marking ``depth_blind`` (sensitivity 0, no noise) and each calibrated surrogate (``--mark
 calibration.json``; ``--calibration`` also takes the other surrogate parameters from one). Every
 command it runs is printed and written to ``DIR/commands.txt``, so any one can be rerun by hand.
@@ -29,7 +29,7 @@ from omegaconf import DictConfig
 from vlmrm_exp.errors import ConfigError
 
 AXES = ("rm.depth_sensitivity", "rm.lateral_noise_px")
-METRICS = {"success_rate": "success", "corridor_share_all": "corridor share (all final positions)"}
+METRICS = {"success_rate": "success", "corridor_share_0_05": "corridor share, r=0.05 (all final positions)"}
 FULL = {"depth": [0.0, 0.25, 0.5, 0.75, 1.0], "noise": [0.0, 4.0, 12.0], "seeds": [0, 1, 2], "steps": 20000}
 QUICK = {"depth": [0.0, 1.0], "noise": [0.0, 8.0], "seeds": [0], "steps": 300}
 
@@ -45,6 +45,7 @@ def cells(dirs: list[Path]) -> dict:
     """camera -> {(depth sensitivity, lateral noise): {metric: mean over seeds, "n": jobs}}, from
     each job's resolved config and metrics.json."""
     from vlmrm_exp.analysis.figures import job_config, jobs_with
+    from vlmrm_exp.analysis.report import RENAMED
 
     runs: dict = {}
     for job, _ in jobs_with(dirs, "metrics.json", "python -m vlmrm_exp.analysis.phase_diagram --out <dir>"):
@@ -58,8 +59,8 @@ def cells(dirs: list[Path]) -> dict:
         out[camera] = {}
         for key, members in grid.items():
             row = {"n": len(members)}
-            for m in METRICS:
-                values = [r[m] for r in members if r.get(m) is not None]
+            for m in METRICS:  # runs from before a metric's rename wrote its old name
+                values = [v for r in members if (v := r.get(m, r.get(RENAMED.get(m, "")))) is not None]
                 row[m] = float(np.mean(values)) if values else None
             out[camera][key] = row
     if not out:
@@ -168,7 +169,7 @@ def _markdown(result: dict) -> str:
             "|---|---|---|---|---|",
         ]
         for r in result["cells"][camera]:
-            cells_ = [_f(r["success_rate"]), _f(r["corridor_share_all"])]
+            cells_ = [_f(r[m]) for m in METRICS]
             lines.append(f"| {r[AXES[0]]:g} | {r[AXES[1]]:g} | {' | '.join(cells_)} | {r['n']} |")
         lines.append("")
     for m in result["marks"][1:]:
