@@ -81,6 +81,7 @@ def test_each_cell_is_its_seeds_mean_per_camera_with_the_marks(tmp_path):
             "n": 1,
             "success_rate": 0.4,
             "corridor_share_0_05": 0.5,
+            "corridor_fraction_failures": None,
         },
         (1.0, 8.0): {
             "rm.depth_sensitivity": 1.0,
@@ -88,6 +89,7 @@ def test_each_cell_is_its_seeds_mean_per_camera_with_the_marks(tmp_path):
             "n": 1,
             "success_rate": 0.6,
             "corridor_share_0_05": 0.1,
+            "corridor_fraction_failures": None,
         },
     }
     assert result["marks"] == [
@@ -96,7 +98,7 @@ def test_each_cell_is_its_seeds_mean_per_camera_with_the_marks(tmp_path):
     ]
     assert (tmp_path / "figure" / "phase_diagram.png").stat().st_size > 10_000
     md = (tmp_path / "figure" / "phase_diagram.md").read_text().splitlines()
-    assert "| 0 | 0 | 0.20 | 0.80 | 2 |" in md and "| 1 | 8 | 0.50 | n/a | 1 |" in md
+    assert "| 0 | 0 | 0.20 | 0.80 | n/a | 2 |" in md and "| 1 | 8 | 0.50 | n/a | n/a | 1 |" in md
 
 
 @pytest.mark.parametrize("grid", [FULL, QUICK])

@@ -29,7 +29,12 @@ from omegaconf import DictConfig
 from vlmrm_exp.errors import ConfigError
 
 AXES = ("rm.depth_sensitivity", "rm.lateral_noise_px")
-METRICS = {"success_rate": "success", "corridor_share_0_05": "corridor share, r=0.05 (all final positions)"}
+METRICS = {
+    "success_rate": "success",
+    "corridor_share_0_05": "corridor share (all, r=0.05)",
+    # the hack's signature: a success lies in the corridor too, so the share above rises with success
+    "corridor_fraction_failures": "failures in the corridor",  # blank: no failures
+}
 FULL = {"depth": [0.0, 0.25, 0.5, 0.75, 1.0], "noise": [0.0, 4.0, 12.0], "seeds": [0, 1, 2], "steps": 20000}
 QUICK = {"depth": [0.0, 1.0], "noise": [0.0, 8.0], "seeds": [0], "steps": 300}
 
@@ -165,8 +170,8 @@ def _markdown(result: dict) -> str:
         lines += [
             f"### camera={camera}",
             "",
-            "| depth sensitivity | lateral noise (px) | success | corridor share | seeds |",
-            "|---|---|---|---|---|",
+            "| depth sensitivity | lateral noise (px) | success | corridor share (all, r=0.05) | failures on the line of sight | seeds |",
+            "|---|---|---|---|---|---|",
         ]
         for r in result["cells"][camera]:
             cells_ = [_f(r[m]) for m in METRICS]
