@@ -101,7 +101,7 @@ def _check_capabilities(cfg: DictConfig) -> None:
             f"scoring.every_k={every_k} with rm={cfg.rm.name}: its reward depends on {caps.depends_on()}, "
             "which every_k does not render; use scoring.every_k=1 (or rm.mode=absolute)"
         )
-    if scoring.fill == "interpolate" and every_k > 1 and not cfg.algo.get("on_policy", False):
+    if scoring.interpolates and not cfg.algo.get("on_policy", False):
         held, starts = (every_k - 1) * cfg.n_envs, algo_setting(cfg, "learning_starts")
         if starts < held:  # SB3 would sample an empty replay buffer
             raise ConfigError(

@@ -47,7 +47,7 @@ def build_callbacks(cfg: DictConfig) -> dict:
 
     callbacks = {}
     scoring = Scoring.of(cfg)
-    if scoring.fill == "interpolate" and scoring.every_k > 1:
+    if scoring.interpolates:
         from vlmrm_exp.learn.callbacks import InterpolatedRewards, InterpolatedTransitions
 
         # on-policy: the rollout is corrected before it trains; off-policy: transitions are held

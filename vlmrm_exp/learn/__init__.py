@@ -37,7 +37,7 @@ def build_model(cfg: DictConfig, venv, device: str, tensorboard_log: str | None 
         kwargs["replay_buffer_class"] = HerReplayBuffer
         kwargs["replay_buffer_kwargs"] = OmegaConf.to_container(algo.her, resolve=True)
     scoring = Scoring.of(cfg)
-    if scoring.fill == "interpolate" and scoring.every_k > 1 and not algo.get("on_policy", False):
+    if scoring.interpolates and not algo.get("on_policy", False):
         from vlmrm_exp.learn.held_back import HeldBackDictReplayBuffer, HeldBackReplayBuffer
 
         dict_obs = isinstance(venv.observation_space, spaces.Dict)

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import logging
 import os
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -46,6 +47,16 @@ DEVICES = ("auto", "cpu", "cuda")  # cuda:N is accepted too
 RESIZE_MODES = ("shortest", "squash")  # open_clip preprocess modes this batched resize implements
 # open_clip's preprocessing fields a pretrained tag may set (its PreprocessCfg, less the tower's size)
 PREPROCESS_KEYS = ("mode", "mean", "std", "interpolation", "resize_mode", "fill_color")
+
+
+@contextmanager
+def _open_clip_log(level: int):
+    """open_clip's logger at ``level`` inside, back at WARNING after (its INFO narrates every build)."""
+    logging.getLogger("open_clip").setLevel(level)
+    try:
+        yield
+    finally:
+        logging.getLogger("open_clip").setLevel(logging.WARNING)
 
 
 def goal_baseline_matrix(goal, baseline, alpha: float):
@@ -295,13 +306,10 @@ class CLIPReward(RewardModel):
             torch.manual_seed(spec["seed"])
             # Declared random weights: our warning above says so; open_clip's "No pretrained weights
             # loaded" would say it again.
-            logging.getLogger("open_clip").setLevel(
-                logging.ERROR if spec["random_weights"] else logging.WARNING
-            )
-            built = open_clip.create_model(
-                spec["model"], pretrained=spec["weights"], device=self.device, **spec["options"]
-            ).eval()
-            logging.getLogger("open_clip").setLevel(logging.WARNING)
+            with _open_clip_log(logging.ERROR if spec["random_weights"] else logging.WARNING):
+                built = open_clip.create_model(
+                    spec["model"], pretrained=spec["weights"], device=self.device, **spec["options"]
+                ).eval()
         self.stats["model_builds"] += 1
         if open_clip.get_model_preprocess_cfg(built) != self.preprocess_cfg:  # the store's key holds it
             raise RuntimeError(
@@ -319,12 +327,11 @@ class CLIPReward(RewardModel):
         import torch
 
         spec = self._build_spec
-        with torch.device("meta"):  # the architecture without weights or memory: ~0.2 s for a ViT-H
-            logging.getLogger("open_clip").setLevel(logging.ERROR)
+        # the architecture without weights or memory (~0.2 s for a ViT-H); "no pretrained weights" is the point
+        with torch.device("meta"), _open_clip_log(logging.ERROR):
             skeleton = open_clip.create_model(
                 spec["model"], pretrained=None, device="meta", **spec["options"]
             )
-            logging.getLogger("open_clip").setLevel(logging.WARNING)
         self.preprocess_cfg = open_clip.get_model_preprocess_cfg(skeleton)
         if self.preprocess_cfg.get("resize_mode", "shortest") not in RESIZE_MODES:
             raise ConfigError(
@@ -441,7 +448,8 @@ class CLIPReward(RewardModel):
         them (the same model's text tower: the store's identity names the checkpoint)."""
         if self.store is None:
             return self._encode_texts(texts)
-        return self._through_store([text_key(t) for t in texts], texts, self._encode_texts)[0]
+        keys = [text_key(t) for t in texts]
+        return self._through_store(keys, lambda miss: self._encode_texts([texts[i] for i in miss]))[0]
 
     def _encode_texts(self, texts: list[str]):
         """One text at a time: a text's embedding is then the same whatever is encoded beside it
@@ -523,22 +531,20 @@ class CLIPReward(RewardModel):
         if self.store is None:
             return self._encode_images(frames)
         keys = [store_key(f) for f in frames]
-        out, missed = self._through_store(
-            keys, list(range(len(frames))), lambda i: self._encode_images(frames[i])
-        )
+        out, missed = self._through_store(keys, lambda miss: self._encode_images(frames[miss]))
         self.stats["embedding_store_hits"] += len(keys) - missed
         self.stats["embedding_store_misses"] += missed
         return out
 
-    def _through_store(self, keys: list[str], items: list, encode):
-        """(the embedding of each key: stored, else ``encode``d with the others missing, in one call,
-        and stored; how many were missing)."""
+    def _through_store(self, keys: list[str], encode):
+        """(the embedding of each key: stored, else computed by ``encode(indices of the missing
+        keys)`` in one call, and stored; how many were missing)."""
         import torch
 
         rows = self.store.get(keys)
         miss = [i for i, row in enumerate(rows) if row is None]
         if miss:
-            fresh = encode([items[i] for i in miss])
+            fresh = encode(miss)
             computed = fresh.cpu().numpy().copy()  # the store's copy: the caller may change its tensor
             self.store.put([keys[i] for i in miss], computed)
             if len(miss) == len(keys):

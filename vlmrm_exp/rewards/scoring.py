@@ -101,6 +101,12 @@ class Scoring:
                 "scoring.views is empty: name at least one camera, e.g. scoring.views=[front,side]"
             )
 
+    @property
+    def interpolates(self) -> bool:
+        """fill=interpolate with steps between queries: the learner must hold their rewards until
+        the next score (an on-policy rollout, or the off-policy held-back buffer)."""
+        return self.fill == "interpolate" and self.every_k > 1
+
     @classmethod
     def of(cls, cfg: DictConfig) -> Scoring:
         """The composed config's scoring node (absent: the defaults), checked; ConfigError on a key
