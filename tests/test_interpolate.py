@@ -174,7 +174,7 @@ def test_an_a2c_rollout_trains_on_interpolated_rewards_and_advantages_computed_f
     ("env", "buffer"),
     [
         (["env=pendulum", "+env.make_kwargs.max_episode_steps=30"], "HeldBackReplayBuffer"),
-        (["env=fetch_reach"], "HeldBackDictReplayBuffer"),
+        pytest.param(["env=fetch_reach"], "HeldBackDictReplayBuffer", marks=pytest.mark.slow),
     ],
     ids=["pendulum", "fetch_reach"],
 )

@@ -153,6 +153,7 @@ def test_interpolated_rollouts_resume_exactly(tmp_path, monkeypatch, straight):
 INTERPOLATED_SAC = [*SAC_SMALL, "scoring.every_k=4", "scoring.fill=interpolate"]
 
 
+@pytest.mark.slow  # ~8 s: make test's 5-minute budget
 def test_held_back_transitions_resume_exactly(tmp_path, monkeypatch, straight):
     """SAC under scoring.fill=interpolate, stopped at vector step 34 (queried at 32): steps 31-33
     wait outside the replay buffer, 31 corrected, 33 not yet. The queue is part of the buffer the
